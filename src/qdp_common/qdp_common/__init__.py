@@ -1,0 +1,1 @@
+"""Shared ROS-free helpers of qdp: config loading, repository paths, localhost DDS settings."""

@@ -1,0 +1,80 @@
+"""The robot's workspace: the one place that holds its bounds.
+
+Frames: `world` is the Panda's base frame, z up, with the table top at z = 0. Points are the tool
+centre point (between the fingertips, `panda_hand_tcp`), in metres.
+
+The authors' real workspace was x 0.30-0.72 m, y within 0.35 m of the base axis and z 0.105-0.5 m for
+the hand flange; the TCP sits 0.1034 m below the flange when the hand points down, so the TCP may go
+down to the table top (z = 0.0, plus a small clearance) and up to 0.5 m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Axis-aligned box of allowed TCP positions in the world frame [m]."""
+
+    x_min_m: float = 0.30
+    """Nearest reach in front of the base [m]."""
+    x_max_m: float = 0.72
+    """Farthest reach in front of the base [m]."""
+    y_abs_max_m: float = 0.35
+    """Largest lateral offset from the base axis, either side [m]."""
+    z_min_m: float = 0.0
+    """Lowest TCP height: the table top [m]."""
+    z_max_m: float = 0.5
+    """Highest TCP height [m]."""
+
+    def __post_init__(self) -> None:
+        for name in ("x_min_m", "x_max_m", "y_abs_max_m", "z_min_m", "z_max_m"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"workspace.{name} = {value!r} is not finite")
+        if not 0.0 < self.x_min_m < self.x_max_m <= 0.855:
+            raise ValueError(
+                f"workspace x range [{self.x_min_m}, {self.x_max_m}] m must satisfy 0 < x_min < x_max <= 0.855 "
+                "(the Panda's reach)"
+            )
+        if not 0.0 < self.y_abs_max_m <= 0.855:
+            raise ValueError(f"workspace.y_abs_max_m = {self.y_abs_max_m} must be in (0, 0.855] m")
+        if not 0.0 <= self.z_min_m < self.z_max_m <= 0.9:
+            raise ValueError(
+                f"workspace z range [{self.z_min_m}, {self.z_max_m}] m must satisfy 0 <= z_min < z_max <= 0.9"
+            )
+
+    @property
+    def centre_xy_m(self) -> tuple[float, float]:
+        """Centre of the workspace on the table [m]."""
+        return (0.5 * (self.x_min_m + self.x_max_m), 0.0)
+
+    def contains(self, point_m: np.ndarray, tol_m: float = 1e-9) -> bool:
+        """True if the (3,) point [m] is finite and inside the box (inclusive, with `tol_m` slack)."""
+        p = np.asarray(point_m, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            return False
+        return bool(
+            self.x_min_m - tol_m <= p[0] <= self.x_max_m + tol_m
+            and abs(p[1]) <= self.y_abs_max_m + tol_m
+            and self.z_min_m - tol_m <= p[2] <= self.z_max_m + tol_m
+        )
+
+    def violation(self, point_m: np.ndarray) -> str | None:
+        """None if the point is allowed, else a sentence saying which bound it breaks and what is allowed."""
+        p = np.asarray(point_m, dtype=float)
+        if p.shape != (3,):
+            return f"expected a 3-vector [m], got shape {p.shape}"
+        if not np.all(np.isfinite(p)):
+            return f"point {p.tolist()} is not finite"
+        checks = (
+            (self.x_min_m <= p[0] <= self.x_max_m, f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
+            (abs(p[1]) <= self.y_abs_max_m, f"|y| = {abs(p[1]):.3f} m above {self.y_abs_max_m}"),
+            (self.z_min_m <= p[2] <= self.z_max_m, f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
+        )
+        broken = [msg for ok, msg in checks if not ok]
+        return "; ".join(broken) + " (workspace)" if broken else None

@@ -1,0 +1,1 @@
+"""PyBullet simulation of the Franka Panda and the cloth, with its ROS node."""

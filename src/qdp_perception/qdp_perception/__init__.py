@@ -1,0 +1,1 @@
+"""Cloth perception (masks, coverage, pixel/world conversion) and its ROS node."""

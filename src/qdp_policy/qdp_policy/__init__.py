@@ -1,0 +1,1 @@
+"""Learned primitive and parameter selection policy (DQN) and its ROS node."""

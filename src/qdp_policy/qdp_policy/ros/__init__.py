@@ -1,0 +1,1 @@
+"""ROS 2 layer: nodes and message <-> core conversion, nothing else."""

@@ -1,0 +1,1 @@
+"""Pick-and-place, drag and dynamic cloth primitives under Cartesian impedance control, with their ROS action server."""
