@@ -1,0 +1,58 @@
+"""Seeded crumpling: grasp one random vertex, lift until the cloth hangs free, move, drop; repeat."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from qdp_franka_sim.core.gripper import FastGripper
+from qdp_franka_sim.core.world import ClothWorld
+
+
+@dataclass(frozen=True)
+class CrumpleStep:
+    """One grasp-lift-drop: the vertex, the lift height [m] and the drop point on the table [m]."""
+
+    vertex_id: int
+    lift_height_m: float
+    drop_xy_m: tuple[float, float]
+
+
+def _follow_line(world: ClothWorld, gripper: FastGripper, start: np.ndarray, end: np.ndarray, speed_mps: float) -> None:
+    """Move the fast gripper along a straight line at constant speed (then stop at `end`)."""
+    length = float(np.linalg.norm(end - start))
+    if length < 1e-9:
+        return
+    dt = world.config.physics.time_step_s
+    n = max(1, int(np.ceil(length / speed_mps / dt)))
+    velocity = (end - start) / (n * dt)
+
+    def command(i: int) -> None:
+        gripper.move(start + (end - start) * (i + 1) / n, velocity if i + 1 < n else np.zeros(3))
+
+    world.step(n, command)
+
+
+def crumple(world: ClothWorld, gripper: FastGripper, rng: np.random.Generator) -> list[CrumpleStep]:
+    """Crumple the cloth in `world` in place; return what was done (for the task file's record)."""
+    cfg = world.config.crumple
+    assert world.cloth_params is not None
+    longer_edge = max(world.cloth_params.width_m, world.cloth_params.length_m)
+    cx, cy = world.config.workspace.centre_xy_m
+    steps: list[CrumpleStep] = []
+    for _ in range(int(rng.integers(cfg.repetitions[0], cfg.repetitions[1] + 1))):
+        vid = int(rng.integers(0, world.vertices().shape[0]))
+        start = world.vertices()[vid]
+        gripper.move(start)
+        gripper.attach(vid)
+        lift = cfg.lift_factor * longer_edge
+        offset = rng.uniform(-cfg.drop_offset_m, cfg.drop_offset_m, size=2)
+        drop_xy = (cx + float(offset[0]), cy + float(offset[1]))
+        top = np.array([drop_xy[0], drop_xy[1], lift])
+        _follow_line(world, gripper, start, top, cfg.lift_speed_mps)
+        world.run_for(0.3, lambda _i: gripper.move(top))  # let the swing die down before the drop
+        gripper.release()
+        world.run_for(cfg.settle_s)
+        steps.append(CrumpleStep(vid, lift, drop_xy))
+    return steps

@@ -1,0 +1,203 @@
+"""The simulated table, cloth and (optionally) Panda in one PyBullet client, with the explosion guard.
+
+PyBullet's deformable world (`RESET_USE_DEFORMABLE_WORLD`) is used: it takes the cloth's stiffness,
+damping and friction from the config (the classic soft-body world ignores them and let dropped cloth
+tunnel through the table when measured; see bench/sim_speed.py). The table is a static box whose top is
+the plane z = 0, built with maximal coordinates (cheaper cloth contacts than a multibody box).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from qdp_franka_sim.core.config import ClothParams, SimConfig
+from qdp_franka_sim.core.mesh import ClothGrid
+from qdp_franka_sim.core.panda import PandaBody
+from qdp_perception.core.camera import Camera
+from qdp_perception.core.coverage import coverage_from_vertices
+
+GRAVITY_MPS2 = 9.81
+TABLE_HALF_EXTENTS_M = (0.65, 0.65, 0.025)
+TABLE_CENTRE_XY_M = (0.5, 0.0)
+TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
+
+
+class ClothExplodedError(RuntimeError):
+    """The cloth simulation became unstable; the episode must end (the message says how)."""
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """One top-down render: (H, W, 3) uint8 RGB, (H, W) float32 depth [m], (H, W) bool cloth mask."""
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    cloth_mask: np.ndarray
+
+
+class ClothWorld:
+    """Owns a PyBullet client. `reset` builds table, cloth and arm anew: same inputs, same episode."""
+
+    def __init__(self, config: SimConfig) -> None:
+        self.config = config
+        self.client = pb.connect(pb.DIRECT)
+        self._tmp = tempfile.TemporaryDirectory(prefix="qdp_cloth_")
+        self.cloth_params: ClothParams | None = None
+        self.grid: ClothGrid | None = None
+        self.cloth_id = -1
+        self.table_id = -1
+        self.panda: PandaBody | None = None
+        self.step_count = 0
+        self._faces: np.ndarray | None = None
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Disconnect the client and delete temporary meshes."""
+        if self.client >= 0:
+            pb.disconnect(self.client)
+            self.client = -1
+        self._tmp.cleanup()
+
+    def __enter__(self) -> ClothWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def reset(self, cloth: ClothParams, vertices_m: np.ndarray | None = None) -> None:
+        """Rebuild the world with `cloth` laid flat at the workspace centre, or at `vertices_m` (V, 3)."""
+        phys = self.config.physics
+        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.client)
+        pb.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=self.client)
+        pb.setTimeStep(phys.time_step_s, physicsClientId=self.client)
+        self.step_count = 0
+        self._build_table()
+        self.panda = PandaBody(self.client) if self.config.with_arm else None
+        self.cloth_params = cloth
+        self.grid = ClothGrid(phys.grid_per_edge, cloth.width_m, cloth.length_m)
+        self._faces = self.grid.faces
+        self.cloth_id = self._load_cloth(cloth, self.grid)
+        if vertices_m is not None:
+            self.set_vertices(vertices_m)
+        # PyBullet's renderer draws a soft body from its node positions only after a step.
+        self.step(1)
+
+    def _build_table(self) -> None:
+        hx, hy, hz = TABLE_HALF_EXTENTS_M
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, hz], physicsClientId=self.client)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[hx, hy, hz], rgbaColor=TABLE_RGBA,
+                                   physicsClientId=self.client)
+        self.table_id = pb.createMultiBody(0, col, vis, [TABLE_CENTRE_XY_M[0], TABLE_CENTRE_XY_M[1], -hz],
+                                           useMaximalCoordinates=True, physicsClientId=self.client)
+        pb.changeDynamics(self.table_id, -1, lateralFriction=1.0, physicsClientId=self.client)
+
+    def _load_cloth(self, cloth: ClothParams, grid: ClothGrid) -> int:
+        phys = self.config.physics
+        obj = Path(self._tmp.name) / f"cloth_{grid.n}_{grid.width_m:.5f}_{grid.length_m:.5f}.obj"
+        if not obj.exists():
+            grid.write_obj(obj)
+        cx, cy = self.config.workspace.centre_xy_m
+        body = pb.loadSoftBody(
+            str(obj), basePosition=[cx, cy, phys.collision_margin_m], baseOrientation=[0, 0, 0, 1],
+            mass=cloth.mass_kg, useMassSpring=1, useBendingSprings=1, useNeoHookean=0,
+            springElasticStiffness=cloth.stretch_stiffness, springDampingStiffness=cloth.damping,
+            springBendingStiffness=cloth.bend_stiffness, useSelfCollision=int(phys.self_collision),
+            frictionCoeff=cloth.friction, collisionMargin=phys.collision_margin_m, useFaceContact=0,
+            physicsClientId=self.client,
+        )
+        if body < 0:
+            raise RuntimeError(f"PyBullet could not load the cloth mesh {obj}")
+        pb.changeVisualShape(body, -1, rgbaColor=list(cloth.rgba), flags=0, physicsClientId=self.client)
+        n_sim = pb.getMeshData(body, -1, flags=pb.MESH_DATA_SIMULATION_MESH, physicsClientId=self.client)[0]
+        if n_sim != grid.n * grid.n:
+            raise RuntimeError(f"PyBullet made {n_sim} cloth nodes from a {grid.n}^2 grid: vertex ids would not match")
+        return body
+
+    # --- state -----------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the last reset [s]."""
+        return self.step_count * self.config.physics.time_step_s
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(F, 3) int64 cloth triangles."""
+        if self._faces is None:
+            raise RuntimeError("no cloth loaded: call reset() first")
+        return self._faces
+
+    def vertices(self) -> np.ndarray:
+        """(V, 3) float64 cloth vertex positions [m], vertex id = row * N + col."""
+        data = pb.getMeshData(self.cloth_id, -1, flags=pb.MESH_DATA_SIMULATION_MESH, physicsClientId=self.client)
+        return np.asarray(data[1], dtype=np.float64)
+
+    def set_vertices(self, vertices_m: np.ndarray) -> None:
+        """Place the cloth's vertices at (V, 3) positions [m] (zero velocity), e.g. from a task file."""
+        v = np.asarray(vertices_m, dtype=np.float64)
+        expected = (self.config.physics.grid_per_edge**2, 3)
+        if v.shape != expected:
+            raise ValueError(f"cloth state has shape {v.shape}, expected {expected} for this grid")
+        self._check_vertices(v, "restored state")
+        pb.resetMeshData(self.cloth_id, vertices=v.tolist(), physicsClientId=self.client)
+
+    def coverage(self) -> float:
+        """Ground-truth coverage C(s)/C_max from the mesh (per-triangle raster)."""
+        assert self.cloth_params is not None
+        return coverage_from_vertices(self.vertices(), self.faces, self.cloth_params.flat_area_m2)
+
+    # --- stepping and the guard ---------------------------------------------------------------------
+    def step(self, n_steps: int = 1, before_step: Callable[[int], None] | None = None) -> None:
+        """Advance `n_steps` physics steps; `before_step(i)` runs before each (to command grippers, torques).
+
+        Raises ClothExplodedError when the cloth turns non-finite, runs away, or a step takes too long.
+        """
+        phys = self.config.physics
+        for i in range(n_steps):
+            if before_step is not None:
+                before_step(i)
+            start = time.perf_counter()
+            pb.stepSimulation(physicsClientId=self.client)
+            elapsed = time.perf_counter() - start
+            self.step_count += 1
+            if elapsed > phys.guard_max_step_s:
+                raise ClothExplodedError(
+                    f"one physics step took {elapsed:.3f} s (limit physics.guard_max_step_s = "
+                    f"{phys.guard_max_step_s} s) at t = {self.time_s:.3f} s: the cloth is unstable"
+                )
+            if self.step_count % phys.guard_every_n_steps == 0:
+                self._check_vertices(self.vertices(), f"t = {self.time_s:.3f} s")
+
+    def run_for(self, duration_s: float, before_step: Callable[[int], None] | None = None) -> None:
+        """Step for `duration_s` of simulated time."""
+        self.step(max(1, round(duration_s / self.config.physics.time_step_s)), before_step)
+
+    def _check_vertices(self, v: np.ndarray, when: str) -> None:
+        limit = self.config.physics.guard_max_abs_m
+        if not np.all(np.isfinite(v)):
+            raise ClothExplodedError(f"cloth vertices became non-finite ({when}): the cloth exploded")
+        worst = float(np.abs(v).max())
+        if worst > limit:
+            raise ClothExplodedError(
+                f"a cloth vertex reached {worst:.2f} m from the origin ({when}), beyond physics.guard_max_abs_m = "
+                f"{limit} m: the cloth exploded"
+            )
+
+    # --- rendering -------------------------------------------------------------------------------------
+    def render(self, camera: Camera) -> RenderResult:
+        """Render RGB, metric depth and the cloth mask with PyBullet's CPU renderer."""
+        k = camera.intrinsics
+        _, _, rgba, zbuf, seg = pb.getCameraImage(
+            k.width_px, k.height_px, viewMatrix=camera.view_matrix_gl(), projectionMatrix=camera.projection_matrix_gl(),
+            renderer=pb.ER_TINY_RENDERER, shadow=0, physicsClientId=self.client,
+        )
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(k.height_px, k.width_px, 4)
+        depth = camera.depth_from_buffer(np.asarray(zbuf).reshape(k.height_px, k.width_px))
+        mask = np.asarray(seg).reshape(k.height_px, k.width_px) == self.cloth_id
+        return RenderResult(rgb=np.ascontiguousarray(rgba[..., :3]), depth_m=depth, cloth_mask=mask)
