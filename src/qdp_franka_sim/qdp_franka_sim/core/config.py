@@ -64,8 +64,12 @@ class ClothRanges:
     """Spring damping [N s/m]."""
     friction: Range = (0.5, 1.0)
     """Cloth-table Coulomb friction coefficient."""
-    colour_hsv: tuple[Range, Range, Range] = ((0.0, 1.0), (0.4, 0.9), (0.5, 0.95))
-    """Hue, saturation, value ranges of the cloth colour, each in [0, 1]."""
+    colour_hue: Range = (0.0, 1.0)
+    """Hue range of the cloth colour, in [0, 1]."""
+    colour_saturation: Range = (0.4, 0.9)
+    """Saturation range of the cloth colour, in [0, 1]."""
+    colour_value: Range = (0.5, 0.95)
+    """Value (brightness) range of the cloth colour, in [0, 1]."""
 
     def __post_init__(self) -> None:
         if self.size_preset not in SIZE_PRESETS:
@@ -80,10 +84,8 @@ class ClothRanges:
         _check_range("cloth.bend_stiffness", self.bend_stiffness, 0.0, 100.0)
         _check_range("cloth.damping", self.damping, 0.0, 1.0)
         _check_range("cloth.friction", self.friction, 0.0, 2.0)
-        if len(self.colour_hsv) != 3:
-            raise ValueError(f"cloth.colour_hsv must hold 3 (low, high) ranges, got {len(self.colour_hsv)}")
-        for i, rng in enumerate(self.colour_hsv):
-            _check_range(f"cloth.colour_hsv[{i}]", rng, 0.0, 1.0)
+        for name in ("colour_hue", "colour_saturation", "colour_value"):
+            _check_range(f"cloth.{name}", getattr(self, name), 0.0, 1.0)
 
     @property
     def size_ranges_m(self) -> tuple[Range, Range]:
@@ -95,7 +97,7 @@ class ClothRanges:
     def sample(self, rng: np.random.Generator) -> ClothParams:
         """Draw one cloth."""
         width_range, length_range = self.size_ranges_m
-        hsv = [_uniform(rng, r) for r in self.colour_hsv]
+        hsv = [_uniform(rng, r) for r in (self.colour_hue, self.colour_saturation, self.colour_value)]
         return ClothParams(
             width_m=_uniform(rng, width_range),
             length_m=_uniform(rng, length_range),
@@ -191,11 +193,16 @@ class PhysicsConfig:
 
 @dataclass(frozen=True)
 class CrumpleConfig:
-    """Crumpling as cloth benchmarks do it: grasp one point, lift until the cloth hangs free, drop; repeat."""
+    """Crumpling as cloth benchmarks do it: grasp one point, lift until the cloth hangs free, lay it down; repeat.
+
+    As in the household cloth benchmark's protocol the hanging cloth is put down in a crumpled
+    configuration (lowered while moving sideways) rather than dropped from height, which in this sim
+    either piles it into a tight heap (coverage about 0.2) or lets it topple out of the robot's reach.
+    """
 
     repetitions: tuple[int, int] = (1, 2)
     """Inclusive range of grasp-lift-drop repetitions."""
-    lift_factor: float = 1.2
+    lift_factor: float = 1.5
     """Lift height as a multiple of the cloth's longer edge (the cloth must hang free) [-]."""
     lift_speed_mps: float = 0.8
     """Gripper speed while lifting [m/s]."""
@@ -203,6 +210,10 @@ class CrumpleConfig:
     """Largest horizontal offset of the drop point from the workspace centre [m]."""
     settle_s: float = 1.5
     """Time to let the cloth settle after each drop [s]."""
+    drape_m: float = 0.2
+    """Horizontal distance the gripper travels while laying the hanging cloth down [m]."""
+    release_height_m: float = 0.05
+    """Gripper height at which the cloth is let go [m]."""
 
     def __post_init__(self) -> None:
         lo, hi = self.repetitions
@@ -216,6 +227,10 @@ class CrumpleConfig:
             raise ValueError(f"crumple.drop_offset_m = {self.drop_offset_m} must be in [0, 0.3] m")
         if not (0.1 <= self.settle_s <= 10.0):
             raise ValueError(f"crumple.settle_s = {self.settle_s} must be in [0.1, 10] s")
+        if not (0.0 <= self.drape_m <= 0.5):
+            raise ValueError(f"crumple.drape_m = {self.drape_m} must be in [0, 0.5] m")
+        if not (0.0 <= self.release_height_m <= 1.5):
+            raise ValueError(f"crumple.release_height_m = {self.release_height_m} must be in [0, 1.5] m")
 
 
 @dataclass(frozen=True)

@@ -19,21 +19,6 @@ class CrumpleStep:
     drop_xy_m: tuple[float, float]
 
 
-def _follow_line(world: ClothWorld, gripper: FastGripper, start: np.ndarray, end: np.ndarray, speed_mps: float) -> None:
-    """Move the fast gripper along a straight line at constant speed (then stop at `end`)."""
-    length = float(np.linalg.norm(end - start))
-    if length < 1e-9:
-        return
-    dt = world.config.physics.time_step_s
-    n = max(1, int(np.ceil(length / speed_mps / dt)))
-    velocity = (end - start) / (n * dt)
-
-    def command(i: int) -> None:
-        gripper.move(start + (end - start) * (i + 1) / n, velocity if i + 1 < n else np.zeros(3))
-
-    world.step(n, command)
-
-
 def crumple(world: ClothWorld, gripper: FastGripper, rng: np.random.Generator) -> list[CrumpleStep]:
     """Crumple the cloth in `world` in place; return what was done (for the task file's record)."""
     cfg = world.config.crumple
@@ -49,9 +34,16 @@ def crumple(world: ClothWorld, gripper: FastGripper, rng: np.random.Generator) -
         lift = cfg.lift_factor * longer_edge
         offset = rng.uniform(-cfg.drop_offset_m, cfg.drop_offset_m, size=2)
         drop_xy = (cx + float(offset[0]), cy + float(offset[1]))
+        above = np.array([start[0], start[1], lift])
         top = np.array([drop_xy[0], drop_xy[1], lift])
-        _follow_line(world, gripper, start, top, cfg.lift_speed_mps)
-        world.run_for(0.3, lambda _i: gripper.move(top))  # let the swing die down before the drop
+        gripper.travel(above, cfg.lift_speed_mps)  # straight up until the cloth hangs free
+        gripper.travel(top, 0.5 * cfg.lift_speed_mps)
+        world.run_for(1.0, lambda _i: gripper.move(top))  # let the swing die down
+        # Lay it down while moving sideways, so it lands in folds around the drop point, then let go.
+        heading = rng.uniform(0.0, 2.0 * np.pi)
+        drape = 0.5 * cfg.drape_m * np.array([np.cos(heading), np.sin(heading), 0.0])
+        gripper.travel(top - drape, 0.5 * cfg.lift_speed_mps)
+        gripper.travel(np.array([drop_xy[0], drop_xy[1], cfg.release_height_m]) + drape, cfg.lift_speed_mps)
         gripper.release()
         world.run_for(cfg.settle_s)
         steps.append(CrumpleStep(vid, lift, drop_xy))

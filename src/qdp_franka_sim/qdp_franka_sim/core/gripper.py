@@ -97,6 +97,24 @@ class FastGripper(Gripper):
         pb.resetBasePositionAndOrientation(self.body, pos.tolist(), [0, 0, 0, 1], physicsClientId=self.world.client)
         pb.resetBaseVelocity(self.body, vel.tolist(), [0, 0, 0], physicsClientId=self.world.client)
 
+    def travel(self, end_m: np.ndarray, speed_mps: float) -> None:
+        """Move in a straight line from the current TCP position to `end_m` at constant speed, then stop."""
+        start = self._position.copy()
+        end = np.asarray(end_m, dtype=float)
+        length = float(np.linalg.norm(end - start))
+        if length < 1e-9:
+            return
+        if not speed_mps > 0:
+            raise ValueError(f"travel speed must be positive, got {speed_mps} m/s")
+        dt = self.world.config.physics.time_step_s
+        n = max(1, int(np.ceil(length / speed_mps / dt)))
+        velocity = (end - start) / (n * dt)
+
+        def command(i: int) -> None:
+            self.move(start + (end - start) * (i + 1) / n, velocity if i + 1 < n else np.zeros(3))
+
+        self.world.step(n, command)
+
     def _anchor_body_link(self) -> tuple[int, int]:
         return self.body, -1
 

@@ -1,0 +1,50 @@
+# The PyBullet simulator (qdp_franka_sim): table, cloth with domain randomisation, physics, crumpling,
+# grasp model, camera. Loaded by training/evaluation/benchmarks (qdp_franka_sim.core.load.load_sim_config)
+# and by sim_node. Units are in the names; ranges are [low, high], sampled uniformly per episode.
+sim_node:
+  ros__parameters:
+    seed: 0
+    with_arm: false            # true: the Panda under torque control holds the cloth; false: fast gripper
+    cloth:
+      size_preset: normal      # normal | large | towel | napkin | chequered_rag
+      mass_kg: [0.10, 0.30]
+      stretch_stiffness: [20.0, 40.0]   # structural/shear springs [N/m]
+      bend_stiffness: [2.0, 10.0]       # bending springs [N/m]
+      damping: [0.01, 0.05]             # spring damping [N s/m]
+      friction: [0.5, 1.0]
+      colour_hue: [0.0, 1.0]
+      colour_saturation: [0.4, 0.9]
+      colour_value: [0.5, 0.95]
+    physics:
+      grid_per_edge: 16        # cloth vertices per edge
+      time_step_s: 0.002
+      collision_margin_m: 0.004
+      self_collision: false
+      stability_limit: 1.0     # max stretch_stiffness * dt^2 / node mass
+      guard_max_abs_m: 2.0
+      guard_max_step_s: 0.25
+      guard_every_n_steps: 10
+    crumple:
+      repetitions: [1, 2]
+      lift_factor: 1.5         # lift height / longer cloth edge (the cloth must hang free)
+      lift_speed_mps: 0.8
+      drop_offset_m: 0.12
+      settle_s: 1.5
+      drape_m: 0.2             # sideways travel while laying the cloth down
+      release_height_m: 0.05
+    gripper:
+      grasp_radius_m: 0.03
+    camera:
+      width_px: 1280
+      height_px: 720
+      fx_px: 605.0
+      fy_px: 605.0
+      height_above_table_m: 1.0
+      policy_side_px: 128
+      depth_noise_std_m: 0.0
+    workspace:
+      x_min_m: 0.30
+      x_max_m: 0.72
+      y_abs_max_m: 0.35
+      z_min_m: 0.0
+      z_max_m: 0.5

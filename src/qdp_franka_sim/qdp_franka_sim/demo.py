@@ -1,0 +1,113 @@
+"""The main job until the node graph exists: one simulated unfolding episode with scripted actions.
+
+Crumple a seeded cloth, then repeat a scripted grasp-and-move with the fast gripper: take the cloth corner
+that is farthest from where it lies when the cloth is flat at the workspace centre, lift it, carry
+it there, lay it down. Prints coverage per step and saves before/after images (colour and depth, the
+Kinect-like view and the policy's 128 px view) under --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from qdp_franka_sim.core.crumple import crumple
+from qdp_franka_sim.core.gripper import FastGripper
+from qdp_franka_sim.core.load import load_sim_config
+from qdp_franka_sim.core.world import ClothWorld, RenderResult
+
+LIFT_HEIGHT_M = 0.1
+CARRY_SPEED_MPS = 0.3
+HOME_OFFSET_Z_M = 0.3
+
+
+def scripted_corner_action(world: ClothWorld) -> tuple[np.ndarray, np.ndarray]:
+    """(pick, place) [m]: the corner farthest from where it lies when the cloth is flat at the workspace centre."""
+    assert world.grid is not None
+    verts = world.vertices()
+    flat = world.grid.vertices
+    ws = world.config.workspace
+    centre = np.array(ws.centre_xy_m)
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for vid in world.grid.corner_ids:
+        pick = verts[vid].copy()
+        place = np.array([*(centre + flat[vid, :2]), 0.0])
+        place[0] = np.clip(place[0], ws.x_min_m, ws.x_max_m)
+        place[1] = np.clip(place[1], -ws.y_abs_max_m, ws.y_abs_max_m)
+        gap = float(np.linalg.norm(place[:2] - pick[:2]))
+        if ws.violation(np.array([pick[0], pick[1], 0.0])) is None and (best is None or gap > best[0]):
+            best = (gap, pick, place)
+    if best is None:  # no corner reachable: pull the highest point outward instead
+        vid = int(np.argmax(verts[:, 2]))
+        return verts[vid].copy(), np.array([*centre, 0.0])
+    return best[1], best[2]
+
+
+def pick_and_place(gripper: FastGripper, pick: np.ndarray, place: np.ndarray) -> bool:
+    """Approach, grasp, lift, carry, lower, release; returns whether the grasp held a vertex."""
+    above_pick = np.array([pick[0], pick[1], LIFT_HEIGHT_M])
+    gripper.travel(above_pick, CARRY_SPEED_MPS)
+    gripper.travel(np.array([pick[0], pick[1], max(pick[2], 0.0)]), CARRY_SPEED_MPS)
+    grasped = gripper.grasp().success
+    gripper.travel(above_pick, CARRY_SPEED_MPS)
+    gripper.travel(np.array([place[0], place[1], LIFT_HEIGHT_M]), CARRY_SPEED_MPS)
+    gripper.travel(np.array([place[0], place[1], 0.01]), CARRY_SPEED_MPS)
+    gripper.release()
+    gripper.travel(np.array([place[0], place[1], HOME_OFFSET_Z_M]), CARRY_SPEED_MPS)
+    gripper.world.run_for(0.5)
+    return grasped
+
+
+def save_views(world: ClothWorld, out: Path, tag: str) -> None:
+    """Write colour and depth PNGs of both camera views."""
+    cfg = world.config
+    for name, camera in (("kinect", cfg.camera.camera(cfg.workspace.centre_xy_m)),
+                         ("policy", cfg.camera.policy_camera(cfg.workspace.centre_xy_m))):
+        view: RenderResult = world.render(camera)
+        cv2.imwrite(str(out / f"{tag}_{name}_rgb.png"), cv2.cvtColor(view.rgb, cv2.COLOR_RGB2BGR))
+        depth = np.clip((1.1 - view.depth_m) / 0.2, 0.0, 1.0)  # 0.9-1.1 m mapped to white-black
+        cv2.imwrite(str(out / f"{tag}_{name}_depth.png"), (depth * 255).astype(np.uint8))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=int, default=4, help="scripted interactions")
+    parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
+    parser.add_argument("--config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
+    args = parser.parse_args(argv)
+    config = load_sim_config(args.config)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(args.seed)
+    start = time.perf_counter()
+    with ClothWorld(config) as world:
+        cloth = config.cloth.sample(rng)
+        world.reset(cloth)
+        print(f"[demo] cloth {cloth.width_m:.2f} x {cloth.length_m:.2f} m, {cloth.mass_kg:.2f} kg, "
+              f"stretch {cloth.stretch_stiffness:.0f} N/m, bend {cloth.bend_stiffness:.1f} N/m; crumpling...",
+              flush=True)
+        gripper = FastGripper(world, np.array([*config.workspace.centre_xy_m, HOME_OFFSET_Z_M]))
+        crumple(world, gripper, rng)
+        coverage = [world.coverage()]
+        save_views(world, args.out, "before")
+        print(f"[demo] step 0: coverage {coverage[0]:.3f}  ({time.perf_counter() - start:.1f} s)", flush=True)
+        for step in range(1, args.steps + 1):
+            pick, place = scripted_corner_action(world)
+            grasped = pick_and_place(gripper, pick, place)
+            coverage.append(world.coverage())
+            print(f"[demo] step {step}: pick ({pick[0]:.2f}, {pick[1]:.2f}) -> place ({place[0]:.2f}, {place[1]:.2f}) "
+                  f"{'grasped' if grasped else 'MISSED'}; coverage {coverage[-1]:.3f}  "
+                  f"({time.perf_counter() - start:.1f} s, sim {world.time_s:.1f} s)", flush=True)
+        save_views(world, args.out, "after")
+    print(f"[demo] coverage {coverage[0]:.3f} -> {coverage[-1]:.3f} (improvement {coverage[-1] - coverage[0]:+.3f}); "
+          f"images in {args.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
