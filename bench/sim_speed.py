@@ -54,16 +54,17 @@ def corner_lift_drag(world: ClothWorld, gripper: FastGripper, duration_s: float)
     return (time.perf_counter() - t0) / n
 
 
-def bench_deformable(grids: list[int], duration_s: float) -> list[list[str]]:
+def bench_deformable(grids: list[int], time_steps_s: list[float], duration_s: float) -> list[list[str]]:
     rows = []
     for n in grids:
-        cfg = SimConfig(physics=PhysicsConfig(grid_per_edge=n))
-        with ClothWorld(cfg) as world:
-            world.reset(CLOTH)
-            step_s = corner_lift_drag(world, FastGripper(world, np.zeros(3)), duration_s)
-        rtf = cfg.physics.time_step_s / step_s
-        rows.append(["deformable", f"{n}x{n}", f"{cfg.physics.time_step_s * 1e3:.1f}", f"{step_s * 1e3:.2f}",
-                     f"{rtf:.2f}", f"{1.0 / (step_s * round(1 / 60 / cfg.physics.time_step_s)):.0f}"])
+        for dt in time_steps_s:
+            cfg = SimConfig(physics=PhysicsConfig(grid_per_edge=n, time_step_s=dt, stability_limit=4.0))
+            stability = cfg.physics.stability_number(CLOTH.stretch_stiffness, CLOTH.mass_kg)
+            with ClothWorld(cfg) as world:
+                world.reset(CLOTH)
+                step_s = corner_lift_drag(world, FastGripper(world, np.zeros(3)), duration_s)
+            rows.append(["deformable", f"{n}x{n}", f"{dt * 1e3:.1f}", f"{stability:.2f}", f"{step_s * 1e3:.2f}",
+                         f"{dt / step_s:.2f}", f"{1.0 / (step_s * round(1 / 60 / dt)):.0f}"])
     return rows
 
 
@@ -112,7 +113,7 @@ def bench_classic(grids: list[int], duration_s: float) -> tuple[list[list[str]],
                 pb.removeBody(cloth, physicsClientId=client)
                 pb.removeBody(grip, physicsClientId=client)
             pb.disconnect(client)
-        rows.append(["classic", f"{n}x{n}", f"{dt * 1e3:.1f}", f"{step_s * 1e3:.2f}", f"{dt / step_s:.2f}",
+        rows.append(["classic", f"{n}x{n}", f"{dt * 1e3:.1f}", "n/a", f"{step_s * 1e3:.2f}", f"{dt / step_s:.2f}",
                      f"{1.0 / (step_s * 4):.0f}"])
         checks.append([f"{n}x{n}", f"{hang[5.0]:.3f}", f"{hang[300.0]:.3f}",
                        "no" if abs(hang[5.0] - hang[300.0]) < 1e-3 else "yes", f"{below:.3f}",
@@ -216,10 +217,10 @@ def main() -> None:
     duration = 0.5 if args.quick else 2.0
     print(f"sim_speed: {'quick' if args.quick else 'full'} run, one core, PyBullet {pb.getAPIVersion()}")
 
-    rows = bench_deformable(grids, duration)
+    rows = bench_deformable(grids, [0.002, 0.003, 0.004], duration)
     classic_rows, checks = bench_classic(grids, duration)
     table("Cloth physics, fast gripper lifting and dragging a corner (0.5 x 0.5 m, 0.2 kg)",
-          ["world", "grid", "dt [ms]", "ms/step", "real-time factor", "fps (1/60 s frames)"], rows + classic_rows)
+          ["world", "grid", "dt [ms]", "k dt^2/m_node", "ms/step", "real-time factor", "fps (1/60 s frames)"], rows + classic_rows)
     print(f"(anchor, not measured here: SoftGym/FleX about {SOFTGYM_FPS_RTX3080:.0f} fps on an RTX 3080)")
     table("Classic world: does it honour the inputs? (hang by a corner, then release)",
           ["grid", "hang extent k=5 [m]", "hang extent k=300 [m]", "stiffness used", "lowest z after drop [m]",
@@ -238,10 +239,11 @@ def main() -> None:
           ["crumples", "explosions", "mean coverage", "min coverage", "wall s per crumple"],
           [[str(count), str(exploded), f"{mean_cov:.3f}", f"{min_cov:.3f}", f"{per:.1f}"]])
 
-    rtf = {r[1]: float(r[4]) for r in rows}
+    default_dt = f"{SimConfig().physics.time_step_s * 1e3:.1f}"
+    rtf = {r[1]: float(r[5]) for r in rows if r[2] == default_dt}
     arm_rtf = {r[0]: float(r[3]) for r in arm_rows}
-    print(f"RESULT rtf_deformable_16={rtf['16x16']} rtf_deformable_25={rtf['25x25']} "
-          f"rtf_classic_25={float(classic_rows[-1][4])} rtf_arm_1khz_16={arm_rtf['16x16 held']} "
+    print(f"RESULT dt_ms={default_dt} rtf_deformable_16={rtf['16x16']} rtf_deformable_25={rtf['25x25']} "
+          f"rtf_classic_25={float(classic_rows[-1][5])} rtf_arm_1khz_16={arm_rtf['16x16 held']} "
           f"rtf_arm_1khz_25={arm_rtf['25x25 held']} explosions={exploded}/{count} target_fast_25_rtf=2.0 "
           f"target_arm_rtf=0.5")
 

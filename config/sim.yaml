@@ -17,7 +17,7 @@ sim_node:
       colour_value: [0.5, 0.95]
     physics:
       grid_per_edge: 16        # cloth vertices per edge
-      time_step_s: 0.002
+      time_step_s: 0.003
       collision_margin_m: 0.004
       self_collision: false
       stability_limit: 1.0     # max stretch_stiffness * dt^2 / node mass

@@ -19,6 +19,9 @@ setup(
     entry_points={
         # Executables are "<role>_node = qdp_franka_sim.ros.<role>_node:main" (house style); colcon installs
         # them into <install>/lib/qdp_franka_sim/ and scripts/setup.sh links them into .venv/bin.
-        "console_scripts": [],
+        "console_scripts": [
+            "qdp_make_tasks = qdp_franka_sim.core.tasks:main",
+            "qdp_sim_demo = qdp_franka_sim.demo:main",
+        ],
     },
 )

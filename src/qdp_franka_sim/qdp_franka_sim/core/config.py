@@ -155,8 +155,8 @@ class PhysicsConfig:
 
     grid_per_edge: int = 16
     """Cloth vertices per edge (the mesh is grid_per_edge^2 vertices)."""
-    time_step_s: float = 0.002
-    """Physics step [s]."""
+    time_step_s: float = 0.003
+    """Physics step [s] (3 ms keeps k dt^2/m_node <= 1 for the default ranges on a 16^2 grid; bench/sim_speed.py)."""
     collision_margin_m: float = 0.004
     """Soft-body collision margin [m]; also the cloth's resting height above the table."""
     self_collision: bool = False

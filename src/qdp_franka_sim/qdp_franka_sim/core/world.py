@@ -79,15 +79,16 @@ class ClothWorld:
         pb.setTimeStep(phys.time_step_s, physicsClientId=self.client)
         self.step_count = 0
         self._build_table()
-        self.panda = PandaBody(self.client) if self.config.with_arm else None
         self.cloth_params = cloth
         self.grid = ClothGrid(phys.grid_per_edge, cloth.width_m, cloth.length_m)
         self._faces = self.grid.faces
         self.cloth_id = self._load_cloth(cloth, self.grid)
         if vertices_m is not None:
             self.set_vertices(vertices_m)
-        # PyBullet's renderer draws a soft body from its node positions only after a step.
+        # PyBullet's renderer draws a soft body from its node positions only after a step. The arm comes
+        # after that step, so it starts at rest rather than with the velocity of one unpowered step.
         self.step(1)
+        self.panda = PandaBody(self.client) if self.config.with_arm else None
 
     def _build_table(self) -> None:
         hx, hy, hz = TABLE_HALF_EXTENTS_M
