@@ -27,7 +27,7 @@ from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_perception.core.camera import CameraConfig
 from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
 
-CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=5.0,
+CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=0.15,
                     damping=0.03, friction=0.8)
 SOFTGYM_FPS_RTX3080 = 55.0
 

@@ -9,7 +9,7 @@ sim_node:
       size_preset: normal      # normal | large | towel | napkin | chequered_rag
       mass_kg: [0.10, 0.30]
       stretch_stiffness: [20.0, 40.0]   # structural/shear springs [N/m]
-      bend_stiffness: [2.0, 10.0]       # bending springs [N/m]
+      bend_stiffness: [0.05, 0.3]       # bending springs [N/m]; above ~0.3 folds spring back open
       damping: [0.01, 0.05]             # spring damping [N s/m]
       friction: [0.5, 1.0]
       colour_hue: [0.0, 1.0]

@@ -58,8 +58,9 @@ class ClothRanges:
     """Total cloth mass [kg]."""
     stretch_stiffness: Range = (20.0, 40.0)
     """Structural/shear spring stiffness [N/m]."""
-    bend_stiffness: Range = (2.0, 10.0)
-    """Bending spring stiffness [N/m]."""
+    bend_stiffness: Range = (0.05, 0.3)
+    """Bending spring stiffness [N/m]. Above about 0.3 N/m a folded flap of a 16^2 cloth springs back open
+    (linear springs between second neighbours resist a fold far more than real cloth does)."""
     damping: Range = (0.01, 0.05)
     """Spring damping [N s/m]."""
     friction: Range = (0.5, 1.0)

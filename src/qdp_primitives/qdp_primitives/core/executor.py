@@ -1,0 +1,201 @@
+"""Run a planned primitive in the simulator, with the fast gripper or with the Panda under impedance control.
+
+Both modes play the same `CartesianTrajectory` at the physics rate and give the cloth the same time after
+the release, so their outcomes can be compared (bench/mode_gap.py):
+- fast mode: the kinematic gripper follows the trajectory's position and velocity exactly; the approach
+  and descent (which do not touch the cloth: the fast gripper has no collision shape) are skipped and
+  the retreat is replaced by the same time of settling;
+- arm mode: `CartesianImpedanceController` turns the trajectory into joint torques at 1 kHz; a tracking
+  error above the limit or a joint leaving its range aborts the primitive, and the arm holds still.
+A missed grasp skips the segments that would carry the cloth.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qdp_common.workspace import Workspace
+from qdp_franka_sim.core.gripper import ArmGripper, FastGripper, Gripper
+from qdp_franka_sim.core.world import ClothWorld
+from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan
+from qdp_primitives.core.trajectory import CartesianTrajectory, Event, Segment
+
+HOME_TCP_M = (0.3069, 0.0, 0.4869)
+"""TCP position of the Panda's ready posture (panda.HOME_Q) [m]; where the fast gripper waits."""
+R_TCP_DOWN = np.diag([1.0, -1.0, -1.0])
+"""TCP orientation at the ready posture: pointing down (world z = -tcp z)."""
+ARM_TIME_STEP_S = 0.001
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """What happened when a primitive ran."""
+
+    primitive: str
+    coverage_before: float
+    coverage_after: float
+    grasp_success: bool
+    grasped_vertex: int | None
+    sim_duration_s: float
+    wall_s: float
+    tracking_rms_m: float = 0.0
+    """RMS TCP position error over the whole motion (arm mode; 0 in fast mode) [m]."""
+    tracking_max_m: float = 0.0
+    failure: str | None = None
+    """None on success, else why the primitive was aborted (the arm then held still)."""
+    phase_wall_s: dict[str, float] = field(default_factory=dict)
+
+
+class PrimitiveExecutor:
+    """Common loop: play segments, fire grasp/release events, measure coverage."""
+
+    def __init__(self, world: ClothWorld, config: PrimitiveConfig, workspace: Workspace) -> None:
+        self.world = world
+        self.config = config
+        self.workspace = workspace
+        self.gripper: Gripper = self._make_gripper()
+
+    def _make_gripper(self) -> Gripper:
+        raise NotImplementedError
+
+    def tcp_position(self) -> np.ndarray:
+        """(3,) current TCP position [m]."""
+        return self.gripper.tcp_position()
+
+    def run(self, goal: PrimitiveGoal) -> ExecutionResult:
+        """Validate, plan and execute `goal`; GoalError (nothing executed) for a bad goal."""
+        trajectory = plan(goal, self.config, self.workspace, self.tcp_position(), R_TCP_DOWN)
+        start_wall, start_sim = time.perf_counter(), self.world.time_s
+        before = self.world.coverage()
+        grasp = None
+        failure = None
+        phases: dict[str, float] = {}
+        for segment in trajectory.segments:
+            if segment.holds_cloth and (grasp is None or not grasp.success):
+                continue  # a missed grasp: nothing to carry
+            t0 = time.perf_counter()
+            failure = self._play(segment, trajectory)
+            phases[segment.name] = time.perf_counter() - t0
+            if failure is not None:
+                break
+            if segment.event_at_end is Event.GRASP:
+                grasp = self.gripper.grasp()
+            elif segment.event_at_end is Event.RELEASE:
+                self.gripper.release()
+        self.gripper.release()
+        t0 = time.perf_counter()
+        self._settle(self.config.settle_s)
+        phases["settle"] = time.perf_counter() - t0
+        errors = self._tracking_errors()
+        return ExecutionResult(
+            primitive=goal.primitive, coverage_before=before, coverage_after=self.world.coverage(),
+            grasp_success=bool(grasp and grasp.success), grasped_vertex=grasp.vertex_id if grasp and grasp.success else None,
+            sim_duration_s=self.world.time_s - start_sim, wall_s=time.perf_counter() - start_wall,
+            tracking_rms_m=float(np.sqrt(np.mean(errors**2))) if errors.size else 0.0,
+            tracking_max_m=float(errors.max()) if errors.size else 0.0, failure=failure, phase_wall_s=phases,
+        )
+
+    def _play(self, segment: Segment, trajectory: CartesianTrajectory) -> str | None:
+        raise NotImplementedError
+
+    def _settle(self, duration_s: float) -> None:
+        raise NotImplementedError
+
+    def _tracking_errors(self) -> np.ndarray:
+        return np.zeros(0)
+
+
+class FastExecutor(PrimitiveExecutor):
+    """The fast gripper follows the trajectory exactly (training)."""
+
+    def __init__(self, world: ClothWorld, config: PrimitiveConfig, workspace: Workspace) -> None:
+        if world.panda is not None:
+            raise ValueError("the fast executor needs a world without the arm (SimConfig.with_arm = false)")
+        super().__init__(world, config, workspace)
+
+    def _make_gripper(self) -> Gripper:
+        return FastGripper(self.world, np.array(HOME_TCP_M))
+
+    def _play(self, segment: Segment, trajectory: CartesianTrajectory) -> str | None:
+        gripper = self.gripper
+        assert isinstance(gripper, FastGripper)
+        if segment.name in ("approach", "descend"):
+            gripper.move(segment.sample(segment.duration_s)[0])  # collision-free: nothing to simulate
+            return None
+        if segment.name == "retreat":
+            self._settle(segment.duration_s)
+            gripper.move(segment.sample(segment.duration_s)[0])
+            return None
+        dt = self.world.config.physics.time_step_s
+        steps = max(1, int(np.ceil(segment.duration_s / dt)))
+
+        def command(i: int) -> None:
+            pos, vel, _ = segment.sample(min((i + 1) * dt, segment.duration_s))
+            gripper.move(pos, vel)
+
+        self.world.step(steps, command)
+        return None
+
+    def _settle(self, duration_s: float) -> None:
+        if duration_s > 0:
+            self.world.run_for(duration_s)
+
+
+class ArmExecutor(PrimitiveExecutor):
+    """The Panda tracks the trajectory under Cartesian impedance control at 1 kHz (full system)."""
+
+    def __init__(self, world: ClothWorld, config: PrimitiveConfig, workspace: Workspace,
+                 impedance: object | None = None) -> None:
+        from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig
+
+        if world.panda is None:
+            raise ValueError("the arm executor needs a world with the arm (SimConfig.with_arm = true)")
+        if abs(world.config.physics.time_step_s - ARM_TIME_STEP_S) > 1e-12:
+            raise ValueError(f"arm mode runs the controller at 1 kHz: set physics.time_step_s = {ARM_TIME_STEP_S} "
+                             f"(got {world.config.physics.time_step_s})")
+        super().__init__(world, config, workspace)
+        self.controller = CartesianImpedanceController(impedance or ImpedanceConfig(), ARM_TIME_STEP_S)
+        self.controller.reset(world.panda.joint_state().q_rad)
+        self._errors: list[float] = []
+
+    def _make_gripper(self) -> Gripper:
+        return ArmGripper(self.world)
+
+    def _step_controller(self, target: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
+        panda = self.world.panda
+        assert panda is not None
+        js = panda.joint_state()
+        if target is None:
+            tau = self.controller.hold_torque(js.q_rad, js.dq_rad_s)
+        else:
+            tau = self.controller.compute(js.q_rad, js.dq_rad_s, target[0], target[1], target[2], R_TCP_DOWN)
+            self._errors.append(self.controller.last_position_error_m)
+        panda.apply_torques(tau)
+
+    def _play(self, segment: Segment, trajectory: CartesianTrajectory) -> str | None:
+        from qdp_primitives.core.impedance import JointLimitError, TrackingError
+
+        steps = max(1, int(np.ceil(segment.duration_s / ARM_TIME_STEP_S)))
+        try:
+            self.world.step(steps, lambda i: self._step_controller(
+                segment.sample(min((i + 1) * ARM_TIME_STEP_S, segment.duration_s))))
+        except (TrackingError, JointLimitError) as exc:
+            self.controller.start_hold()
+            self.gripper.release()
+            self._settle(1.0)
+            return f"{segment.name}: {exc}"
+        return None
+
+    def _settle(self, duration_s: float) -> None:
+        if duration_s <= 0:
+            return
+        self.controller.start_hold()
+        self.world.run_for(duration_s, lambda _i: self._step_controller(None))
+
+    def _tracking_errors(self) -> np.ndarray:
+        errors = np.array(self._errors)
+        self._errors = []
+        return errors
