@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from qdp_franka_sim.core.config import CrumpleConfig, PhysicsConfig, SimConfig
-from qdp_franka_sim.core.tasks import TaskFileError, TaskSet, generate, restore
+from qdp_franka_sim.core.tasks import TaskFileError, TaskSet, generate, out_of_reach, restore
 from qdp_franka_sim.core.world import ClothWorld
 
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=8),
@@ -101,3 +101,15 @@ def test_restoring_into_another_grid_is_rejected(small_set: TaskSet) -> None:
     with ClothWorld(other) as world:
         with pytest.raises(ValueError, match=r"shape \(64, 3\), expected \(100, 3\)"):
             restore(world, small_set.tasks[0])
+
+
+@pytest.mark.slow
+def test_generated_tasks_are_in_reach_even_for_the_largest_lightest_cloths() -> None:
+    extreme = dataclasses.replace(SimConfig().cloth, mass_kg=(0.1, 0.1), stretch_stiffness=(40.0, 40.0),
+                                  damping=(0.01, 0.01))
+    config = dataclasses.replace(SimConfig(), cloth=extreme)
+    task_set = generate(config, "extreme", "large", 3, seed=0)
+    with ClothWorld(config) as world:
+        for task in task_set.tasks:
+            restore(world, task)
+            assert out_of_reach(world) is None

@@ -19,33 +19,12 @@ import numpy as np
 from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.load import load_sim_config
+from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.world import ClothWorld, RenderResult
 
 LIFT_HEIGHT_M = 0.1
 CARRY_SPEED_MPS = 0.3
 HOME_OFFSET_Z_M = 0.3
-
-
-def scripted_corner_action(world: ClothWorld) -> tuple[np.ndarray, np.ndarray]:
-    """(pick, place) [m]: the corner farthest from where it lies when the cloth is flat at the workspace centre."""
-    assert world.grid is not None
-    verts = world.vertices()
-    flat = world.grid.vertices
-    ws = world.config.workspace
-    centre = np.array(ws.centre_xy_m)
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for vid in world.grid.corner_ids:
-        pick = verts[vid].copy()
-        place = np.array([*(centre + flat[vid, :2]), 0.0])
-        place[0] = np.clip(place[0], ws.x_min_m, ws.x_max_m)
-        place[1] = np.clip(place[1], -ws.y_abs_max_m, ws.y_abs_max_m)
-        gap = float(np.linalg.norm(place[:2] - pick[:2]))
-        if ws.violation(np.array([pick[0], pick[1], 0.0])) is None and (best is None or gap > best[0]):
-            best = (gap, pick, place)
-    if best is None:  # no corner reachable: pull the highest point outward instead
-        vid = int(np.argmax(verts[:, 2]))
-        return verts[vid].copy(), np.array([*centre, 0.0])
-    return best[1], best[2]
 
 
 def pick_and_place(gripper: FastGripper, pick: np.ndarray, place: np.ndarray) -> bool:

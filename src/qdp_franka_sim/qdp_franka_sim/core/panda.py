@@ -17,7 +17,7 @@ ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 TCP_LINK = "panda_hand_tcp"
 HOME_Q = (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398)
-"""The Franka 'ready' posture [rad] (example-robot-data's reference posture)."""
+"""The Franka 'ready' posture [rad] (example-robot-data's reference posture, to 1e-4 rad)."""
 FINGER_OPEN_M = 0.01
 """Finger joint position while simulating a pinch grasp [m]."""
 

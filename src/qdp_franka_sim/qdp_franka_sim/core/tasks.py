@@ -30,9 +30,11 @@ import numpy as np
 from qdp_franka_sim.core.config import ClothParams, ClothRanges, SimConfig
 from qdp_franka_sim.core.crumple import CrumpleStep, crumple
 from qdp_franka_sim.core.gripper import FastGripper
-from qdp_franka_sim.core.world import ClothWorld
+from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 
 FORMAT_VERSION = 1
+MAX_REDRAWS = 20
+"""A cloth that falls off the table or explodes while being crumpled is replaced by a new draw (seeded)."""
 STANDARD_SETS: dict[str, tuple[str, int, int]] = {
     # name: (size preset, number of tasks, seed)
     "train": ("normal", 200, 1000),
@@ -143,18 +145,40 @@ def generate(config: SimConfig, name: str, size_preset: str, count: int, seed: i
     rng = np.random.default_rng(seed)
     tasks = []
     start = time.perf_counter()
+    redrawn = 0
     with ClothWorld(cfg) as world:
         for i in range(count):
-            cloth = ranges.sample(rng)
-            world.reset(cloth)
-            gripper = FastGripper(world, np.array([*cfg.workspace.centre_xy_m, 0.3]))
-            steps = crumple(world, gripper, rng)
+            for _attempt in range(MAX_REDRAWS + 1):
+                cloth = ranges.sample(rng)
+                world.reset(cloth)
+                gripper = FastGripper(world, np.array([*cfg.workspace.centre_xy_m, 0.3]))
+                try:
+                    steps = crumple(world, gripper, rng)
+                    problem = out_of_reach(world)
+                except ClothExplodedError as exc:  # fell off the table, or unstable: draw another cloth
+                    problem = str(exc)
+                if problem is None:
+                    break
+                redrawn += 1
+                if progress:
+                    print(f"[tasks] {name}: redrawing cloth {i}: {problem}", flush=True)
+            else:
+                raise RuntimeError(f"{MAX_REDRAWS + 1} cloths in a row failed to crumple; check the cloth ranges")
             tasks.append(Task(cloth, world.vertices(), tuple(steps), world.coverage()))
             if progress:
                 rate = (time.perf_counter() - start) / (i + 1)
                 print(f"[tasks] {name}: {i + 1}/{count} coverage {tasks[-1].coverage:.2f} "
                       f"(ETA {rate * (count - i - 1):.0f} s)", flush=True)
     return TaskSet(name, seed, cfg.physics.grid_per_edge, tuple(tasks))
+
+
+def out_of_reach(world: ClothWorld, slack_m: float = 0.05) -> str | None:
+    """None if the cloth's centre lies within the workspace (xy, with `slack_m`), else what is wrong."""
+    centre = world.vertices()[:, :2].mean(axis=0)
+    ws = world.config.workspace
+    if ws.x_min_m - slack_m <= centre[0] <= ws.x_max_m + slack_m and abs(centre[1]) <= ws.y_abs_max_m + slack_m:
+        return None
+    return f"crumpled cloth centred at ({centre[0]:.2f}, {centre[1]:.2f}) m, out of the robot's reach"
 
 
 def restore(world: ClothWorld, task: Task) -> None:

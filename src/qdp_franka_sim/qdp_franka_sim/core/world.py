@@ -11,7 +11,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +24,8 @@ from qdp_perception.core.camera import Camera
 from qdp_perception.core.coverage import coverage_from_vertices
 
 GRAVITY_MPS2 = 9.81
-TABLE_HALF_EXTENTS_M = (0.65, 0.65, 0.025)
-TABLE_CENTRE_XY_M = (0.5, 0.0)
+TABLE_HALF_EXTENTS_M = (0.8, 0.9, 0.025)
+TABLE_CENTRE_XY_M = (0.6, 0.0)
 TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
 
 
@@ -115,7 +115,9 @@ class ClothWorld:
         )
         if body < 0:
             raise RuntimeError(f"PyBullet could not load the cloth mesh {obj}")
-        pb.changeVisualShape(body, -1, rgbaColor=list(cloth.rgba), flags=0, physicsClientId=self.client)
+        # Crumpled cloth lies partly upside down and TinyRenderer culls back faces: draw both sides.
+        pb.changeVisualShape(body, -1, rgbaColor=list(cloth.rgba), flags=pb.VISUAL_SHAPE_DOUBLE_SIDED,
+                             physicsClientId=self.client)
         n_sim = pb.getMeshData(body, -1, flags=pb.MESH_DATA_SIMULATION_MESH, physicsClientId=self.client)[0]
         if n_sim != grid.n * grid.n:
             raise RuntimeError(f"PyBullet made {n_sim} cloth nodes from a {grid.n}^2 grid: vertex ids would not match")
@@ -189,13 +191,27 @@ class ClothWorld:
                 f"a cloth vertex reached {worst:.2f} m from the origin ({when}), beyond physics.guard_max_abs_m = "
                 f"{limit} m: the cloth exploded"
             )
+        lowest = int(np.argmin(v[:, 2]))
+        x, y, z = v[lowest]
+        if z < -2 * TABLE_HALF_EXTENTS_M[2]:
+            hx, hy, _ = TABLE_HALF_EXTENTS_M
+            cx, cy = TABLE_CENTRE_XY_M
+            how = "fell through the table" if abs(x - cx) <= hx and abs(y - cy) <= hy else "fell off the table"
+            raise ClothExplodedError(
+                f"cloth vertex {lowest} is at z = {z:.3f} m, below the table ({when}): the cloth {how} at "
+                f"x = {x:.2f} m, y = {y:.2f} m (table top x {cx - hx:.2f}..{cx + hx:.2f} m, "
+                f"y {cy - hy:.2f}..{cy + hy:.2f} m)"
+            )
 
     # --- rendering -------------------------------------------------------------------------------------
     def render(self, camera: Camera) -> RenderResult:
         """Render RGB, metric depth and the cloth mask with PyBullet's CPU renderer."""
         k = camera.intrinsics
+        # TinyRenderer samples pixel (i, j) at image point (i, j + 1), not at its centre (i + 0.5, j + 0.5):
+        # shift the principal point half a pixel so the image lines up with the camera model.
+        gl = camera.with_intrinsics(replace(k, cx_px=k.cx_px - 0.5, cy_px=k.cy_px + 0.5))
         _, _, rgba, zbuf, seg = pb.getCameraImage(
-            k.width_px, k.height_px, viewMatrix=camera.view_matrix_gl(), projectionMatrix=camera.projection_matrix_gl(),
+            k.width_px, k.height_px, viewMatrix=gl.view_matrix_gl(), projectionMatrix=gl.projection_matrix_gl(),
             renderer=pb.ER_TINY_RENDERER, shadow=0, physicsClientId=self.client,
         )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(k.height_px, k.width_px, 4)

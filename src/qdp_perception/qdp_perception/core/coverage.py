@@ -40,8 +40,8 @@ def coverage_from_vertices(vertices_m: np.ndarray, faces: np.ndarray, flat_area_
     origin = xy.min(axis=0) - 2 * resolution_m
     size = np.ceil((xy.max(axis=0) - origin) / resolution_m).astype(int) + 3
     canvas = np.zeros((size[1], size[0]), dtype=np.uint8)
-    # Pixel centres sit at integer grid points: a half-pixel shift makes each pixel count when its centre
-    # lies inside a triangle (approximately, with OpenCV's inclusive edge rule), so there is no bias.
+    # A pixel counts when its centre lies inside a triangle; OpenCV's edge rule is inclusive, so the
+    # outline gains about one pixel row: +0.4 % on a 0.5 m cloth at 1 mm, +2 % on a 0.1 m square.
     scaled = np.round(((xy - origin) / resolution_m - 0.5) * (1 << _SUBPIXEL_BITS)).astype(np.int32)
     for tri in np.asarray(faces, dtype=np.int64):
         cv2.fillConvexPoly(canvas, scaled[tri], 1, lineType=cv2.LINE_8, shift=_SUBPIXEL_BITS)

@@ -1,0 +1,97 @@
+"""Does the primitive parameter change the outcome? The paper's premise, measured in this sim.
+
+On seeded crumpled cloths (the `normal` preset, default physics), one fixed pick-and-place rule (the
+scripted corner rule: take the corner farthest from where it lies on a flat cloth at the workspace centre,
+put it there) is executed with the fast gripper, sweeping each parameter over its set while the others
+stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same restored state.
+Prints the mean coverage improvement per value; last line `RESULT key=value ...`.
+
+    .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from qdp_franka_sim.core.config import SimConfig
+from qdp_franka_sim.core.scripted import scripted_corner_action
+from qdp_franka_sim.core.tasks import generate
+from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
+from qdp_primitives.core.executor import FastExecutor
+from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
+
+TARGET_PP = 10.0
+
+
+def sweeps(config: PrimitiveConfig, quick: bool) -> list[tuple[str, str, list[float]]]:
+    """(primitive, swept parameter, values); quick keeps the extremes and the middle."""
+    def pick(values: tuple[float, ...]) -> list[float]:
+        return [values[0], values[len(values) // 2], values[-1]] if quick else list(values)
+
+    return [
+        ("pick_and_place", "lift_height_m", pick(config.lift_heights_m)),
+        ("pick_and_place", "duration_s", pick(config.durations_s)),
+        ("drag", "duration_s", pick(config.durations_s)),
+        ("dynamic", "mid_speed_mps", pick(config.mid_speeds_mps)),
+    ]
+
+
+def make_goal(primitive: str, name: str, value: float, pick: np.ndarray, place: np.ndarray) -> PrimitiveGoal:
+    params = {"pick_and_place": {"lift_height_m": 0.2, "duration_s": 10.0}, "drag": {"duration_s": 10.0},
+              "dynamic": {"mid_speed_mps": 0.1}}[primitive]
+    params[name] = value
+    return PrimitiveGoal(primitive, pick, place, **params)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="3 cloths, 3 values per parameter")
+    parser.add_argument("--cloths", type=int, default=None, help="number of crumpled cloths (default 20)")
+    args = parser.parse_args()
+    count = args.cloths or (3 if args.quick else 20)
+    sim, prim = SimConfig(), PrimitiveConfig()
+    start = time.perf_counter()
+    tasks = generate(sim, "sensitivity", "normal", count, seed=4242).tasks
+    print(f"parameter_sensitivity: {count} crumpled cloths (mean coverage "
+          f"{np.mean([t.coverage for t in tasks]):.3f}) made in {time.perf_counter() - start:.0f} s; "
+          f"grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.0f} ms, fast gripper", flush=True)
+    results: dict[tuple[str, str], dict[float, list[float]]] = {}
+    failures = 0
+    with ClothWorld(sim) as world:
+        for primitive, name, values in sweeps(prim, args.quick):
+            per_value: dict[float, list[float]] = {v: [] for v in values}
+            for i, task in enumerate(tasks):
+                for value in values:
+                    world.reset(task.cloth, task.vertices_m)
+                    pick, place = scripted_corner_action(world)
+                    try:
+                        result = FastExecutor(world, prim, sim.workspace).run(make_goal(primitive, name, value, pick, place))
+                    except ClothExplodedError as exc:
+                        failures += 1
+                        print(f"  cloth {i} {primitive} {name}={value}: {exc}")
+                        continue
+                    per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
+                print(f"  {primitive} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)", flush=True)
+            results[(primitive, name)] = per_value
+
+    spreads = {}
+    for (primitive, name), per_value in results.items():
+        rows = [[f"{v:g}", f"{np.mean(d):+.1f}", f"{np.std(d):.1f}", str(len(d))] for v, d in per_value.items()]
+        means = [np.mean(d) for d in per_value.values() if d]
+        spreads[f"{primitive}.{name}"] = max(means) - min(means)
+        print(f"\n{primitive}, sweeping {name} (others at the MVP values t = 10 s, h = 0.2 m, v = 0.1 m/s)")
+        print("| value | mean improvement [pp] | std [pp] | runs |")
+        print("|-------|-----------------------|----------|------|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} |")
+        print(f"best - worst: {spreads[f'{primitive}.{name}']:.1f} pp")
+    print(f"\nwall time {time.perf_counter() - start:.0f} s; explosions {failures}")
+    print("RESULT " + " ".join(f"spread_pp_{k.replace('.', '_')}={v:.1f}" for k, v in spreads.items())
+          + f" target_pp={TARGET_PP} cloths={count}")
+
+
+if __name__ == "__main__":
+    main()
