@@ -30,6 +30,10 @@ from qdp_perception.core.coverage import coverage_from_mask, coverage_from_verti
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=0.15,
                     damping=0.03, friction=0.8)
 SOFTGYM_FPS_RTX3080 = 55.0
+HOLD_KP = np.array([100.0, 100.0, 100.0, 100.0, 30.0, 30.0, 10.0])
+"""Joint stiffness of the hold [N m/rad]; the wrist's small inertias need low gains at 1 kHz."""
+HOLD_KD = np.array([10.0, 10.0, 10.0, 10.0, 2.0, 2.0, 1.0])
+"""Joint damping of the hold [N m s/rad]."""
 
 
 def table(title: str, header: list[str], rows: list[list[str]]) -> None:
@@ -150,7 +154,7 @@ def bench_arm(grids: list[int], duration_s: float) -> list[list[str]]:
                 nonlocal ctrl_s
                 c0 = time.perf_counter()
                 js = panda.joint_state()
-                tau = gravity_torques(model, data, js.q_rad) + 400.0 * (q0 - js.q_rad) - 40.0 * js.dq_rad_s
+                tau = gravity_torques(model, data, js.q_rad) + HOLD_KP * (q0 - js.q_rad) - HOLD_KD * js.dq_rad_s
                 ctrl_s += time.perf_counter() - c0
                 panda.apply_torques(np.clip(tau, -87.0, 87.0))
 

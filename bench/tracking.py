@@ -9,10 +9,11 @@ the rest-to-rest quintic alpha(t) = pi (10 s^3 - 15 s^4 + 6 s^5), s = t / T, wit
 that the mid-point speed is v. With cloth, a 16 x 16 cloth's corner is anchored to the TCP first.
 Physics at 1 kHz; the error is PyBullet's TCP against the target at the instant the command is computed.
 
-Baselines in the same run: the same law without the bias term -Lambda dJ/dt dq (the textbook law
-J^T(K e + D e' + Lambda a_des)), and without any feed-forward (franka_ros2's example law), for tracking and
-cost; a plain joint PD + gravity compensation for cost only (it needs joint targets, i.e. inverse kinematics,
-to track).
+Baselines in the same run, each the full law less one thing (tracking and cost): without the bias term
+-Lambda dJ/dt dq (the textbook law J^T(K e + D e' + Lambda a_des)), without any feed-forward, with
+franka_ros2's unit-mass damping D = 2 sqrt(K) instead of D_i = 2 sqrt(K_i Lambda_ii), and both of the last
+two (franka_ros2's example law). A plain joint PD + gravity compensation for cost only (it needs joint
+targets, i.e. inverse kinematics, to track).
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ LIFT_M, ACROSS_M, ARC_RADIUS_M = 0.2, 0.4, 0.2
 CORNER_VERTEX = 0
 GRASP_CLEARANCE_M = 0.016
 """TCP height above the cloth corner when it is anchored [m] (keeps the fingertips off the table)."""
+SETTLE_S = 0.8
+"""Rest at START_M before the path, so that what the approach left behind (slowest without feed-forward)
+does not count as path error [s]."""
 TARGET_RMS_MM, TARGET_STEP_MS = 2.0, 0.1
 
 
@@ -153,13 +157,13 @@ def run(world: ClothWorld, cfg: ImpedanceConfig, path: str, with_cloth: bool) ->
     try:
         if with_cloth:
             corner = world.vertices()[CORNER_VERTEX] + [0.0, 0.0, GRASP_CLEARANCE_M]
-            runner.follow(line_segment("above corner", home, corner + [0.0, 0.0, 0.05], 1.5), False)
-            runner.follow(line_segment("to corner", corner + [0.0, 0.0, 0.05], corner, 0.5), False)
+            runner.follow(line_segment("above corner", home, corner + [0.0, 0.0, 0.05], 1.2), False)
+            runner.follow(line_segment("to corner", corner + [0.0, 0.0, 0.05], corner, 0.4), False)
             ArmGripper(world).attach(CORNER_VERTEX)
-            runner.follow(line_segment("to start", corner, START_M, 1.5), False)
+            runner.follow(line_segment("to start", corner, START_M, 1.0), False)
         else:
-            runner.follow(line_segment("to start", home, START_M, 1.5), False)
-        runner.follow(line_segment("settle", START_M, START_M, 0.3), False)
+            runner.follow(line_segment("to start", home, START_M, 1.2), False)
+        runner.follow(line_segment("settle", START_M, START_M, SETTLE_S), False)
         for segment in PATHS[path](START_M):
             runner.follow(segment, True)
     except (TrackingError, JointLimitError, ClothExplodedError) as exc:
@@ -167,9 +171,9 @@ def run(world: ClothWorld, cfg: ImpedanceConfig, path: str, with_cloth: bool) ->
     wall = time.perf_counter() - wall0
     err = 1e3 * np.array(runner.errors or [np.nan])
     cost = 1e3 * np.array(runner.costs or [np.nan])
-    return RunResult(float(np.sqrt(np.mean(err**2))), float(err.max()), float(np.degrees(max(runner.rot_errors or [0]))),
-                     float(cost.mean()), float(np.percentile(cost, 99)), wall, abort,
-                     np.array(runner.states) if runner.states else None)
+    max_rot_deg = float(np.degrees(max(runner.rot_errors or [0.0])))
+    return RunResult(float(np.sqrt(np.mean(err**2))), float(err.max()), max_rot_deg, float(cost.mean()),
+                     float(np.percentile(cost, 99)), wall, abort, np.array(runner.states) if runner.states else None)
 
 
 # --- step cost --------------------------------------------------------------------------------------
@@ -188,60 +192,65 @@ class JointPdGravity:
 
 
 BASELINES = {
-    "no bias term (J^T(K e + D e' + Lambda a_des))": ImpedanceConfig(bias_acceleration_compensation=False),
-    "no feed-forward (J^T(K e + D e'))": ImpedanceConfig(acceleration_feedforward=False,
-                                                         bias_acceleration_compensation=False),
+    "no bias term": ImpedanceConfig(bias_acceleration_compensation=False),
+    "no feed-forward": ImpedanceConfig(acceleration_feedforward=False, bias_acceleration_compensation=False),
+    "unit-mass damping": ImpedanceConfig(mass_scaled_damping=False),
+    "unit-mass damping, no feed-forward": ImpedanceConfig(mass_scaled_damping=False, acceleration_feedforward=False,
+                                                          bias_acceleration_compensation=False),
 }
 
 
 def step_costs(states: np.ndarray, repeats: int) -> list[list[str]]:
-    """Time each controller over recorded (q, dq) states: mean and p99 [ms] per call."""
+    """Time each controller over recorded (q, dq) states, interleaved batch by batch so that load from other
+    processes on the machine hits all alike: mean, p50, p99 and the best batch's mean [ms] per call."""
     q0 = states[0, :7]
-    rows = []
+    calls: dict[str, Callable[[int, np.ndarray], object]] = {}
+    v, a = np.array([0.1, 0.0, 0.0]), np.array([0.5, 0.0, 0.0])
     for name, cfg in (("impedance, full law (this)", ImpedanceConfig()), *BASELINES.items()):
         c = CartesianImpedanceController(cfg, DT_S)
         c.reset(q0)
         # Targets 1 mm off the TCP of each recorded state: realistic work for the law, no tracking abort.
         targets = [(pose[0] + 0.001, pose[1]) for pose in (c.tcp_pose(s[:7]) for s in states)]
-        v, a = np.array([0.1, 0.0, 0.0]), np.array([0.5, 0.0, 0.0])
-
-        def call(i: int, s: np.ndarray, c: CartesianImpedanceController = c) -> None:
-            p, R = targets[i]
-            c.compute(s[:7], s[7:], p, v, a, R)
-
-        rows.append([name, *_time_calls(states, call, repeats)])
+        calls[name] = (lambda i, s, c=c, targets=targets:
+                       c.compute(s[:7], s[7:], targets[i][0], v, a, targets[i][1]))
     pd = JointPdGravity(q0)
-    rows.append(["joint PD + gravity (baseline)", *_time_calls(states, lambda _i, s: pd.compute(s[:7], s[7:]), repeats)])
+    calls["joint PD + gravity (baseline)"] = lambda _i, s: pd.compute(s[:7], s[7:])
+    times: dict[str, list[np.ndarray]] = {name: [] for name in calls}
+    for _ in range(repeats + 1):  # the first round warms caches and is dropped
+        for name, call in calls.items():
+            batch = np.empty(len(states))
+            for i, s in enumerate(states):
+                t0 = time.perf_counter()
+                call(i, s)
+                batch[i] = time.perf_counter() - t0
+            times[name].append(1e3 * batch)
+    rows = []
+    for name, batches in times.items():
+        ms = np.concatenate(batches[1:])
+        best = min(float(b.mean()) for b in batches[1:])
+        rows.append([name, f"{ms.mean():.4f}", f"{np.percentile(ms, 50):.4f}", f"{np.percentile(ms, 99):.4f}",
+                     f"{best:.4f}", str(len(ms))])
     return rows
-
-
-def _time_calls(states: np.ndarray, call: Callable[[int, np.ndarray], None], repeats: int) -> list[str]:
-    times = []
-    for _ in range(repeats):
-        for i, s in enumerate(states):
-            t0 = time.perf_counter()
-            call(i, s)
-            times.append(time.perf_counter() - t0)
-    ms = 1e3 * np.array(times[len(states) // 10:])  # the first calls warm caches
-    return [f"{ms.mean():.4f}", f"{np.percentile(ms, 50):.4f}", f"{np.percentile(ms, 99):.4f}", str(len(ms))]
 
 
 # --- main -------------------------------------------------------------------------------------------
 def fmt(r: RunResult) -> list[str]:
     if r.abort and not np.isfinite(r.rms_mm):
         return ["-", "-", "-", "-", "-", f"{r.wall_s:.1f}", r.abort]
-    return [f"{r.rms_mm:.2f}", f"{r.max_mm:.2f}", f"{r.max_rot_deg:.3f}", f"{r.step_ms_mean:.4f}",
+    return [f"{r.rms_mm:.3f}", f"{r.max_mm:.3f}", f"{r.max_rot_deg:.3f}", f"{r.step_ms_mean:.4f}",
             f"{r.step_ms_p99:.4f}", f"{r.wall_s:.1f}", r.abort or "ok"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="K = 1500 N/m, transfer and the fast arc only (< 1 min)")
+    parser.add_argument("--quick", action="store_true",
+                        help="K = 1500 N/m; transfer and fast arc, with cloth the transfer only (< 1 min)")
     args = parser.parse_args()
     stiffnesses = [1500.0] if args.quick else [500.0, 1500.0, 3000.0]
     paths = ["transfer", "arc v=0.5"] if args.quick else list(PATHS)
     print(f"tracking: {'quick' if args.quick else 'full'} run, physics dt {DT_S * 1e3:.0f} ms, "
-          f"rotational stiffness {ImpedanceConfig().rotational_stiffness_nm_per_rad} N m/rad, damping ratio 1")
+          f"rotational stiffness {ImpedanceConfig().rotational_stiffness_nm_per_rad} N m/rad, damping ratio 1 "
+          "(mass-scaled), feed-forward Lambda (a_des - dJ/dt dq)")
     free_world = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=4, time_step_s=DT_S)))
     cloth_world = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=16, time_step_s=DT_S)))
     header = ["path", "K [N/m]", "RMS [mm]", "max [mm]", "max rot [deg]", "step mean [ms]", "step p99 [ms]",
@@ -250,7 +259,7 @@ def main() -> None:
     for load, world in (("free", free_world), ("cloth", cloth_world)):
         rows = []
         for k in stiffnesses:
-            for path in paths:
+            for path in (paths[:1] if args.quick and load == "cloth" else paths):
                 r = run(world, ImpedanceConfig(translational_stiffness_n_per_m=k), path, load == "cloth")
                 results[(load, k, path)] = r
                 rows.append([path, f"{k:.0f}", *fmt(r)])
@@ -263,7 +272,7 @@ def main() -> None:
             r = run(free_world, cfg, path, False)
             results[(name, 1500.0, path)] = r
             rows.append([name, path, "1500", *fmt(r)])
-    table("Baselines in free space: the same law without its feed-forward terms", ["law", *header], rows)
+    table("Baselines in free space, K = 1500 N/m: the full law less one part", ["law", *header], rows)
     free_world.close()
     cloth_world.close()
 
@@ -271,17 +280,18 @@ def main() -> None:
     assert states is not None
     cost_rows = step_costs(states, 2 if args.quick else 5)
     table("Controller step cost over the recorded free-space transfer states (one call, Python)",
-          ["controller", "mean [ms]", "p50 [ms]", "p99 [ms]", "calls"], cost_rows)
+          ["controller", "mean [ms]", "p50 [ms]", "p99 [ms]", "best batch mean [ms]", "calls"], cost_rows)
 
     ref = results[("free", 1500.0, "transfer")]
     arc = results[("free", 1500.0, "arc v=0.5")]
     cloth = results[("cloth", 1500.0, "transfer")]
-    no_bias, no_ff = (results[(name, 1500.0, "transfer")] for name in BASELINES)
+    no_bias, no_ff, unit_mass, franka = (results[(name, 1500.0, "transfer")] for name in BASELINES)
     print(f"\nRESULT rms_transfer_free_mm={ref.rms_mm:.3f} max_transfer_free_mm={ref.max_mm:.3f} "
           f"rms_arc05_free_mm={arc.rms_mm:.3f} rms_transfer_cloth_mm={cloth.rms_mm:.3f} "
           f"rms_transfer_free_nobias_mm={no_bias.rms_mm:.3f} rms_transfer_free_noff_mm={no_ff.rms_mm:.3f} "
+          f"rms_transfer_free_unitmass_mm={unit_mass.rms_mm:.3f} rms_transfer_free_franka_mm={franka.rms_mm:.3f} "
           f"step_ms_mean={float(cost_rows[0][1]):.4f} step_ms_p99={float(cost_rows[0][3]):.4f} "
-          f"step_ms_mean_nobias={float(cost_rows[1][1]):.4f} step_ms_mean_joint_pd={float(cost_rows[3][1]):.4f} "
+          f"step_ms_mean_nobias={float(cost_rows[1][1]):.4f} step_ms_mean_joint_pd={float(cost_rows[-1][1]):.4f} "
           f"target_rms_mm={TARGET_RMS_MM} target_step_ms={TARGET_STEP_MS} "
           f"rms_ok={int(ref.rms_mm <= TARGET_RMS_MM)} step_ok={int(float(cost_rows[0][1]) <= TARGET_STEP_MS)}")
 

@@ -7,8 +7,8 @@ sim_node:
     with_arm: false            # true: the Panda under torque control holds the cloth; false: fast gripper
     cloth:
       size_preset: normal      # normal | large | towel | napkin | chequered_rag
-      mass_kg: [0.10, 0.30]
-      stretch_stiffness: [20.0, 40.0]   # structural/shear springs [N/m]
+      mass_kg: [0.15, 0.30]
+      stretch_stiffness: [60.0, 140.0]  # structural/shear springs [N/m]; softer cloth soaks up the dynamics
       bend_stiffness: [0.05, 0.3]       # bending springs [N/m]; above ~0.3 folds spring back open
       damping: [0.01, 0.05]             # spring damping [N s/m]
       friction: [0.5, 1.0]
@@ -17,7 +17,7 @@ sim_node:
       colour_value: [0.5, 0.95]
     physics:
       grid_per_edge: 16        # cloth vertices per edge
-      time_step_s: 0.003
+      time_step_s: 0.002
       collision_margin_m: 0.004
       self_collision: false
       stability_limit: 1.0     # max stretch_stiffness * dt^2 / node mass

@@ -147,11 +147,11 @@ def test_unstable_combination_says_it_would_explode(cloth: ClothRanges, physics:
 
 
 def test_stability_limit_can_be_relaxed_explicitly() -> None:
-    physics = PhysicsConfig(grid_per_edge=32, time_step_s=0.002, stability_limit=2.0)  # 1.64 <= 2.0
+    physics = PhysicsConfig(grid_per_edge=20, time_step_s=0.002, stability_limit=2.0)  # 1.49 <= 2.0
     with pytest.raises(ValueError, match="explode"):
-        SimConfig(physics=PhysicsConfig(grid_per_edge=32, time_step_s=0.002))
+        SimConfig(physics=PhysicsConfig(grid_per_edge=20, time_step_s=0.002))
     cfg = SimConfig(physics=physics)
-    assert cfg.physics.grid_per_edge == 32
+    assert cfg.physics.grid_per_edge == 20
 
 
 # --- sampling --------------------------------------------------------------------------------------------

@@ -54,10 +54,11 @@ class ClothRanges:
     """Override of the preset's width range (along world x) [m]."""
     length_m: Range | None = None
     """Override of the preset's length range (along world y) [m]."""
-    mass_kg: Range = (0.10, 0.30)
+    mass_kg: Range = (0.15, 0.30)
     """Total cloth mass [kg]."""
-    stretch_stiffness: Range = (20.0, 40.0)
-    """Structural/shear spring stiffness [N/m]."""
+    stretch_stiffness: Range = (60.0, 140.0)
+    """Structural/shear spring stiffness [N/m]. Below about 40 N/m the cloth is so stretchy that it soaks up the
+    dynamics: the dynamic primitive's speed then hardly changes the outcome (bench/parameter_sensitivity.py)."""
     bend_stiffness: Range = (0.05, 0.3)
     """Bending spring stiffness [N/m]. Above about 0.3 N/m a folded flap of a 16^2 cloth springs back open
     (linear springs between second neighbours resist a fold far more than real cloth does)."""
@@ -156,8 +157,8 @@ class PhysicsConfig:
 
     grid_per_edge: int = 16
     """Cloth vertices per edge (the mesh is grid_per_edge^2 vertices)."""
-    time_step_s: float = 0.003
-    """Physics step [s] (3 ms keeps k dt^2/m_node <= 1 for the default ranges on a 16^2 grid; bench/sim_speed.py)."""
+    time_step_s: float = 0.002
+    """Physics step [s] (2 ms keeps k dt^2/m_node <= 1 for the default ranges on a 16^2 grid; bench/sim_speed.py)."""
     collision_margin_m: float = 0.004
     """Soft-body collision margin [m]; also the cloth's resting height above the table."""
     self_collision: bool = False
