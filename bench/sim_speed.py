@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
-from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
+from qdp_franka_sim.core.config import ClothParams, ClothRanges, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import ArmGripper, FastGripper
 from qdp_franka_sim.core.mesh import ClothGrid
@@ -27,8 +27,11 @@ from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_perception.core.camera import CameraConfig
 from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
 
-CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=0.15,
+CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=100.0, bend_stiffness=0.15,
                     damping=0.03, friction=0.8)
+CLOTH_RANGES = ClothRanges(mass_kg=(CLOTH.mass_kg, CLOTH.mass_kg),
+                           stretch_stiffness=(CLOTH.stretch_stiffness, CLOTH.stretch_stiffness))
+"""The bench cloth (mid-range stiffness and mass of the defaults) as the config's ranges."""
 SOFTGYM_FPS_RTX3080 = 55.0
 HOLD_KP = np.array([100.0, 100.0, 100.0, 100.0, 30.0, 30.0, 10.0])
 """Joint stiffness of the hold [N m/rad]; the wrist's small inertias need low gains at 1 kHz."""
@@ -62,8 +65,12 @@ def bench_deformable(grids: list[int], time_steps_s: list[float], duration_s: fl
     rows = []
     for n in grids:
         for dt in time_steps_s:
-            cfg = SimConfig(physics=PhysicsConfig(grid_per_edge=n, time_step_s=dt, stability_limit=4.0))
-            stability = cfg.physics.stability_number(CLOTH.stretch_stiffness, CLOTH.mass_kg)
+            physics = PhysicsConfig(grid_per_edge=n, time_step_s=dt, stability_limit=4.0)
+            stability = physics.stability_number(CLOTH.stretch_stiffness, CLOTH.mass_kg)
+            if stability > 1.0:
+                rows.append(["deformable", f"{n}x{n}", f"{dt * 1e3:.1f}", f"{stability:.2f}", "unstable", "-", "-"])
+                continue
+            cfg = SimConfig(cloth=CLOTH_RANGES, physics=physics)
             with ClothWorld(cfg) as world:
                 world.reset(CLOTH)
                 step_s = corner_lift_drag(world, FastGripper(world, np.zeros(3)), duration_s)
@@ -139,7 +146,7 @@ def bench_arm(grids: list[int], duration_s: float) -> list[list[str]]:
     model, data = robot.model, robot.data
     rows = []
     for n in [4, *grids]:  # 4x4: a token cloth lying untouched, i.e. the arm alone
-        cfg = SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=n, time_step_s=0.001))
+        cfg = SimConfig(with_arm=True, cloth=CLOTH_RANGES, physics=PhysicsConfig(grid_per_edge=n, time_step_s=0.001))
         with ClothWorld(cfg) as world:
             world.reset(CLOTH)
             panda = world.panda
@@ -221,7 +228,7 @@ def main() -> None:
     duration = 0.5 if args.quick else 2.0
     print(f"sim_speed: {'quick' if args.quick else 'full'} run, one core, PyBullet {pb.getAPIVersion()}")
 
-    rows = bench_deformable(grids, [0.002, 0.003, 0.004], duration)
+    rows = bench_deformable(grids, [0.001, 0.0015, 0.002, 0.003], duration)
     classic_rows, checks = bench_classic(grids, duration)
     table("Cloth physics, fast gripper lifting and dragging a corner (0.5 x 0.5 m, 0.2 kg)",
           ["world", "grid", "dt [ms]", "k dt^2/m_node", "ms/step", "real-time factor", "fps (1/60 s frames)"], rows + classic_rows)
@@ -244,9 +251,13 @@ def main() -> None:
           [[str(count), str(exploded), f"{mean_cov:.3f}", f"{min_cov:.3f}", f"{per:.1f}"]])
 
     default_dt = f"{SimConfig().physics.time_step_s * 1e3:.1f}"
-    rtf = {r[1]: float(r[5]) for r in rows if r[2] == default_dt}
+    rtf = {r[1]: float(r[5]) for r in rows if r[2] == default_dt and r[5] != "-"}
+    best = {}
+    for r in rows:
+        if r[0] == "deformable" and r[5] != "-":
+            best[r[1]] = max(best.get(r[1], 0.0), float(r[5]))
     arm_rtf = {r[0]: float(r[3]) for r in arm_rows}
-    print(f"RESULT dt_ms={default_dt} rtf_deformable_16={rtf['16x16']} rtf_deformable_25={rtf['25x25']} "
+    print(f"RESULT dt_ms={default_dt} rtf_deformable_16={rtf['16x16']} rtf_deformable_25_best_stable={best['25x25']} "
           f"rtf_classic_25={float(classic_rows[-1][5])} rtf_arm_1khz_16={arm_rtf['16x16 held']} "
           f"rtf_arm_1khz_25={arm_rtf['25x25 held']} explosions={exploded}/{count} target_fast_25_rtf=2.0 "
           f"target_arm_rtf=0.5")
