@@ -169,3 +169,17 @@ def test_executed_primitive_moves_the_cloth_where_asked() -> None:
         # a corner folded onto the centre covers an eighth of the cloth twice: coverage about 0.875
         assert result.coverage_before == pytest.approx(1.0, abs=0.01)
         assert result.coverage_after == pytest.approx(0.875, abs=0.04)
+
+
+def test_primitives_yaml_loads_and_rejects_unknown_keys(tmp_path) -> None:  # noqa: ANN001
+    from qdp_common.config import ConfigError
+    from qdp_primitives.core.load import PrimitivesNodeConfig, load_primitives_config
+
+    assert load_primitives_config() == PrimitivesNodeConfig()
+    bad = tmp_path / "p.yaml"
+    bad.write_text("primitives_node:\n  ros__parameters:\n    primitives:\n      lift_height_m: [0.1]\n")
+    with pytest.raises(ConfigError, match="unknown key.*lift_height_m"):
+        load_primitives_config(bad)
+    bad.write_text("primitives_node:\n  ros__parameters:\n    primitives:\n      lift_heights_m: [0.1, -0.2]\n")
+    with pytest.raises(ConfigError, match="lift_heights_m"):
+        load_primitives_config(bad)

@@ -1,0 +1,26 @@
+# The primitives (qdp_primitives): the discrete parameter sets the policy chooses from, the fixed motions
+# around each primitive, and the Pinocchio Cartesian impedance controller. Loaded by the executor, the
+# benchmarks and primitives_node (qdp_primitives.core.load.load_primitives_config).
+primitives_node:
+  ros__parameters:
+    primitives:
+      lift_heights_m: [0.1, 0.2, 0.3, 0.4, 0.5]          # pick-and-place h
+      durations_s: [10.0, 11.0, 12.0, 13.0, 14.0, 15.0]  # pick-and-place and drag t, pick to place
+      mid_speeds_mps: [0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]  # dynamic semicircle speed at its mid-point
+      grasp_height_m: 0.005
+      approach_height_m: 0.10
+      approach_speed_mps: 0.25
+      min_dynamic_distance_m: 0.04
+      settle_s: 1.0
+    impedance:
+      translational_stiffness_n_per_m: 1500.0
+      rotational_stiffness_nm_per_rad: 100.0
+      damping_ratio: 1.0
+      mass_scaled_damping: true        # D = 2 zeta sqrt(K Lambda_ii); false: franka_ros2's D = 2 sqrt(K)
+      nullspace_stiffness: 10.0
+      acceleration_feedforward: true
+      bias_acceleration_compensation: true
+      torque_limits_nm: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
+      torque_rate_limit_nm_per_s: 1000.0
+      max_tracking_error_m: 0.05
+      joint_limit_margin_rad: 0.05
