@@ -8,7 +8,7 @@ sim_node:
     cloth:
       size_preset: normal      # normal | large | towel | napkin | chequered_rag
       mass_kg: [0.15, 0.30]
-      stretch_stiffness: [60.0, 140.0]  # structural/shear springs [N/m]; softer cloth soaks up the dynamics
+      stretch_stiffness: [60.0, 100.0]  # structural/shear springs [N/m]; softer cloth soaks up the dynamics
       bend_stiffness: [0.05, 0.3]       # bending springs [N/m]; above ~0.3 folds spring back open
       damping: [0.01, 0.05]             # spring damping [N s/m]
       friction: [0.5, 1.0]
@@ -20,7 +20,7 @@ sim_node:
       time_step_s: 0.002
       collision_margin_m: 0.004
       self_collision: false
-      stability_limit: 1.0     # max stretch_stiffness * dt^2 / node mass
+      stability_limit: 0.7     # max stretch_stiffness * dt^2 / node mass (1.0 is the linear bound)
       guard_max_abs_m: 2.0
       guard_max_step_s: 0.25
       guard_every_n_steps: 10

@@ -56,7 +56,7 @@ class ClothRanges:
     """Override of the preset's length range (along world y) [m]."""
     mass_kg: Range = (0.15, 0.30)
     """Total cloth mass [kg]."""
-    stretch_stiffness: Range = (60.0, 140.0)
+    stretch_stiffness: Range = (60.0, 100.0)
     """Structural/shear spring stiffness [N/m]. Below about 40 N/m the cloth is so stretchy that it soaks up the
     dynamics: the dynamic primitive's speed then hardly changes the outcome (bench/parameter_sensitivity.py)."""
     bend_stiffness: Range = (0.05, 0.3)
@@ -163,8 +163,9 @@ class PhysicsConfig:
     """Soft-body collision margin [m]; also the cloth's resting height above the table."""
     self_collision: bool = False
     """Cloth self-collision (several times slower; folded layers need margin about 0.002 m)."""
-    stability_limit: float = 1.0
-    """Upper bound of stretch_stiffness * dt^2 / node_mass (explicit mass-spring stability)."""
+    stability_limit: float = 0.7
+    """Upper bound of stretch_stiffness * dt^2 / node_mass (explicit mass-spring stability). The linear bound is
+    about 1; with table contacts and fast grasps, cloths near 1 sometimes blew through the table (measured)."""
     guard_max_abs_m: float = 2.0
     """A cloth vertex farther than this from the world origin on any axis is an explosion [m]."""
     guard_max_step_s: float = 0.25

@@ -16,6 +16,8 @@ import pybullet as pb
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 TCP_LINK = "panda_hand_tcp"
+HAND_LINKS = ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
+"""Links that do not collide with the cloth: the grasp itself is modelled by an anchor at the TCP."""
 HOME_Q = (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398)
 """The Franka 'ready' posture [rad] (example-robot-data's reference posture, to 1e-4 rad)."""
 FINGER_OPEN_M = 0.01
@@ -53,6 +55,7 @@ class PandaBody:
         self.arm_joints = [names[n] for n in ARM_JOINTS]
         self.finger_joints = [names[n] for n in FINGER_JOINTS]
         self.tcp_link = names[TCP_LINK]
+        self.hand_links = [names[n] for n in HAND_LINKS]
         self.movable_joints = self.arm_joints + self.finger_joints
         for link in range(-1, pb.getNumJoints(self.body, physicsClientId=client)):
             pb.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,

@@ -89,6 +89,11 @@ class ClothWorld:
         # after that step, so it starts at rest rather than with the velocity of one unpowered step.
         self.step(1)
         self.panda = PandaBody(self.client) if self.config.with_arm else None
+        if self.panda is not None:
+            # The grasp is an anchor at the TCP, between the fingertips: the hand's collision shapes would
+            # enclose the held cloth and, on release, kick it (measured: a folded corner flipped open again).
+            for link in self.panda.hand_links:
+                pb.setCollisionFilterPair(self.panda.body, self.cloth_id, link, -1, 0, physicsClientId=self.client)
 
     def _build_table(self) -> None:
         hx, hy, hz = TABLE_HALF_EXTENTS_M

@@ -46,6 +46,8 @@ class ExecutionResult:
     tracking_max_m: float = 0.0
     failure: str | None = None
     """None on success, else why the primitive was aborted (the arm then held still)."""
+    released_at_m: tuple[float, float, float] | None = None
+    """Where the held vertex was when it was let go [m] (None if nothing was held)."""
     phase_wall_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -72,6 +74,7 @@ class PrimitiveExecutor:
         before = self.world.coverage()
         grasp = None
         failure = None
+        released_at = None
         phases: dict[str, float] = {}
         for segment in trajectory.segments:
             if segment.holds_cloth and (grasp is None or not grasp.success):
@@ -84,6 +87,7 @@ class PrimitiveExecutor:
             if segment.event_at_end is Event.GRASP:
                 grasp = self.gripper.grasp()
             elif segment.event_at_end is Event.RELEASE:
+                released_at = self._held_vertex_position()
                 self.gripper.release()
         self.gripper.release()
         t0 = time.perf_counter()
@@ -96,7 +100,12 @@ class PrimitiveExecutor:
             sim_duration_s=self.world.time_s - start_sim, wall_s=time.perf_counter() - start_wall,
             tracking_rms_m=float(np.sqrt(np.mean(errors**2))) if errors.size else 0.0,
             tracking_max_m=float(errors.max()) if errors.size else 0.0, failure=failure, phase_wall_s=phases,
+            released_at_m=released_at,
         )
+
+    def _held_vertex_position(self) -> tuple[float, float, float] | None:
+        vid = self.gripper.held_vertex
+        return None if vid is None else tuple(float(c) for c in self.world.vertices()[vid])
 
     def _play(self, segment: Segment, trajectory: CartesianTrajectory) -> str | None:
         raise NotImplementedError
