@@ -50,6 +50,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="3 cloths, 3 values per parameter")
     parser.add_argument("--cloths", type=int, default=None, help="number of crumpled cloths (default 20)")
+    parser.add_argument("--sweeps", nargs="+", default=None, metavar="PRIMITIVE.PARAMETER",
+                        help="only these sweeps, e.g. pick_and_place.lift_height_m dynamic.mid_speed_mps")
     args = parser.parse_args()
     count = args.cloths or (3 if args.quick else 20)
     sim, prim = SimConfig(), PrimitiveConfig()
@@ -61,7 +63,8 @@ def main() -> None:
     results: dict[tuple[str, str], dict[float, list[float]]] = {}
     failures = 0
     with ClothWorld(sim) as world:
-        for primitive, name, values in sweeps(prim, args.quick):
+        chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]
+        for primitive, name, values in chosen:
             per_value: dict[float, list[float]] = {v: [] for v in values}
             for i, task in enumerate(tasks):
                 for value in values:

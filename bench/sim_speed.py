@@ -67,7 +67,7 @@ def bench_deformable(grids: list[int], time_steps_s: list[float], duration_s: fl
         for dt in time_steps_s:
             physics = PhysicsConfig(grid_per_edge=n, time_step_s=dt, stability_limit=4.0)
             stability = physics.stability_number(CLOTH.stretch_stiffness, CLOTH.mass_kg)
-            if stability > 1.0:
+            if stability > PhysicsConfig().stability_limit:
                 rows.append(["deformable", f"{n}x{n}", f"{dt * 1e3:.1f}", f"{stability:.2f}", "unstable", "-", "-"])
                 continue
             cfg = SimConfig(cloth=CLOTH_RANGES, physics=physics)
