@@ -26,6 +26,7 @@ from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_perception.core.camera import CameraConfig
 from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
+from report import table  # bench/report.py (the script directory is on sys.path)
 
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=100.0, bend_stiffness=0.15,
                     damping=0.03, friction=0.8)
@@ -38,14 +39,6 @@ HOLD_KP = np.array([100.0, 100.0, 100.0, 100.0, 30.0, 30.0, 10.0])
 HOLD_KD = np.array([10.0, 10.0, 10.0, 10.0, 2.0, 2.0, 1.0])
 """Joint damping of the hold [N m s/rad]."""
 
-
-def table(title: str, header: list[str], rows: list[list[str]]) -> None:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    print(f"\n{title}")
-    print("| " + " | ".join(h.ljust(w) for h, w in zip(header, widths)) + " |")
-    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
-    for r in rows:
-        print("| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |")
 
 
 def corner_lift_drag(world: ClothWorld, gripper: FastGripper, duration_s: float) -> float:

@@ -38,6 +38,7 @@ from qdp_primitives.core.impedance import (
     panda_arm_model,
 )
 from qdp_primitives.core.trajectory import Segment, line_segment
+from report import table  # bench/report.py (the script directory is on sys.path)
 
 DT_S = 0.001
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=5.0,
@@ -52,14 +53,6 @@ SETTLE_S = 0.8
 does not count as path error [s]."""
 TARGET_RMS_MM, TARGET_STEP_MS = 2.0, 0.1
 
-
-def table(title: str, header: list[str], rows: list[list[str]]) -> None:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    print(f"\n{title}")
-    print("| " + " | ".join(h.ljust(w) for h, w in zip(header, widths)) + " |")
-    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
-    for r in rows:
-        print("| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |")
 
 
 # --- paths ------------------------------------------------------------------------------------------
