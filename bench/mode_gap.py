@@ -20,9 +20,9 @@ import numpy as np
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import generate
-from qdp_franka_sim.core.world import ClothWorld
+from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor, FastExecutor
-from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
+from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
 
 TARGET_PP = 5.0
 ACTIONS = {
@@ -54,13 +54,17 @@ def main() -> None:
         for i, task in enumerate(tasks):
             for primitive in primitives:
                 outcome = {}
-                for mode, world in (("fast", fast_world), ("arm", arm_world)):
-                    world.reset(task.cloth, task.vertices_m)
-                    pick, place = scripted_corner_action(world)
-                    executor = (FastExecutor if mode == "fast" else ArmExecutor)(world, prim, fast_cfg.workspace)
-                    result = executor.run(PrimitiveGoal(primitive, pick, place, **ACTIONS[primitive]))
-                    outcome[mode] = result
-                    walls[mode] += result.wall_s
+                try:
+                    for mode, world in (("fast", fast_world), ("arm", arm_world)):
+                        world.reset(task.cloth, task.vertices_m)
+                        pick, place = scripted_corner_action(world)
+                        executor = (FastExecutor if mode == "fast" else ArmExecutor)(world, prim, fast_cfg.workspace)
+                        result = executor.run(PrimitiveGoal(primitive, pick, place, **ACTIONS[primitive]))
+                        outcome[mode] = result
+                        walls[mode] += result.wall_s
+                except (ClothExplodedError, GoalError) as exc:
+                    print(f"  cloth {i} {primitive}: skipped: {exc}")
+                    continue
                 fast, arm = outcome["fast"], outcome["arm"]
                 gap = 100.0 * (arm.coverage_after - fast.coverage_after)
                 gaps[primitive].append(gap)

@@ -21,7 +21,7 @@ from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import generate
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import FastExecutor
-from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
+from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
 
 TARGET_PP = 10.0
 
@@ -46,6 +46,19 @@ def make_goal(primitive: str, name: str, value: float, pick: np.ndarray, place: 
     return PrimitiveGoal(primitive, pick, place, **params)
 
 
+def print_sweep(primitive: str, name: str, per_value: dict[float, list[float]]) -> float:
+    """Print one sweep's table; return best minus worst mean improvement [pp]."""
+    means = [np.mean(d) for d in per_value.values() if d]
+    spread = float(max(means) - min(means)) if means else float("nan")
+    print(f"\n{primitive}, sweeping {name} (others at the MVP values t = 10 s, h = 0.2 m, v = 0.1 m/s)")
+    print("| value | mean improvement [pp] | std [pp] | runs |")
+    print("|-------|-----------------------|----------|------|")
+    for v, d in per_value.items():
+        print(f"| {v:g} | {np.mean(d):+.1f} | {np.std(d):.1f} | {len(d)} |" if d else f"| {v:g} | - | - | 0 |")
+    print(f"best - worst: {spread:.1f} pp", flush=True)
+    return spread
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="3 cloths, 3 values per parameter")
@@ -60,7 +73,7 @@ def main() -> None:
     print(f"parameter_sensitivity: {count} crumpled cloths (mean coverage "
           f"{np.mean([t.coverage for t in tasks]):.3f}) made in {time.perf_counter() - start:.0f} s; "
           f"grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.0f} ms, fast gripper", flush=True)
-    results: dict[tuple[str, str], dict[float, list[float]]] = {}
+    spreads: dict[str, float] = {}
     failures = 0
     with ClothWorld(sim) as world:
         chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]
@@ -72,26 +85,15 @@ def main() -> None:
                     pick, place = scripted_corner_action(world)
                     try:
                         result = FastExecutor(world, prim, sim.workspace).run(make_goal(primitive, name, value, pick, place))
-                    except ClothExplodedError as exc:
+                    except (ClothExplodedError, GoalError) as exc:
                         failures += 1
-                        print(f"  cloth {i} {primitive} {name}={value}: {exc}")
+                        print(f"  cloth {i} {primitive} {name}={value}: skipped: {exc}")
                         continue
                     per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
                 print(f"  {primitive} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)", flush=True)
-            results[(primitive, name)] = per_value
+            spreads[f"{primitive}.{name}"] = print_sweep(primitive, name, per_value)  # as soon as it is done
 
-    spreads = {}
-    for (primitive, name), per_value in results.items():
-        rows = [[f"{v:g}", f"{np.mean(d):+.1f}", f"{np.std(d):.1f}", str(len(d))] for v, d in per_value.items()]
-        means = [np.mean(d) for d in per_value.values() if d]
-        spreads[f"{primitive}.{name}"] = max(means) - min(means)
-        print(f"\n{primitive}, sweeping {name} (others at the MVP values t = 10 s, h = 0.2 m, v = 0.1 m/s)")
-        print("| value | mean improvement [pp] | std [pp] | runs |")
-        print("|-------|-----------------------|----------|------|")
-        for r in rows:
-            print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} |")
-        print(f"best - worst: {spreads[f'{primitive}.{name}']:.1f} pp")
-    print(f"\nwall time {time.perf_counter() - start:.0f} s; explosions {failures}")
+    print(f"\nwall time {time.perf_counter() - start:.0f} s; runs skipped (explosion or rejected goal) {failures}")
     print("RESULT " + " ".join(f"spread_pp_{k.replace('.', '_')}={v:.1f}" for k, v in spreads.items())
           + f" target_pp={TARGET_PP} cloths={count}")
 

@@ -64,17 +64,18 @@ class Workspace:
             and self.z_min_m - tol_m <= p[2] <= self.z_max_m + tol_m
         )
 
-    def violation(self, point_m: np.ndarray) -> str | None:
-        """None if the point is allowed, else a sentence saying which bound it breaks and what is allowed."""
+    def violation(self, point_m: np.ndarray, tol_m: float = 1e-6) -> str | None:
+        """None if the point is allowed (with `tol_m` slack for rounding), else which bound it breaks."""
         p = np.asarray(point_m, dtype=float)
         if p.shape != (3,):
             return f"expected a 3-vector [m], got shape {p.shape}"
         if not np.all(np.isfinite(p)):
             return f"point {p.tolist()} is not finite"
+        t = tol_m
         checks = (
-            (self.x_min_m <= p[0] <= self.x_max_m, f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
-            (abs(p[1]) <= self.y_abs_max_m, f"|y| = {abs(p[1]):.3f} m above {self.y_abs_max_m}"),
-            (self.z_min_m <= p[2] <= self.z_max_m, f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
+            (self.x_min_m - t <= p[0] <= self.x_max_m + t, f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
+            (abs(p[1]) <= self.y_abs_max_m + t, f"|y| = {abs(p[1]):.3f} m above {self.y_abs_max_m}"),
+            (self.z_min_m - t <= p[2] <= self.z_max_m + t, f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
         )
         broken = [msg for ok, msg in checks if not ok]
         return "; ".join(broken) + " (workspace)" if broken else None
