@@ -24,7 +24,6 @@ from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import ArmGripper, FastGripper
 from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
-from qdp_perception.core.camera import CameraConfig
 from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
 from report import table  # bench/report.py (the script directory is on sys.path)
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qdp_franka_sim.core.config import ClothParams, ClothRanges, SimConfig
+from qdp_franka_sim.core.config import ClothParams, SimConfig
 from qdp_franka_sim.core.crumple import CrumpleStep, crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
