@@ -5,13 +5,7 @@
 # `bash scripts/test.sh tests/test_infra_dds.py` (a path argument replaces the default `tests`).
 set -euo pipefail
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-cd "$ROOT"
-
-bash scripts/setup.sh
-
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$ROOT/config/fastdds_localhost.xml}"
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 
 select_args=()
 if [[ "${CI:-}" != "true" && "${QDP_TEST_ALL:-}" != "1" ]]; then

@@ -55,14 +55,7 @@ class Workspace:
 
     def contains(self, point_m: np.ndarray, tol_m: float = 1e-9) -> bool:
         """True if the (3,) point [m] is finite and inside the box (inclusive, with `tol_m` slack)."""
-        p = np.asarray(point_m, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            return False
-        return bool(
-            self.x_min_m - tol_m <= p[0] <= self.x_max_m + tol_m
-            and abs(p[1]) <= self.y_abs_max_m + tol_m
-            and self.z_min_m - tol_m <= p[2] <= self.z_max_m + tol_m
-        )
+        return self.violation(point_m, tol_m) is None
 
     def violation(self, point_m: np.ndarray, tol_m: float = 1e-6) -> str | None:
         """None if the point is allowed (with `tol_m` slack for rounding), else which bound it breaks."""

@@ -27,8 +27,9 @@ def crumple(world: ClothWorld, gripper: FastGripper, rng: np.random.Generator) -
     cx, cy = world.config.workspace.centre_xy_m
     steps: list[CrumpleStep] = []
     for _ in range(int(rng.integers(cfg.repetitions[0], cfg.repetitions[1] + 1))):
-        vid = int(rng.integers(0, world.vertices().shape[0]))
-        start = world.vertices()[vid]
+        vertices = world.vertices()
+        vid = int(rng.integers(0, vertices.shape[0]))
+        start = vertices[vid]
         gripper.move(start)
         gripper.attach(vid)
         lift = cfg.lift_factor * longer_edge

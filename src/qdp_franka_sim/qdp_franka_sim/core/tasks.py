@@ -145,7 +145,6 @@ def generate(config: SimConfig, name: str, size_preset: str, count: int, seed: i
     rng = np.random.default_rng(seed)
     tasks = []
     start = time.perf_counter()
-    redrawn = 0
     with ClothWorld(cfg) as world:
         for i in range(count):
             for _attempt in range(MAX_REDRAWS + 1):
@@ -159,7 +158,6 @@ def generate(config: SimConfig, name: str, size_preset: str, count: int, seed: i
                     problem = str(exc)
                 if problem is None:
                     break
-                redrawn += 1
                 if progress:
                     print(f"[tasks] {name}: redrawing cloth {i}: {problem}", flush=True)
             else:
