@@ -1,26 +1,34 @@
 """Does the primitive parameter change the outcome? The paper's premise, measured in this sim.
 
-On seeded crumpled cloths (the `normal` preset, default physics), one fixed pick-and-place rule (the
+On seeded crumpled cloths (the `normal` preset), one fixed pick-and-place rule (the
 scripted corner rule: take the corner farthest from where it lies on a flat cloth at the workspace centre,
 put it there) is executed with the fast gripper, sweeping each parameter over its set while the others
 stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same restored state.
 Prints the mean coverage improvement per value; last line `RESULT key=value ...`.
 
-    .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N]
+`--air both` runs every sweep twice on the same start states, in PyBullet's vacuum (the baseline) and with
+the air drag of qdp_franka_sim.core.aero, so the two compare in one run. `--physics training` uses the
+training physics of config/train.yaml (12 x 12 cloth, dt 2.5 ms, grasp radius 4.5 cm) instead of sim.yaml's.
+
+    .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N] [--air off|on|both]
+        [--physics default|training] [--sweeps dynamic.mid_speed_mps ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
-from qdp_franka_sim.core.config import SimConfig
+from qdp_franka_sim.core.config import AeroConfig, SimConfig
+from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import generate
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import FastExecutor
+from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
 
 TARGET_PP = 10.0
@@ -59,39 +67,75 @@ def print_sweep(primitive: str, name: str, per_value: dict[float, list[float]]) 
     return spread
 
 
+def physics_config(which: str, mass_scale: float = 1.0, dt_s: float | None = None) -> SimConfig:
+    """sim.yaml's config (the fast gripper) or the training physics of config/train.yaml, the cloth's mass and
+    spring constants scaled by `mass_scale` (gravity scales with the mass, so the motion in vacuum is the same)."""
+    sim = dataclasses.replace(load_sim_config(), with_arm=False)
+    if which == "training":
+        from qdp_policy.core.train_config import load_train_config  # the training physics is qdp_policy's config
+
+        sim = dataclasses.replace(load_train_config().sim_config(), aero=sim.aero)
+    c = sim.cloth
+    def scaled(r: tuple[float, float]) -> tuple[float, float]:
+        return (r[0] * mass_scale, r[1] * mass_scale)
+
+    cloth = dataclasses.replace(c, mass_kg=scaled(c.mass_kg), stretch_stiffness=scaled(c.stretch_stiffness),
+                                bend_stiffness=scaled(c.bend_stiffness), damping=scaled(c.damping))
+    physics = sim.physics if dt_s is None else dataclasses.replace(sim.physics, time_step_s=dt_s)
+    return dataclasses.replace(sim, cloth=cloth, physics=physics)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="3 cloths, 3 values per parameter")
     parser.add_argument("--cloths", type=int, default=None, help="number of crumpled cloths (default 20)")
     parser.add_argument("--sweeps", nargs="+", default=None, metavar="PRIMITIVE.PARAMETER",
                         help="only these sweeps, e.g. pick_and_place.lift_height_m dynamic.mid_speed_mps")
+    parser.add_argument("--air", choices=("off", "on", "both"), default="off",
+                        help="air drag on the cloth during the primitive (both: vacuum baseline and air, same starts)")
+    parser.add_argument("--physics", choices=("default", "training"), default="default",
+                        help="sim.yaml's physics, or the training physics of config/train.yaml")
+    parser.add_argument("--mass-scale", type=float, default=1.0,
+                        help="scale the cloth's mass and every spring constant by this (the same motion in vacuum, "
+                             "only the air sees the lighter cloth)")
+    parser.add_argument("--dt", type=float, default=None, help="physics time step [s] (default: the physics')")
+    parser.add_argument("--speeds", type=float, nargs="+", default=None, metavar="MPS",
+                        help="dynamic mid-point speeds to sweep instead of primitives.yaml's (up to 2 m/s)")
     args = parser.parse_args()
     count = args.cloths or (3 if args.quick else 20)
-    sim, prim = SimConfig(), PrimitiveConfig()
+    sim, prim = physics_config(args.physics, args.mass_scale, args.dt), load_primitives_config().primitives
+    if args.speeds:
+        prim = dataclasses.replace(prim, mid_speeds_mps=tuple(args.speeds))
     start = time.perf_counter()
     tasks = generate(sim, "sensitivity", "normal", count, seed=4242).tasks
     print(f"parameter_sensitivity: {count} crumpled cloths (mean coverage "
           f"{np.mean([t.coverage for t in tasks]):.3f}) made in {time.perf_counter() - start:.0f} s; "
-          f"grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.0f} ms, fast gripper", flush=True)
+          f"mass {sim.cloth.mass_kg[0]:.3g}-{sim.cloth.mass_kg[1]:.3g} kg, grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.2g} ms, fast gripper", flush=True)
     spreads: dict[str, float] = {}
     failures = 0
-    with ClothWorld(sim) as world:
-        chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]
-        for primitive, name, values in chosen:
+    airs = {"off": [False], "on": [True], "both": [False, True]}[args.air]
+    chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]
+    for primitive, name, values in chosen:
+        for air in airs:
+            label = f"{primitive} [{'air' if air else 'vacuum'}]" if args.air == "both" else primitive
             per_value: dict[float, list[float]] = {v: [] for v in values}
-            for i, task in enumerate(tasks):
-                for value in values:
-                    world.reset(task.cloth, task.vertices_m)
-                    pick, place = scripted_corner_action(world)
-                    try:
-                        result = FastExecutor(world, prim, sim.workspace).run(make_goal(primitive, name, value, pick, place))
-                    except (ClothExplodedError, GoalError) as exc:
-                        failures += 1
-                        print(f"  cloth {i} {primitive} {name}={value}: skipped: {exc}")
-                        continue
-                    per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
-                print(f"  {primitive} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)", flush=True)
-            spreads[f"{primitive}.{name}"] = print_sweep(primitive, name, per_value)  # as soon as it is done
+            with ClothWorld(dataclasses.replace(sim, aero=AeroConfig(enabled=air))) as world:
+                for i, task in enumerate(tasks):
+                    for value in values:
+                        world.reset(task.cloth, task.vertices_m)
+                        pick, place = scripted_corner_action(world)
+                        goal = make_goal(primitive, name, value, pick, place)
+                        try:
+                            result = FastExecutor(world, prim, sim.workspace).run(goal)
+                        except (ClothExplodedError, GoalError) as exc:
+                            failures += 1
+                            print(f"  cloth {i} {label} {name}={value}: skipped: {exc}")
+                            continue
+                        per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
+                    print(f"  {label} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)",
+                          flush=True)
+            key = f"{primitive}.{name}" + (("_air" if air else "_vacuum") if args.air == "both" else "")
+            spreads[key] = print_sweep(label, name, per_value)  # as soon as it is done
 
     print(f"\nwall time {time.perf_counter() - start:.0f} s; runs skipped (explosion or rejected goal) {failures}")
     print("RESULT " + " ".join(f"spread_pp_{k.replace('.', '_')}={v:.1f}" for k, v in spreads.items())

@@ -48,3 +48,10 @@ sim_node:
       y_abs_max_m: 0.35
       z_min_m: 0.0
       z_max_m: 0.5
+    aero:                      # air drag on the cloth's faces (PyBullet's deformable world has none; core/aero.py)
+      enabled: false           # about 2x the cost of a physics step; needs >= 7e-4 kg per cloth node
+      air_density_kg_m3: 1.2
+      normal_drag_coefficient: 1.2      # flat plate broadside to the flow
+      tangential_drag_coefficient: 0.02 # skin friction
+      carrier_mass_fraction: 0.1        # node mass share on the anchored carrier bodies the drag acts on
+      guard_max_speed_mps: 20.0         # a faster node is an explosion

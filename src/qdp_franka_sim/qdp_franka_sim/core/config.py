@@ -248,6 +248,41 @@ class GripperConfig:
             raise ValueError(f"gripper.grasp_radius_m = {self.grasp_radius_m} must be in [0.001, 0.2] m")
 
 
+MIN_NODE_MASS_KG = 7e-4
+"""Least cloth mass per node (after the carriers' share) with which the drag's anchors stayed stable (measured)."""
+
+
+@dataclass(frozen=True)
+class AeroConfig:
+    """Air drag on the cloth's faces (qdp_franka_sim.core.aero): PyBullet's deformable world has none."""
+
+    enabled: bool = False
+    """Apply the drag; False is PyBullet's cloth in vacuum (cheaper; what every figure before the drag used)."""
+    air_density_kg_m3: float = 1.2
+    """Air at 20 C, sea level."""
+    normal_drag_coefficient: float = 1.2
+    """C_n of a face moving along its normal (a flat plate broadside to the flow: about 1.2)."""
+    tangential_drag_coefficient: float = 0.02
+    """C_t of a face moving in its own plane (skin friction of a rough plate: about 0.01-0.05)."""
+    carrier_mass_fraction: float = 0.1
+    """Share of each node's mass held by its collision-free carrier body, to which the drag is applied."""
+    guard_max_speed_mps: float = 20.0
+    """A cloth node faster than this is an explosion (the anchors can fling a too-light cloth) [m/s]."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.air_density_kg_m3 <= 10.0):
+            raise ValueError(f"aero.air_density_kg_m3 = {self.air_density_kg_m3} must be in [0, 10] kg/m^3")
+        if not (0.0 <= self.normal_drag_coefficient <= 5.0):
+            raise ValueError(f"aero.normal_drag_coefficient = {self.normal_drag_coefficient} must be in [0, 5]")
+        if not (0.0 <= self.tangential_drag_coefficient <= 1.0):
+            raise ValueError(f"aero.tangential_drag_coefficient = {self.tangential_drag_coefficient} must be "
+                             "in [0, 1]")
+        if not (0.02 <= self.carrier_mass_fraction <= 0.5):
+            raise ValueError(f"aero.carrier_mass_fraction = {self.carrier_mass_fraction} must be in [0.02, 0.5]")
+        if not (1.0 <= self.guard_max_speed_mps <= 1000.0):
+            raise ValueError(f"aero.guard_max_speed_mps = {self.guard_max_speed_mps} must be in [1, 1000] m/s")
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything the simulator core needs; loaded from config/sim.yaml (`sim_node: ros__parameters:`)."""
@@ -262,6 +297,7 @@ class SimConfig:
     gripper: GripperConfig = field(default_factory=GripperConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     workspace: Workspace = field(default_factory=Workspace)
+    aero: AeroConfig = field(default_factory=AeroConfig)
 
     def __post_init__(self) -> None:
         if not (0 <= self.seed < 2**32):
@@ -275,3 +311,13 @@ class SimConfig:
                 f"{self.physics.stability_limit}: the cloth would explode. Lower the stiffness or the time step, "
                 "raise the mass, or use a coarser grid"
             )
+        if self.aero.enabled:
+            node_kg = (1.0 - self.aero.carrier_mass_fraction) * self.cloth.mass_kg[0] / self.physics.grid_per_edge**2
+            if node_kg < MIN_NODE_MASS_KG:
+                raise ValueError(
+                    f"aero.enabled with cloth.mass_kg down to {self.cloth.mass_kg[0]} kg on a "
+                    f"{self.physics.grid_per_edge}^2 grid leaves {node_kg:.2e} kg per node after the carriers' "
+                    f"share (aero.carrier_mass_fraction {self.aero.carrier_mass_fraction}); the drag's anchors "
+                    f"need at least {MIN_NODE_MASS_KG:.0e} kg per node (measured, see qdp_franka_sim.core.aero). "
+                    "Use a coarser grid, a heavier cloth or a smaller carrier_mass_fraction"
+                )

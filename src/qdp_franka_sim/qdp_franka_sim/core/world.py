@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from qdp_franka_sim.core.aero import AeroDrag
 from qdp_franka_sim.core.config import ClothParams, SimConfig
 from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.panda import PandaBody
@@ -56,6 +57,7 @@ class ClothWorld:
         self.panda: PandaBody | None = None
         self.step_count = 0
         self._faces: np.ndarray | None = None
+        self.aero: AeroDrag | None = None
 
     # --- lifecycle -------------------------------------------------------------------------------
     def close(self) -> None:
@@ -83,6 +85,10 @@ class ClothWorld:
         self.grid = ClothGrid(phys.grid_per_edge, cloth.width_m, cloth.length_m)
         self._faces = self.grid.faces
         self.cloth_id = self._load_cloth(cloth, self.grid)
+        self.aero = None
+        if self.config.aero.enabled:
+            self.aero = AeroDrag(self.client, self.cloth_id, self._faces, self.vertices(), cloth.mass_kg,
+                                 self.config.aero)
         if vertices_m is not None:
             self.set_vertices(vertices_m)
         # PyBullet's renderer draws a soft body from its node positions only after a step. The arm comes
@@ -110,9 +116,12 @@ class ClothWorld:
         if not obj.exists():
             grid.write_obj(obj)
         cx, cy = self.config.workspace.centre_xy_m
+        aero = self.config.aero
+        # With air drag, the carrier bodies anchored to the nodes hold part of the mass (see core.aero).
+        mass_kg = cloth.mass_kg * (1.0 - aero.carrier_mass_fraction) if aero.enabled else cloth.mass_kg
         body = pb.loadSoftBody(
             str(obj), basePosition=[cx, cy, phys.collision_margin_m], baseOrientation=[0, 0, 0, 1],
-            mass=cloth.mass_kg, useMassSpring=1, useBendingSprings=1, useNeoHookean=0,
+            mass=mass_kg, useMassSpring=1, useBendingSprings=1, useNeoHookean=0,
             springElasticStiffness=cloth.stretch_stiffness, springDampingStiffness=cloth.damping,
             springBendingStiffness=cloth.bend_stiffness, useSelfCollision=int(phys.self_collision),
             frictionCoeff=cloth.friction, collisionMargin=phys.collision_margin_m, useFaceContact=0,
@@ -154,6 +163,8 @@ class ClothWorld:
             raise ValueError(f"cloth state has shape {v.shape}, expected {expected} for this grid")
         self._check_vertices(v, "restored state")
         pb.resetMeshData(self.cloth_id, vertices=v.tolist(), physicsClientId=self.client)
+        if self.aero is not None:
+            self.aero.teleport(v)
 
     def coverage(self) -> float:
         """Ground-truth coverage C(s)/C_max from the mesh (per-triangle raster)."""
@@ -170,6 +181,13 @@ class ClothWorld:
         for i in range(n_steps):
             if before_step is not None:
                 before_step(i)
+            if self.aero is not None:
+                speed = self.aero.apply(self.vertices(), phys.time_step_s)
+                if speed > self.config.aero.guard_max_speed_mps:
+                    raise ClothExplodedError(
+                        f"a cloth node moved at {speed:.1f} m/s at t = {self.time_s:.3f} s, faster than "
+                        f"aero.guard_max_speed_mps = {self.config.aero.guard_max_speed_mps} m/s: the cloth exploded"
+                    )
             # CPU time of this thread, not wall time: on a loaded machine a healthy step can wait far longer
             # than the limit for a core (measured: 0.75 s wall under load 5 on 2 cores), an unstable one cannot
             # hide its cost.

@@ -1,0 +1,55 @@
+# Training the MVP baseline (FlingBot's spatial value maps, qdp_policy.core.mvp) with the same loop, budget,
+# epsilon schedule and training physics as config/train.yaml, so the two compare at equal experience.
+# Only `method: mvp` and the `mvp:` block differ; `net:` is unused by MVP. Loaded strictly.
+qdp_train:
+  ros__parameters:
+    method: mvp
+    seed: 0
+    total_env_steps: 3000
+    episode_steps: 10            # the paper: 10 interactions per episode
+    workers: 2                   # environment processes (one per core)
+    warmup_env_steps: 64
+    updates_per_env_step: 4.0    # batch-32 updates per collected step
+    replay_capacity: 50000       # ~36 KB per transition at 128 px
+    epsilon_start: 1.0           # the paper: 1.0 -> 0.01
+    epsilon_end: 0.01
+    epsilon_decay_env_steps: 1000
+    checkpoint_every_env_steps: 100
+    weight_sync_every_updates: 20
+    device: ""                   # "" = CUDA when available, else CPU
+    torch_threads: 1
+    action:
+      primitive: pick_and_place  # pick_and_place | drag | dynamic
+      parameter: lift_height_m   # lift_height_m | duration_s (P-n-P), duration_s (drag), mid_speed_mps (dynamic)
+      fixed_duration_s: 10.0
+      fixed_lift_height_m: 0.2
+    net:
+      architecture: unet         # unet (QDP) | f2f | mvp
+      image_side_px: 128
+      channels: [16, 32, 64]
+      stem_stride: 4
+      crop_px: 32
+      crop_channels: [8, 16, 32]
+      theta_hidden: 128
+      num_theta: 5
+    sdqn:
+      gamma: 0.5
+      learning_rate: 0.0001
+      batch_size: 32
+      target_update_every: 100
+      reward_scale: 10.0
+      huber_delta: 1.0
+      grad_clip_norm: 10.0
+    sim:
+      grid_per_edge: 12
+      time_step_s: 0.0025
+      grasp_radius_m: 0.045
+    mvp:
+      image_side_px: 64            # FlingBot's input size
+      rotations: 12                # 12 rotations x 5 scales, as FlingBot
+      scales: [0.75, 1.0, 1.5, 2.0, 3.0]
+      place_offset_px: 16          # pick-to-place distance in the warped image (0.30 m at scale 1)
+      channels: [16, 32, 64]
+      max_candidates: 500          # candidates tried in falling value until one is a valid pick
+      target_transforms: 8         # random copies of the 60 used for max V'(s')
+      theta_value: 0.2             # the paper's MVP: h = 0.2 m (the median QDP proposes)
