@@ -215,4 +215,4 @@ class MvpLearner:
         self.updates += 1
         if self.updates % self.target_update_every == 0:
             self.target.load_state_dict(self.net.state_dict())
-        return float(loss)
+        return loss.item()
