@@ -140,16 +140,17 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
 
 def run_episode(env, act, rng_seed: int, interactions: int) -> tuple[list[float], list[float], int]:
     from qdp_policy.core.env import EpisodeFailed
+    from qdp_policy.core.mvp import NoValidAction
 
     rng = np.random.default_rng(rng_seed)
     obs = env.reset(rng)
     coverages, thetas, grasps = [env.start_coverage], [], 0
     act_rng = np.random.default_rng(rng_seed + 1)
     for _ in range(interactions):
-        goal, theta = act(obs, env, act_rng)
         try:
+            goal, theta = act(obs, env, act_rng)
             obs, reward, info = env.step(goal)
-        except EpisodeFailed as exc:
+        except (EpisodeFailed, NoValidAction) as exc:
             print(f"[eval] episode failed ({exc}); counting the coverage so far", flush=True)
             break
         coverages.append(reward)

@@ -75,6 +75,7 @@ def _worker(worker_id: int, cfg_dict: dict, config_path: str | None, seed_seq: l
 
         from qdp_common.config import dataclass_from_dict
         from qdp_policy.core.env import ClothEnv, EpisodeFailed
+        from qdp_policy.core.mvp import NoValidAction
         from qdp_policy.core.nets import QdpNet
         from qdp_policy.core.policy import QdpPolicy
         from qdp_policy.core.train_config import TrainConfig
@@ -107,10 +108,10 @@ def _worker(worker_id: int, cfg_dict: dict, config_path: str | None, seed_seq: l
                 if obs is None or env.done:
                     obs = env.reset(rng)
                     spool.put("msg", ("episode_start", worker_id, {"coverage": env.start_coverage}))
-                action = policy.act(obs, rng, epsilon=epsilon)
                 try:
+                    action = policy.act(obs, rng, epsilon=epsilon)
                     next_obs, reward, info = env.step(action.goal)
-                except EpisodeFailed as exc:
+                except (EpisodeFailed, NoValidAction) as exc:
                     spool.put("msg", ("episode_failed", worker_id, {"error": str(exc)}))
                     obs = None
                     continue

@@ -37,7 +37,8 @@ class MvpConfig:
     place_offset_px: int = 16
     """Pick-to-place distance in the warped 64 px image (16 px = 0.30 m at scale 1 in the default view)."""
     channels: tuple[int, ...] = (16, 32, 64)
-    max_candidates: int = 500
+    max_candidates: int = 20_000
+    """On-cloth candidates tried at most (in falling value) before giving up on the state."""
     target_transforms: int = 8
     theta_value: float = 0.2
     """The fixed value of the action's parameter (the paper's MVP: h = 0.2 m, t = 10 s, v = 0.1 m/s)."""
@@ -94,6 +95,10 @@ def unwarp_pixel(uv: tuple[float, float], side_px: int, angle_deg: float, scale:
     return float(u), float(v)
 
 
+class NoValidAction(ValueError):
+    """No candidate is a valid pick-and-place: the episode cannot go on from this state."""
+
+
 @dataclass(frozen=True)
 class MvpAction:
     transform: int
@@ -132,7 +137,7 @@ class MvpPolicy:
         return self.net(stack).cpu().numpy()
 
     def _candidate(self, obs: Observation, k: int, uv_w: tuple[int, int], pick_mask: np.ndarray,
-                   ws_mask: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]] | None:
+                   full_pick_mask: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]] | None:
         d, side = self.cfg.image_side_px, obs.side_px
         angle, scale = self.cfg.transforms[k]
         pu, pv = unwarp_pixel(uv_w, d, angle, scale)
@@ -144,32 +149,39 @@ class MvpPolicy:
         place = (int(np.floor((qu + 0.5) * f)), int(np.floor((qv + 0.5) * f)))
         if not (0 <= place[0] < side and 0 <= place[1] < side and obs.workspace_mask[place[1], place[0]]):
             return None
-        if not obs.workspace_mask[pick[1], pick[0]]:
+        if not full_pick_mask[pick[1], pick[0]]:  # at the cloth's edge a 64 px cloth pixel is partly table
             return None
         return pick, place
 
     def act(self, obs: Observation, rng: np.random.Generator, epsilon: float = 0.0) -> MvpAction:
-        gray, pm, ws = downsample(obs, self.cfg.image_side_px)
-        n_t = len(self.cfg.transforms)
-        if rng.random() < epsilon:
-            order = [(int(rng.integers(n_t)), int(rng.integers(self.cfg.image_side_px)),
-                      int(rng.integers(self.cfg.image_side_px))) for _ in range(self.cfg.max_candidates)]
-            random = True
+        """The best valid candidate (or, with probability `epsilon`, a random valid one).
+
+        As FlingBot masks its value maps with the cloth mask, only pixels on the cloth in their warped copy are
+        candidates; they are tried in falling value (or random order) until the place also lies in the workspace.
+        NoValidAction if none of them does (no cloth visible in reach).
+        """
+        gray, pm, _ = downsample(obs, self.cfg.image_side_px)
+        full_pm = obs.pick_mask()
+        d = self.cfg.image_side_px
+        on_cloth = np.stack([warp(pm, a, s, nearest=True) for a, s in self.cfg.transforms])
+        flat = np.flatnonzero(on_cloth)
+        random = bool(rng.random() < epsilon)
+        if random:
+            flat = rng.permutation(flat)
         else:
-            values = self.values(gray)
-            flat = np.argsort(values.ravel())[::-1][: self.cfg.max_candidates]
-            d = self.cfg.image_side_px
-            order = [(int(i // (d * d)), int(i % d), int((i // d) % d)) for i in flat]
-            random = False
-        for k, u, v in order:
-            found = self._candidate(obs, k, (u, v), pm, ws)
+            flat = flat[np.argsort(self.values(gray).ravel()[flat], kind="stable")[::-1]]
+        for i in flat[: self.cfg.max_candidates].tolist():
+            k, v, u = i // (d * d), (i // d) % d, i % d
+            found = self._candidate(obs, k, (u, v), pm, full_pm)
             if found is not None:
                 pick, place = found
                 angle, scale = self.cfg.transforms[k]
                 warped = warp(gray, angle, scale, border=background_gray(gray))
                 goal = self.spec.goal(pick_point_m(obs, pick), place_point_m(obs, place), self.theta_index)
                 return MvpAction(k, (u, v), pick, place, goal, random, warped)
-        raise ValueError(f"MVP found no valid pick among {len(order)} candidates (is the cloth in the workspace?)")
+        raise NoValidAction(f"MVP found no valid pick among {min(len(flat), self.cfg.max_candidates)} on-cloth "
+                            f"candidates of {len(self.cfg.transforms)} warped copies (no cloth in reach, or every "
+                            "place would leave the workspace)")
 
 
 class MvpLearner:
