@@ -24,3 +24,6 @@ primitives_node:
       torque_rate_limit_nm_per_s: 1000.0
       max_tracking_error_m: 0.05
       joint_limit_margin_rad: 0.05
+      joint_limit_zone_rad: 0.15       # a spring-damper pushes a joint back this close to its limit
+      joint_limit_stiffness_nm_per_rad: 300.0
+      joint_tracking_bandwidth_rad_s: 10.0  # joint-space moves (home after each goal, recovery)

@@ -263,18 +263,20 @@ def test_tracking_error_says_how_far_and_what_to_do() -> None:
     assert c.last_position_error_m == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize(("joint", "value"), [(4, -0.05), (4, -0.09), (1, 2.9), (6, -0.03)])
+@pytest.mark.parametrize(("joint", "value"), [(4, -0.05), (4, -0.065), (1, 2.9), (6, -0.03)])
 def test_joint_limit_error_names_the_joint_and_its_limits(joint: int, value: float) -> None:
+    # Beyond the limit itself every step is refused (inside the margin only motion towards it: see
+    # test_primitives_joint_limits.py).
     c = controller()
     p, R = c.tcp_pose(Q_HOME)
     q = Q_HOME.copy()
     q[joint - 1] = value
     with pytest.raises(JointLimitError, match=rf"joint {joint} is at {value:.4f} rad.*limits \[") as info:
         c.compute(q, np.zeros(7), p, None, None, R)
-    assert "joint_limit_margin_rad" in str(info.value)
+    assert "joint_limit_margin_rad" in str(info.value) and "beyond the limit itself" in str(info.value)
 
 
-def test_a_posture_just_inside_the_margin_is_accepted() -> None:
+def test_a_posture_just_outside_the_margin_is_accepted() -> None:
     c = controller()
     q = Q_HOME.copy()
     q[3] = c.model.upperPositionLimit[3] - 0.06  # 0.06 rad from the limit, margin 0.05
@@ -326,14 +328,15 @@ def test_compute_before_reset_says_to_reset() -> None:
 
 # --- holding after an abort -----------------------------------------------------------------------------
 def test_hold_keeps_the_pose_captured_after_start_hold_even_near_a_limit() -> None:
-    c = controller()
+    c = controller(dt_s=0.001, joint_limit_stiffness_nm_per_rad=0.0)  # the hold alone; repulsion tested apart
     q = Q_HOME.copy()
-    q[3] = c.model.upperPositionLimit[3] - 0.01  # inside the margin: compute() refuses
+    q[3] = c.model.upperPositionLimit[3] - 0.01  # inside the margin ...
     p, R = c.tcp_pose(q)
+    towards = np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0])  # ... and still moving towards the limit: refused
     with pytest.raises(JointLimitError):
-        c.compute(q, np.zeros(7), p, None, None, R)
+        c.compute(q, towards, p, None, None, R)
     c.start_hold()
-    for _ in range(30):  # let the rate limit settle onto the holding torque
+    for _ in range(100):  # let the rate limit (1 N m per step) settle onto the holding torque
         tau = c.hold_torque(q, np.zeros(7))
     np.testing.assert_allclose(tau, c.gravity_torque(q), atol=1e-6)  # still: just hold against gravity
     moved = q + np.array([0.0, 0.0, 0.0, -0.02, 0.0, 0.0, 0.0])  # something pushed the elbow

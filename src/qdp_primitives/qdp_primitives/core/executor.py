@@ -6,7 +6,10 @@ the release, so their outcomes can be compared (bench/mode_gap.py):
   and descent (which do not touch the cloth: the fast gripper has no collision shape) are skipped and
   the retreat is replaced by the same time of settling;
 - arm mode: `CartesianImpedanceController` turns the trajectory into joint torques at 1 kHz; a tracking
-  error above the limit or a joint leaving its range aborts the primitive, and the arm holds still.
+  error above the limit or a joint leaving its range aborts the primitive, and the arm holds still. A
+  primitive that would start with a joint in a limit's zone (`joint_limit_zone_rad`, e.g. after such an
+  abort) first moves the arm to the ready posture in joint space (`JointMove`, `joint_move_home`) and is
+  planned from there: from a stretched arm no straight TCP line may be feasible within the joint limits.
 A missed grasp skips the segments that would carry the cloth.
 """
 
@@ -19,15 +22,56 @@ import numpy as np
 
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.gripper import ArmGripper, FastGripper, Gripper
+from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan
-from qdp_primitives.core.trajectory import CartesianTrajectory, Event, Segment
+from qdp_primitives.core.trajectory import CartesianTrajectory, Event, RestToRestProfile, Segment
 
 HOME_TCP_M = (0.3069, 0.0, 0.4869)
 """TCP position of the Panda's ready posture (panda.HOME_Q) [m]; where the fast gripper waits."""
 R_TCP_DOWN = np.diag([1.0, -1.0, -1.0])
 """TCP orientation at the ready posture: pointing down (world z = -tcp z)."""
 ARM_TIME_STEP_S = 0.001
+JOINT_MOVE_SPEED_RAD_S = 1.0
+"""Largest joint speed of a joint-space move to the ready posture [rad/s] (the Panda's limit: 2.175 rad/s);
+from the workspace's far corners the TCP then moves no faster than on the Cartesian moves (0.4 m/s peak)."""
+JOINT_MOVE_ACCELERATION_RAD_S2 = 1.0
+"""Largest joint acceleration of such a move [rad/s^2]."""
+JOINT_MOVE_JERK_RAD_S3 = 10.0
+"""Largest joint jerk of such a move [rad/s^3]."""
+JOINT_MOVE_MIN_S = 1.0
+"""Shortest joint-space move [s], as for the Cartesian moves around a primitive."""
+
+
+@dataclass(frozen=True)
+class JointMove:
+    """Rest to rest along the straight joint-space line from `q_start_rad` to `q_end_rad` (7,) [rad],
+    jerk-limited (ruckig) in the joint that moves farthest."""
+
+    name: str
+    q_start_rad: np.ndarray
+    q_end_rad: np.ndarray
+    profile: RestToRestProfile = field(repr=False)
+
+    @property
+    def duration_s(self) -> float:
+        """Duration of the move [s]."""
+        return self.profile.duration_s
+
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(7,) q [rad], dq [rad/s], ddq [rad/s^2] at time `t_s` (clamped to [0, duration_s])."""
+        s, ds, dds = self.profile.at(t_s)
+        unit = (self.q_end_rad - self.q_start_rad) / self.profile.length
+        return self.q_start_rad + s * unit, ds * unit, dds * unit
+
+
+def joint_move_home(name: str, q_rad: np.ndarray) -> JointMove:
+    """The joint-space move from `q_rad` (7,) [rad] to the ready posture panda.HOME_Q."""
+    start, home = np.asarray(q_rad, dtype=float).copy(), np.array(HOME_Q)
+    length = max(float(np.abs(home - start).max()), 1e-6)  # already there: a still move of JOINT_MOVE_MIN_S
+    limits = (JOINT_MOVE_SPEED_RAD_S, JOINT_MOVE_ACCELERATION_RAD_S2, JOINT_MOVE_JERK_RAD_S3)
+    duration = max(JOINT_MOVE_MIN_S, RestToRestProfile.min_duration(length, *limits))
+    return JointMove(name, start, home, RestToRestProfile.plan(length, duration, *limits))
 
 
 @dataclass(frozen=True)
@@ -69,14 +113,20 @@ class PrimitiveExecutor:
 
     def run(self, goal: PrimitiveGoal) -> ExecutionResult:
         """Validate, plan and execute `goal`; GoalError (nothing executed) for a bad goal."""
-        trajectory = plan(goal, self.config, self.workspace, self.tcp_position(), R_TCP_DOWN)
+        recovery = self._recovery_move()
+        start = self.tcp_position() if recovery is None else self._tcp_at(recovery.q_end_rad)
+        trajectory = plan(goal, self.config, self.workspace, start, R_TCP_DOWN)
         start_wall, start_sim = time.perf_counter(), self.world.time_s
         before = self.world.coverage()
         grasp = None
         failure = None
         released_at = None
         phases: dict[str, float] = {}
-        for segment in trajectory.segments:
+        if recovery is not None:
+            t0 = time.perf_counter()
+            failure = self._play_joint(recovery)
+            phases[recovery.name] = time.perf_counter() - t0
+        for segment in trajectory.segments if failure is None else ():
             if segment.holds_cloth and (grasp is None or not grasp.success):
                 continue  # a missed grasp: nothing to carry
             t0 = time.perf_counter()
@@ -106,6 +156,16 @@ class PrimitiveExecutor:
     def _held_vertex_position(self) -> tuple[float, float, float] | None:
         vid = self.gripper.held_vertex
         return None if vid is None else tuple(float(c) for c in self.world.vertices()[vid])
+
+    def _recovery_move(self) -> JointMove | None:
+        """The joint-space move to run before the primitive (None: plan from where the TCP is)."""
+        return None
+
+    def _tcp_at(self, q_rad: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _play_joint(self, move: JointMove) -> str | None:
+        raise NotImplementedError
 
     def _play(self, segment: Segment, trajectory: CartesianTrajectory) -> str | None:
         raise NotImplementedError
@@ -172,6 +232,36 @@ class ArmExecutor(PrimitiveExecutor):
 
     def _make_gripper(self) -> Gripper:
         return ArmGripper(self.world)
+
+    def _recovery_move(self) -> JointMove | None:
+        panda = self.world.panda
+        assert panda is not None
+        q = panda.joint_state().q_rad
+        return joint_move_home("recover", q) if self.controller.joints_in_limit_zone(q) else None
+
+    def _tcp_at(self, q_rad: np.ndarray) -> np.ndarray:
+        return self.controller.tcp_pose(q_rad)[0]
+
+    def _play_joint(self, move: JointMove) -> str | None:
+        from qdp_primitives.core.impedance import JointLimitError
+
+        panda = self.world.panda
+        assert panda is not None
+
+        def step(i: int) -> None:
+            js = panda.joint_state()
+            reference = move.sample(min((i + 1) * ARM_TIME_STEP_S, move.duration_s))
+            panda.apply_torques(self.controller.joint_torque(js.q_rad, js.dq_rad_s, *reference))
+
+        try:
+            self.world.step(max(1, int(np.ceil(move.duration_s / ARM_TIME_STEP_S))), step)
+            self.controller.check_clear_of_margin(panda.joint_state().q_rad)
+        except JointLimitError as exc:
+            self.controller.start_hold()
+            self._settle(1.0)
+            return f"{move.name}: {exc}"
+        self.controller.set_posture(move.q_end_rad)
+        return None
 
     def _step_controller(self, target: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
         panda = self.world.panda

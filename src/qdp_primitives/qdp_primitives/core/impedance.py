@@ -17,8 +17,21 @@ simulated Panda (bench/tracking.py) it cut the RMS error of a pick-and-place tra
 1.9 mm to about 0.2 mm; `bias_acceleration_compensation = False` gives the plain law.
 
 The orientation error comes from log3, whose angle lies in [0, pi]: the shortest rotation is always taken,
-which is what the quaternion hemisphere flip of franka_ros2's example controller achieves. The command is
-then saturated to the joint torque limits and its change per step to `torque_rate_limit_nm_per_s * dt_s`.
+which is what the quaternion hemisphere flip of franka_ros2's example controller achieves.
+
+Joint limits. Within `joint_limit_zone_rad` of a URDF limit a spring-damper pushes the joint back,
+
+    tau_lim_i = K_l (z - d_i) - 2 sqrt(K_l I_i) (velocity towards the limit),   I_i = 1 / (M^-1)_ii,
+
+added in joint space, not projected: near a limit the joint has priority over the TCP (the TCP then lags,
+which the tracking check watches). Within `joint_limit_margin_rad` a step is refused (JointLimitError) only
+when the joint would still move towards its limit after it, i.e. dq_i + dt (M^-1 (tau - C dq - g))_i points
+at the limit: a joint may start inside the margin and be driven out of it. Beyond the limit itself, or with
+a non-finite state, every step is refused. The command, repulsion included, is then saturated to the joint
+torque limits and its change per step to `torque_rate_limit_nm_per_s * dt_s`.
+
+`joint_torque()` is the joint-space counterpart (computed torque, tau = M (ddq_des + w^2 e + 2 w de) +
+C dq + g) with the same repulsion, saturation and checks: what moves the arm out of a limit's zone.
 
 Frames: `world` is the Panda's base frame (z up); rotation matrices are R_world_tcp (3, 3).
 """
@@ -40,6 +53,9 @@ FINGER_LOCK_M = 0.01
 (qdp_franka_sim.core.panda.FINGER_OPEN_M, checked by a test) and they barely shift the hand's mass."""
 RATED_TORQUE_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 """The Panda's joint torque ratings [N m]; configured limits may be lower, never higher."""
+_STILL_RAD_S = 1e-3
+"""Inside the margin, a joint moving towards its limit more slowly than this counts as standing still [rad/s]
+(at this speed it needs 50 s to cross a 0.05 rad margin): rounding and sensor noise do not abort the arm."""
 _LAMBDA_REGULARISATION = 1e-6
 """eps added to J M^-1 J^T before inverting it: keeps Lambda finite at singularities while changing it by
 about 1e-5 relative in the workspace (the smallest eigenvalue of J M^-1 J^T there is about 0.09)."""
@@ -90,7 +106,19 @@ class ImpedanceConfig:
     max_tracking_error_m: float = 0.05
     """compute() raises TrackingError when the TCP is farther than this from its target [m]."""
     joint_limit_margin_rad: float = 0.05
-    """compute() raises JointLimitError when a joint comes closer than this to its URDF limit [rad]."""
+    """Closer than this to its URDF limit, a joint that would still move towards the limit after the step
+    makes compute() and joint_torque() raise JointLimitError [rad]."""
+    joint_limit_zone_rad: float = 0.15
+    """Closer than this to its URDF limit, a spring-damper pushes the joint back; at least
+    joint_limit_margin_rad [rad]. The executors move the arm home in joint space before a primitive that
+    would start with a joint in this zone."""
+    joint_limit_stiffness_nm_per_rad: float = 300.0
+    """K_l of that spring [N m/rad] (damped with 2 sqrt(K_l I_i)); 0 turns it off. The default gives 30 N m
+    at the margin (a wrist joint saturates at its 12 N m). Lowering the TCP onto a place beyond reach at the
+    workspace's far corner, it kept the elbow 0.15 rad from its limit, where it came to 0.10 rad without."""
+    joint_tracking_bandwidth_rad_s: float = 10.0
+    """w of joint_torque()'s critically damped joint-space feedback (per unit of the mass matrix:
+    stiffness w^2, damping 2 w) [rad/s]."""
 
     def __post_init__(self) -> None:
         _check("translational_stiffness_n_per_m", self.translational_stiffness_n_per_m, 10.0, 5000.0, " N/m")
@@ -110,6 +138,10 @@ class ImpedanceConfig:
         _check("torque_rate_limit_nm_per_s", self.torque_rate_limit_nm_per_s, 1.0, 10000.0, " N m/s")
         _check("max_tracking_error_m", self.max_tracking_error_m, 0.001, 0.5, " m")
         _check("joint_limit_margin_rad", self.joint_limit_margin_rad, 0.0, 0.5, " rad")
+        _check("joint_limit_zone_rad", self.joint_limit_zone_rad, self.joint_limit_margin_rad, 0.5,
+               " rad (at least joint_limit_margin_rad)")
+        _check("joint_limit_stiffness_nm_per_rad", self.joint_limit_stiffness_nm_per_rad, 0.0, 2000.0, " N m/rad")
+        _check("joint_tracking_bandwidth_rad_s", self.joint_tracking_bandwidth_rad_s, 1.0, 50.0, " rad/s")
 
     @property
     def translational_damping_unit_mass_n_s_per_m(self) -> float:
@@ -163,6 +195,7 @@ class CartesianImpedanceController:
     `dt_s`. After an abort (TrackingError, JointLimitError), `start_hold()` and `hold_torque(q, dq)`
     every step keep the arm where it is. Holding makes the held posture the nullspace posture; compute()
     may follow on directly (the torque stays continuous: the rate limit carries on from the last command).
+    `joint_torque(...)` every step follows a joint-space reference instead (to leave a joint limit's zone).
     """
 
     def __init__(self, config: ImpedanceConfig | None = None, dt_s: float = 0.001) -> None:
@@ -173,14 +206,19 @@ class CartesianImpedanceController:
         self.model = panda_arm_model()
         self._data = self.model.createData()
         self._tcp = self.model.getFrameId(TCP_FRAME)
-        self._q_low = self.model.lowerPositionLimit + config.joint_limit_margin_rad
-        self._q_high = self.model.upperPositionLimit - config.joint_limit_margin_rad
+        self._lower, self._upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        self._zone_low = self._lower + config.joint_limit_zone_rad
+        self._zone_high = self._upper - config.joint_limit_zone_rad
+        self._margin_low = self._lower + config.joint_limit_margin_rad
+        self._margin_high = self._upper - config.joint_limit_margin_rad
         k_t, k_r = config.translational_stiffness_n_per_m, config.rotational_stiffness_nm_per_rad
         d_t, d_r = config.translational_damping_unit_mass_n_s_per_m, config.rotational_damping_unit_mass_nm_s_per_rad
         self._stiffness = np.array([k_t] * 3 + [k_r] * 3)
         self._damping = np.array([d_t] * 3 + [d_r] * 3)
         self._k_null = config.nullspace_stiffness
         self._d_null = config.nullspace_damping_nm_s_per_rad
+        self._k_limit = config.joint_limit_stiffness_nm_per_rad
+        self._w_joint = config.joint_tracking_bandwidth_rad_s
         self._tau_max = np.array(config.torque_limits_nm, dtype=float)
         self._dtau_max = config.torque_rate_limit_nm_per_s * dt_s
         self._eps_eye = _LAMBDA_REGULARISATION * np.eye(6)
@@ -190,6 +228,8 @@ class CartesianImpedanceController:
         self._q_null: np.ndarray | None = None
         self._tau_prev = np.zeros(7)
         self._hold: tuple[np.ndarray, np.ndarray] | None = None
+        self._m_inv = np.eye(7)
+        self._nle = np.zeros(7)
         self.last_position_error_m = 0.0
         """|p_des - p| at the latest compute() [m], for statistics."""
 
@@ -197,23 +237,40 @@ class CartesianImpedanceController:
     def reset(self, q_rad: np.ndarray) -> None:
         """Start afresh at joint posture `q_rad` (7,) [rad]: it becomes the nullspace posture, the
         previous command becomes the gravity torque there (so the rate limit starts from holding still)."""
-        q = self._checked_state(q_rad, np.zeros(7), check_limits=False)[0]
+        q = self._checked_state(q_rad, np.zeros(7))[0]
         self._q_null = q.copy()
         self._tau_prev = pin.computeGeneralizedGravity(self.model, self._data, q).copy()
         self._hold = None
         self.last_position_error_m = 0.0
 
+    def set_posture(self, q_rad: np.ndarray) -> None:
+        """Make `q_rad` (7,) [rad] the nullspace posture of the following compute() calls (after
+        joint_torque() has brought the arm there)."""
+        self._q_null = self._checked_state(q_rad, np.zeros(7))[0].copy()
+
     def tcp_pose(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(3,) TCP position [m] and (3, 3) rotation R_world_tcp at joint posture `q_rad` (7,)."""
-        q = self._checked_state(q_rad, np.zeros(7), check_limits=False)[0]
+        q = self._checked_state(q_rad, np.zeros(7))[0]
         pin.framesForwardKinematics(self.model, self._data, q)
         placement = self._data.oMf[self._tcp]
         return placement.translation.copy(), placement.rotation.copy()
 
     def gravity_torque(self, q_rad: np.ndarray) -> np.ndarray:
         """(7,) joint torques [N m] that hold the arm against gravity at `q_rad`."""
-        q = self._checked_state(q_rad, np.zeros(7), check_limits=False)[0]
+        q = self._checked_state(q_rad, np.zeros(7))[0]
         return pin.computeGeneralizedGravity(self.model, self._data, q).copy()
+
+    def joints_in_limit_zone(self, q_rad: np.ndarray) -> list[int]:
+        """Indices (0-based) of the joints of `q_rad` (7,) closer than `joint_limit_zone_rad` to a limit."""
+        q = self._checked_state(q_rad, np.zeros(7))[0]
+        return np.flatnonzero((q < self._zone_low) | (q > self._zone_high)).tolist()
+
+    def check_clear_of_margin(self, q_rad: np.ndarray) -> None:
+        """Raise JointLimitError (naming the joint) if a joint of `q_rad` (7,) is within the margin."""
+        q = self._checked_state(q_rad, np.zeros(7))[0]
+        inside = np.flatnonzero((q < self._margin_low) | (q > self._margin_high))
+        if inside.size:
+            raise JointLimitError(self._limit_message(q, int(inside[0]), "after the move out of the margin"))
 
     # --- control -------------------------------------------------------------------------------------
     def compute(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, p_des_m: np.ndarray,
@@ -221,15 +278,39 @@ class CartesianImpedanceController:
         """(7,) joint torques [N m] for joint state (7,) q [rad], dq [rad/s] and the TCP target: (3,)
         position [m], velocity [m/s] and acceleration [m/s^2] (None: zero), (3, 3) rotation R_world_tcp.
 
-        Raises ValueError for a malformed or non-finite target, JointLimitError for a joint within
-        `joint_limit_margin_rad` of its limit or a non-finite state, TrackingError when the TCP is more
-        than `max_tracking_error_m` from the target.
+        Raises ValueError for a malformed or non-finite target; JointLimitError for a joint beyond its limit,
+        a joint within `joint_limit_margin_rad` of it that this command would not stop moving towards it,
+        or a non-finite state; TrackingError when the TCP is more than `max_tracking_error_m` from the target.
         """
         if self._q_null is None:
             raise RuntimeError("call reset(q) before compute(): the controller has no nullspace posture yet")
         q, dq = self._checked_state(q_rad, dq_rad_s, check_limits=True)
         p_des, v_des, a_des, R = self._checked_target(p_des_m, v_des_mps, a_des_mps2, R_des)
-        return self._limited(self._law(q, dq, p_des, v_des, a_des, R, check_tracking=True))
+        tau = self._limited(self._law(q, dq, p_des, v_des, a_des, R, check_tracking=True))
+        self._check_direction(q, dq, tau)
+        return self._commit(tau)
+
+    def joint_torque(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, q_des_rad: np.ndarray,
+                     dq_des_rad_s: np.ndarray, ddq_des_rad_s2: np.ndarray) -> np.ndarray:
+        """(7,) joint torques [N m] that make joint state (7,) q [rad], dq [rad/s] follow the joint-space
+        reference (7,) q_des [rad], dq_des [rad/s], ddq_des [rad/s^2]: M (ddq_des + w^2 (q_des - q) +
+        2 w (dq_des - dq)) + C dq + g, plus the limit repulsion, saturated like compute(). Raises
+        JointLimitError like compute(); the reference itself is not checked against the limits."""
+        q, dq = self._checked_state(q_rad, dq_rad_s, check_limits=True)
+        reference = [_as_vector(name, value, 7) for name, value in
+                     (("q_des_rad", q_des_rad), ("dq_des_rad_s", dq_des_rad_s), ("ddq_des_rad_s2", ddq_des_rad_s2))]
+        if not all(math.isfinite(float(r @ r)) for r in reference):
+            raise ValueError(f"joint-space reference is not finite: {[r.tolist() for r in reference]}")
+        q_des, dq_des, ddq_des = reference
+        w = self._w_joint
+        ddq_ref = ddq_des + w * w * (q_des - q) + 2.0 * w * (dq_des - dq)
+        tau = pin.rnea(self.model, self._data, q, dq, ddq_ref).copy()
+        self._m_inv = pin.computeMinverse(self.model, self._data, q)
+        self._nle = pin.nonLinearEffects(self.model, self._data, q, dq)
+        self._add_repulsion(tau, q, dq)
+        tau = self._limited(tau)
+        self._check_direction(q, dq, tau)
+        return self._commit(tau)
 
     def start_hold(self) -> None:
         """Make the next hold_torque() capture the arm's pose as the one to hold (e.g. after an abort)."""
@@ -238,20 +319,20 @@ class CartesianImpedanceController:
     def hold_torque(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> np.ndarray:
         """(7,) torques [N m] that hold the TCP (and the posture) still where they were at the first call
         after start_hold(). Never raises TrackingError or JointLimitError for a limit: it is what runs
-        after those aborts. Only a non-finite joint state is an error."""
-        q, dq = self._checked_state(q_rad, dq_rad_s, check_limits=False)
+        after those aborts (the limit repulsion still acts). Only a non-finite joint state is an error."""
+        q, dq = self._checked_state(q_rad, dq_rad_s)
         if self._hold is None or self._q_null is None:
             self._hold = self.tcp_pose(q)
             self._q_null = q.copy()
         p, R = self._hold
-        return self._limited(self._law(q, dq, p, None, None, R, check_tracking=False))
+        return self._commit(self._limited(self._law(q, dq, p, None, None, R, check_tracking=False)))
 
     # --- internals -----------------------------------------------------------------------------------
     def _law(self, q: np.ndarray, dq: np.ndarray, p_des: np.ndarray, v_des: np.ndarray | None,
              a_des: np.ndarray | None, R_des: np.ndarray, check_tracking: bool) -> np.ndarray:
         model, data = self.model, self._data
-        nle = pin.nonLinearEffects(model, data, q, dq)  # C(q, dq) dq + g(q)
-        m_inv = pin.computeMinverse(model, data, q)
+        nle = self._nle = pin.nonLinearEffects(model, data, q, dq)  # C(q, dq) dq + g(q)
+        m_inv = self._m_inv = pin.computeMinverse(model, data, q)
         jac = pin.computeFrameJacobian(model, data, q, self._tcp, pin.LOCAL_WORLD_ALIGNED)
         pin.updateFramePlacement(model, data, self._tcp)
         placement = data.oMf[self._tcp]
@@ -287,17 +368,53 @@ class CartesianImpedanceController:
         tau = jac.T @ wrench
         tau += posture
         tau += nle
+        self._add_repulsion(tau, q, dq)
         return tau
+
+    def _add_repulsion(self, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None:
+        """tau += K_l (z - d) - 2 sqrt(K_l I) (velocity towards the limit) for the joints in a limit's zone."""
+        below, above = q < self._zone_low, q > self._zone_high
+        if self._k_limit == 0.0 or not (below.any() or above.any()):
+            return
+        # Pushes up from the lower limit (> 0), down from the upper one (< 0); the damper only brakes.
+        spring = np.where(below, self._zone_low - q, 0.0) + np.where(above, self._zone_high - q, 0.0)
+        towards = np.where(below, np.minimum(dq, 0.0), 0.0) + np.where(above, np.maximum(dq, 0.0), 0.0)
+        damping = 2.0 * np.sqrt(self._k_limit / self._m_inv.diagonal())
+        tau += self._k_limit * spring - damping * towards
 
     def _limited(self, tau: np.ndarray) -> np.ndarray:
         np.clip(tau, -self._tau_max, self._tau_max, out=tau)
         prev = self._tau_prev
         np.clip(tau, prev - self._dtau_max, prev + self._dtau_max, out=tau)
-        prev[:] = tau
         return tau
 
+    def _commit(self, tau: np.ndarray) -> np.ndarray:
+        """The rate limit carries on from `tau`: call it once the command is going out."""
+        self._tau_prev[:] = tau
+        return tau
+
+    def _check_direction(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> None:
+        """JointLimitError if a joint inside the margin would still move towards its limit after `tau`."""
+        below, above = q < self._margin_low, q > self._margin_high
+        if not (below.any() or above.any()):
+            return
+        dq_next = dq + self.dt_s * (self._m_inv @ (tau - self._nle))  # contact forces unknown: left out
+        towards = np.where(below, -dq_next, 0.0) + np.where(above, dq_next, 0.0)
+        i = int(np.argmax(towards))
+        if towards[i] > _STILL_RAD_S:
+            raise JointLimitError(self._limit_message(
+                q, i, f"and the command would still move it towards the limit at {towards[i]:.3f} rad/s"))
+
+    def _limit_message(self, q: np.ndarray, i: int, why: str) -> str:
+        low, high = self._lower[i], self._upper[i]
+        return (f"joint {i + 1} is at {q[i]:.4f} rad, within joint_limit_margin_rad = "
+                f"{self.config.joint_limit_margin_rad} rad of its limits [{low:.4f}, {high:.4f}] rad (or beyond), "
+                f"{why}. Abort the motion and hold the arm (start_hold(), then hold_torque()); move it out of the "
+                "margin in joint space (joint_torque(), as the executors do before the next primitive) and choose "
+                "targets that keep the joints away from their limits")
+
     def _checked_state(self, q_rad: np.ndarray, dq_rad_s: np.ndarray,
-                       check_limits: bool) -> tuple[np.ndarray, np.ndarray]:
+                       check_limits: bool = False) -> tuple[np.ndarray, np.ndarray]:
         q = np.asarray(q_rad, dtype=float)
         dq = np.asarray(dq_rad_s, dtype=float)
         if q.shape != (7,) or dq.shape != (7,):
@@ -306,15 +423,9 @@ class CartesianImpedanceController:
         if not (math.isfinite(q @ q) and math.isfinite(dq @ dq)):
             raise JointLimitError(f"joint state is not finite (q = {q}, dq = {dq}): the sensor data or the "
                                   "simulation broke; stop the motion and reset the robot")
-        if check_limits and ((q < self._q_low).any() or (q > self._q_high).any()):
-            i = int(np.argmax(np.maximum(self._q_low - q, q - self._q_high)))
-            low, high = self.model.lowerPositionLimit[i], self.model.upperPositionLimit[i]
-            raise JointLimitError(
-                f"joint {i + 1} is at {q[i]:.4f} rad, within joint_limit_margin_rad = "
-                f"{self.config.joint_limit_margin_rad} rad of its limits [{low:.4f}, {high:.4f}] rad (or beyond). "
-                "Abort the motion and hold the arm (start_hold(), then hold_torque()); choose a target that keeps "
-                "the joints away from their limits"
-            )
+        if check_limits and ((q < self._lower).any() or (q > self._upper).any()):
+            i = int(np.argmax(np.maximum(self._lower - q, q - self._upper)))
+            raise JointLimitError(self._limit_message(q, i, "beyond the limit itself"))
         return q, dq
 
     @staticmethod

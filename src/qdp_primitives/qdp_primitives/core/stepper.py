@@ -4,7 +4,11 @@
 (`run_in_world`): the same planned segments, the same impedance law, the same handling of a missed grasp
 (the carrying segments are skipped), of an abort (tracking error, joint limit, a cancel: the gripper opens
 and the arm holds for `abort_hold_s`) and of the settling time at the end (the arm holds). After the
-primitive's own retreat the TCP returns to the ready pose, out of the camera's view of the cloth.
+primitive's own retreat the arm returns to the ready posture (panda.HOME_Q), out of the camera's view of the
+cloth, in joint space: a straight TCP line home can need a joint beyond its limit when the arm is stretched
+(a place at the workspace's far corner pulls the elbow through its singularity; README). A goal that would
+start with a joint in a limit's zone (after such an abort) first moves there in joint space too ("recover")
+and is planned from the ready pose.
 
 Driving protocol: `req = run.start(q, dq)`; then while `req` is not None: a `Torque` is applied for one
 control period and the next joint state goes back with `run.send_state(q, dq)`; a `Gripper` command is
@@ -21,10 +25,10 @@ import numpy as np
 
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
-from qdp_primitives.core.executor import HOME_TCP_M, R_TCP_DOWN
+from qdp_primitives.core.executor import HOME_TCP_M, R_TCP_DOWN, JointMove, joint_move_home
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan
-from qdp_primitives.core.trajectory import CartesianTrajectory, Event, Segment, line_segment
+from qdp_primitives.core.trajectory import Event, Segment, line_segment
 
 ABORT_HOLD_S = 1.0
 """Sim time the arm holds still after an aborted primitive before the run ends [s]."""
@@ -94,29 +98,26 @@ class RunStats:
         return float(max(self.errors_m)) if self.errors_m else 0.0
 
 
-def home_segment(start_m: np.ndarray, speed_mps: float) -> Segment:
-    """Back to the ready pose's TCP position, rest to rest, at the approach speed."""
-    home = np.array(HOME_TCP_M)
-    return line_segment("home", start_m, home, _move_time(np.asarray(start_m, float), home, speed_mps))
-
-
 class PrimitiveRun:
     """A validated, planned primitive executed by feeding it the arm's joint states every `dt_s`."""
 
     def __init__(self, goal: PrimitiveGoal, config: PrimitiveConfig, workspace: Workspace,
                  controller: CartesianImpedanceController, q_rad: np.ndarray) -> None:
-        """Plan `goal` from the TCP pose at joint posture `q_rad` (7,); GoalError if it must not run."""
+        """Plan `goal` from the TCP pose at joint posture `q_rad` (7,), or from the ready pose if a joint is
+        in a limit's zone there (the run then starts with the move home); GoalError if it must not run."""
         self.controller = controller
         self.config = config
         self.dt_s = controller.dt_s
-        start_tcp, _ = controller.tcp_pose(q_rad)
-        primitive = plan(goal, config, workspace, start_tcp, R_TCP_DOWN)
-        last = primitive.segments[-1].sample(primitive.segments[-1].duration_s)[0]
-        self.trajectory = CartesianTrajectory(
-            (*primitive.segments, home_segment(last, config.approach_speed_mps)), primitive.R_world_tcp)
+        self.recovery = joint_move_home("recover", q_rad) if controller.joints_in_limit_zone(q_rad) else None
+        start_tcp, _ = controller.tcp_pose(q_rad if self.recovery is None else self.recovery.q_end_rad)
+        self.trajectory = plan(goal, config, workspace, start_tcp, R_TCP_DOWN)
+        last = self.trajectory.segments[-1].sample(self.trajectory.segments[-1].duration_s)[0]
+        # The move home is planned when the retreat has ended; until then its Cartesian time stands in.
+        self._home_steps_estimate = self._steps(_move_time(last, np.array(HOME_TCP_M), config.approach_speed_mps))
         self.settle_steps = self._steps(config.settle_s)
         self.stats = RunStats(steps_planned=sum(self._steps(s.duration_s) for s in self.trajectory.segments)
-                              + self.settle_steps)
+                              + (self._steps(self.recovery.duration_s) if self.recovery else 0)
+                              + self._home_steps_estimate + self.settle_steps)
         self._abort_reason: str | None = None
         self._gen = self._run()
 
@@ -152,6 +153,11 @@ class PrimitiveRun:
     # --- the run itself ----------------------------------------------------------------------------------
     def _run(self) -> Generator[Request | None, object, None]:
         q, dq = yield None
+        if self.recovery is not None:
+            state = yield from self._play_joint(self._replanned(self.recovery, q), q, dq)
+            if state is None:
+                return
+            q, dq = state
         segments = list(self.trajectory.segments)
         last_target = segments[0].sample(0.0)[0]
         while segments:
@@ -159,7 +165,7 @@ class PrimitiveRun:
             if segment.holds_cloth and not self.stats.grasp_success:
                 # A missed grasp: nothing to carry. Straight up from where the TCP is, then home.
                 self.stats.steps_done += sum(self._steps(s.duration_s) for s in [segment, *segments])
-                segments = self._recovery(last_target)
+                segments = self._retreat_after_miss(last_target)
                 self.stats.steps_planned += sum(self._steps(s.duration_s) for s in segments)
                 continue
             state = yield from self._play(segment, q, dq)
@@ -171,14 +177,25 @@ class PrimitiveRun:
                 self.stats.grasp_success = bool((yield Gripper(True)))
             elif segment.event_at_end is Event.RELEASE:
                 yield Gripper(False)
+        home = joint_move_home("home", q)
+        self.stats.steps_planned += self._steps(home.duration_s) - self._home_steps_estimate
+        state = yield from self._play_joint(home, q, dq)
+        if state is None:
+            return
+        q, dq = state
         self.stats.phase = "settle"
         yield from self._hold(q, dq, self.settle_steps)
 
-    def _recovery(self, from_m: np.ndarray) -> list[Segment]:
+    def _retreat_after_miss(self, from_m: np.ndarray) -> list[Segment]:
         above = np.asarray(from_m, float) + np.array([0.0, 0.0, self.config.approach_height_m])
-        up = line_segment("retreat", from_m, above, _move_time(np.asarray(from_m, float), above,
-                                                                self.config.approach_speed_mps))
-        return [up, home_segment(above, self.config.approach_speed_mps)]
+        return [line_segment("retreat", from_m, above, _move_time(np.asarray(from_m, float), above,
+                                                                   self.config.approach_speed_mps))]
+
+    def _replanned(self, move: JointMove, q: np.ndarray) -> JointMove:
+        """`move` planned again from the joint posture the run actually starts at."""
+        again = joint_move_home(move.name, q)
+        self.stats.steps_planned += self._steps(again.duration_s) - self._steps(move.duration_s)
+        return again
 
     def _play(self, segment: Segment, q: np.ndarray,
               dq: np.ndarray) -> Generator[Request | None, object, tuple[np.ndarray, np.ndarray] | None]:
@@ -198,6 +215,28 @@ class PrimitiveRun:
             self.stats.steps_done += 1
             self.stats.steps_per_phase[segment.name] = self.stats.steps_per_phase.get(segment.name, 0) + 1
             q, dq = yield Torque(tau)
+        return q, dq
+
+    def _play_joint(self, move: JointMove, q: np.ndarray,
+                    dq: np.ndarray) -> Generator[Request | None, object, tuple[np.ndarray, np.ndarray] | None]:
+        """Follow a joint-space move, then check that no joint is left within the limit margin; returns the last
+        joint state, or None after an abort (the arm then held). Its end becomes the nullspace posture."""
+        self.stats.phase = move.name
+        try:
+            for i in range(self._steps(move.duration_s)):
+                if self._abort_reason is not None:
+                    raise _Aborted(self._abort_reason)
+                reference = move.sample(min((i + 1) * self.dt_s, move.duration_s))
+                tau = self.controller.joint_torque(q, dq, *reference)
+                self.stats.steps_done += 1
+                self.stats.steps_per_phase[move.name] = self.stats.steps_per_phase.get(move.name, 0) + 1
+                q, dq = yield Torque(tau)
+            self.controller.check_clear_of_margin(q)
+        except (JointLimitError, _Aborted) as exc:
+            self.stats.failure = f"{move.name}: {exc}"
+            yield from self._hold_after_abort(q, dq)
+            return None
+        self.controller.set_posture(move.q_end_rad)
         return q, dq
 
     def _hold_after_abort(self, q: np.ndarray, dq: np.ndarray) -> Generator[Request | None, object, None]:

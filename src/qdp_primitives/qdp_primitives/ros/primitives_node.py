@@ -130,7 +130,9 @@ class PrimitivesNode(Node):
         cov = self.coverage[1] if self.coverage else math.nan
         self.active = Active(goal_id, run, done, cov, last_state_wall=time.monotonic(), goal_handle=goal_handle)
         self._publish(goal_id, S.ACCEPTED)
-        self.get_logger().info(f"goal {goal_id} ACCEPTED: {msg.primitive} ({run.stats.steps_planned} control steps)")
+        recover = ", first moving home in joint space: a joint is near its limit" if run.recovery else ""
+        self.get_logger().info(f"goal {goal_id} ACCEPTED: {msg.primitive} ({run.stats.steps_planned} control steps"
+                               f"{recover})")
         return done
 
     # --- the control loop ---------------------------------------------------------------------------------------
