@@ -46,6 +46,7 @@ sim_node:
       x_min_m: 0.30
       x_max_m: 0.72
       y_abs_max_m: 0.35
+      max_reach_m: 0.78        # horizontal TCP distance from the base axis: the box's far corners are out of reach
       z_min_m: 0.0
       z_max_m: 0.5
     aero:                      # air drag on the cloth's faces (PyBullet's deformable world has none; core/aero.py)

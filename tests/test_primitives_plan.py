@@ -115,6 +115,8 @@ def test_trajectory_is_continuous() -> None:
         (PrimitiveGoal("dynamic", PICK, PLACE, mid_speed_mps=0.7), "mid_speed_mps = 0.7"),
         (PrimitiveGoal("dynamic", PICK, PICK + 0.01, mid_speed_mps=0.2), "semicircle needs at least"),
         (PrimitiveGoal("dynamic", PICK, PLACE, mid_speed_mps=float("inf")), "not finite"),
+        (PrimitiveGoal("drag", PICK, np.array([0.719, 0.349, 0.0]), duration_s=10.0),
+         r"place_m .* 0.799 m from the base axis, beyond max_reach_m = 0.78"),  # the main job's goal 9 (README)
     ],
 )
 def test_bad_goals_are_rejected_with_the_reason(bad: PrimitiveGoal, message: str) -> None:
@@ -199,3 +201,11 @@ def test_pick_and_place_next_to_its_pick_still_takes_exactly_its_duration(gap_m:
     assert legs["lift"] + legs["carry"] + legs["lower"] == pytest.approx(10.0, abs=1e-9)
     end, _, _ = [s for s in trajectory.segments if s.name == "lower"][0].sample(legs["lower"])
     assert end[:2] == pytest.approx([0.5 + gap_m, 0.0], abs=1e-9)
+
+
+def test_clip_xy_keeps_a_point_inside_the_box_and_the_reach() -> None:
+    for x, y in [(0.9, 0.5), (0.72, -0.35), (0.1, 0.0), (0.5, 0.1)]:
+        cx, cy = WS.clip_xy(x, y)
+        assert WS.contains(np.array([cx, cy, 0.0]))
+    assert WS.clip_xy(0.5, 0.1) == (0.5, 0.1)
+    assert np.hypot(*WS.clip_xy(0.72, 0.35)) == pytest.approx(WS.max_reach_m)

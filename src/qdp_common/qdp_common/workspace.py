@@ -30,9 +30,13 @@ class Workspace:
     """Lowest TCP height: the table top [m]."""
     z_max_m: float = 0.5
     """Highest TCP height [m]."""
+    max_reach_m: float = 0.78
+    """Largest horizontal distance of the TCP from the base's z axis [m]. The box's far corners (0.72, +-0.35)
+    are 0.80 m out, beyond the Panda's reach with the hand pointing down at table height: a place there
+    stalled the TCP 2 mm short and pulled the elbow through its singularity (measured: 0.79 m reaches)."""
 
     def __post_init__(self) -> None:
-        for name in ("x_min_m", "x_max_m", "y_abs_max_m", "z_min_m", "z_max_m"):
+        for name in ("x_min_m", "x_max_m", "y_abs_max_m", "z_min_m", "z_max_m", "max_reach_m"):
             value = getattr(self, name)
             if not math.isfinite(value):
                 raise ValueError(f"workspace.{name} = {value!r} is not finite")
@@ -43,6 +47,9 @@ class Workspace:
             )
         if not 0.0 < self.y_abs_max_m <= 0.855:
             raise ValueError(f"workspace.y_abs_max_m = {self.y_abs_max_m} must be in (0, 0.855] m")
+        if not self.x_min_m < self.max_reach_m <= 0.855:
+            raise ValueError(f"workspace.max_reach_m = {self.max_reach_m} must be in (x_min_m = {self.x_min_m}, "
+                             "0.855] m")
         if not 0.0 <= self.z_min_m < self.z_max_m <= 0.9:
             raise ValueError(
                 f"workspace z range [{self.z_min_m}, {self.z_max_m}] m must satisfy 0 <= z_min < z_max <= 0.9"
@@ -69,6 +76,23 @@ class Workspace:
             (self.x_min_m - t <= p[0] <= self.x_max_m + t, f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
             (abs(p[1]) <= self.y_abs_max_m + t, f"|y| = {abs(p[1]):.3f} m above {self.y_abs_max_m}"),
             (self.z_min_m - t <= p[2] <= self.z_max_m + t, f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
+            (math.hypot(p[0], p[1]) <= self.max_reach_m + t,
+             f"{math.hypot(p[0], p[1]):.3f} m from the base axis, beyond max_reach_m = {self.max_reach_m}"),
         )
         broken = [msg for ok, msg in checks if not ok]
         return "; ".join(broken) + " (workspace)" if broken else None
+
+    def reachable_xy(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Elementwise: is the table point (x, y) [m] inside the box's x/y bounds and within reach."""
+        x, y = np.asarray(x_m, float), np.asarray(y_m, float)
+        return ((x >= self.x_min_m) & (x <= self.x_max_m) & (np.abs(y) <= self.y_abs_max_m)
+                & (np.hypot(x, y) <= self.max_reach_m))
+
+    def clip_xy(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """The allowed table point nearest-ish to (x, y) [m]: clipped to the box, then pulled in to the reach."""
+        x = float(np.clip(x_m, self.x_min_m, self.x_max_m))
+        y = float(np.clip(y_m, -self.y_abs_max_m, self.y_abs_max_m))
+        r = math.hypot(x, y)
+        if r > self.max_reach_m:
+            x, y = x * self.max_reach_m / r, y * self.max_reach_m / r
+        return x, y

@@ -131,8 +131,7 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
 
     def act(obs, env, rng):
         pick, place = scripted_corner_action(env.world)
-        place = np.array([np.clip(place[0], workspace.x_min_m, workspace.x_max_m),
-                          np.clip(place[1], -workspace.y_abs_max_m, workspace.y_abs_max_m), 0.0])
+        place = np.array([*workspace.clip_xy(place[0], place[1]), 0.0])
         pick = np.array([pick[0], pick[1], max(float(pick[2]), 0.0)])
         return spec.goal(pick, place, idx), mid
     return act, spec

@@ -17,9 +17,7 @@ def scripted_corner_action(world: ClothWorld) -> tuple[np.ndarray, np.ndarray]:
     best: tuple[float, np.ndarray, np.ndarray] | None = None
     for vid in world.grid.corner_ids:
         pick = verts[vid].copy()
-        place = np.array([*(centre + flat[vid, :2]), 0.0])
-        place[0] = np.clip(place[0], ws.x_min_m, ws.x_max_m)
-        place[1] = np.clip(place[1], -ws.y_abs_max_m, ws.y_abs_max_m)
+        place = np.array([*ws.clip_xy(*(centre + flat[vid, :2])), 0.0])
         gap = float(np.linalg.norm(place[:2] - pick[:2]))
         if ws.violation(np.array([pick[0], pick[1], 0.0])) is None and (best is None or gap > best[0]):
             best = (gap, pick, place)

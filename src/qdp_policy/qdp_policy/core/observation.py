@@ -66,12 +66,11 @@ def centre_square_slices(height_px: int, width_px: int) -> tuple[slice, slice]:
 
 
 def workspace_mask(camera: Camera, workspace: Workspace) -> np.ndarray:
-    """(H, W) bool: pixels whose ray meets the table plane inside the workspace's x/y bounds."""
+    """(H, W) bool: pixels whose ray meets the table plane inside the workspace's x/y bounds and reach."""
     k = camera.intrinsics
     u, v = np.meshgrid(np.arange(k.width_px) + 0.5, np.arange(k.height_px) + 0.5)
     pts = camera.pixel_to_plane(np.stack([u, v], axis=-1), 0.0)
-    return ((pts[..., 0] >= workspace.x_min_m) & (pts[..., 0] <= workspace.x_max_m)
-            & (np.abs(pts[..., 1]) <= workspace.y_abs_max_m))
+    return workspace.reachable_xy(pts[..., 0], pts[..., 1])
 
 
 def cloth_mask_from_depth(depth_m: np.ndarray, camera: Camera) -> np.ndarray:
