@@ -32,8 +32,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-EVAL_SETS: dict[str, tuple[str, int]] = {"normal": ("normal", 2000), "large": ("large", 3000)}
-"""Evaluation set name -> (cloth size preset, seed); training uses other seeds."""
+EVAL_SETS: dict[str, tuple[str, int]] = {"normal": ("normal", 2000), "large": ("large", 3000),
+                                         "towel": ("towel", 4000), "napkin": ("napkin", 5000),
+                                         "chequered_rag": ("chequered_rag", 6000)}
+"""Evaluation set name -> (cloth size preset, seed); training uses other seeds. The last three are the sizes of
+the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised materials."""
 INTERACTIONS = 10
 
 
