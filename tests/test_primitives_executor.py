@@ -49,10 +49,8 @@ def test_arm_folds_the_cloth_corner_and_tracks_the_plan() -> None:
         assert np.linalg.norm(np.array(result.released_at_m[:2]) - place[:2]) < 0.01
         assert result.tracking_rms_m < 0.003 and result.tracking_max_m < 0.01
         assert world.panda is not None and np.abs(world.panda.joint_state().dq_rad_s).max() < 0.05
-        folded_stays = np.linalg.norm(world.vertices()[far][:2] - place[:2]) < 0.03
-        if not folded_stays:
-            pytest.xfail("known: in arm mode the folded corner flips open again as the hand retreats "
-                         "(it stays with the fast gripper, and in arm mode with all arm-cloth collisions off)")
+        # The fold stays (it flipped open while the open fingers still collided with the cloth: ClothWorld.reset).
+        assert np.linalg.norm(world.vertices()[far][:2] - place[:2]) < 0.03
 
 
 @pytest.mark.slow

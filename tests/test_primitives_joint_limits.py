@@ -203,13 +203,14 @@ def test_from_inside_the_margin_the_primitive_runs_and_ends_at_home(world: Cloth
 def test_a_place_beyond_reach_at_the_far_corner_still_ends_at_home(world: ClothWorld) -> None:
     # Regression (the main job's goal 9): lowering to a place the hand cannot reach pointing down (0.80 m from
     # the base) pulls the elbow through its singularity into the zone; a straight TCP line home from there
-    # needed the elbow beyond its limit and aborted. The joint-space move home does not.
+    # needed the elbow beyond its limit and aborted. The joint-space move home does not. (The default workspace
+    # now rejects such a place, max_reach_m = 0.78; this one allows it, to keep the arm's side covered.)
     world.reset(TOKEN_CLOTH)
     panda = world.panda
     assert panda is not None
     c = CartesianImpedanceController(ImpedanceConfig(), ARM_TIME_STEP_S)
     goal = PrimitiveGoal("pick_and_place", np.array([0.69, 0.315, 0.0]), np.array([0.72, 0.35, 0.0]), 0.2, 10.0)
-    run = PrimitiveRun(goal, PrimitiveConfig(), Workspace(), c, panda.joint_state().q_rad)
+    run = PrimitiveRun(goal, PrimitiveConfig(), Workspace(max_reach_m=0.85), c, panda.joint_state().q_rad)
     elbow_max = -np.inf
 
     def grasp() -> SimpleNamespace:

@@ -100,6 +100,12 @@ class ClothWorld:
             # enclose the held cloth and, on release, kick it (measured: a folded corner flipped open again).
             for link in self.panda.hand_links:
                 pb.setCollisionFilterPair(self.panda.body, self.cloth_id, link, -1, 0, physicsClientId=self.client)
+            # The deformable world ignored that pair filter for the fingers (measured: after the release the
+            # open fingers caught the corner just folded, lifted it 1.4 cm with the retreat and it flipped open
+            # again; tests/test_primitives_executor.py). So the fingers take part in no collision at all; the
+            # hand above them still meets the table.
+            for link in self.panda.finger_joints:  # a finger joint's index is its link's
+                pb.setCollisionFilterGroupMask(self.panda.body, link, 0, 0, physicsClientId=self.client)
 
     def _build_table(self) -> None:
         hx, hy, hz = TABLE_HALF_EXTENTS_M
