@@ -6,11 +6,12 @@ put it there) is executed with the fast gripper, sweeping each parameter over it
 stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same restored state.
 Prints the mean coverage improvement per value; last line `RESULT key=value ...`.
 
-`--air both` runs every sweep twice on the same start states, in PyBullet's vacuum (the baseline) and with
-the air drag of qdp_franka_sim.core.aero, so the two compare in one run. `--physics training` uses the
+`--media vacuum carriers air` runs every sweep in each medium on the same start states: PyBullet's vacuum,
+the drag's carrier bodies anchored to the nodes with the drag coefficients at zero (the baseline for the
+drag: the carriers alone perturb the run), and the air drag of qdp_franka_sim.core.aero. `--physics training` uses the
 training physics of config/train.yaml (12 x 12 cloth, dt 2.5 ms, grasp radius 4.5 cm) instead of sim.yaml's.
 
-    .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N] [--air off|on|both]
+    .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N] [--media vacuum carriers air]
         [--physics default|training] [--sweeps dynamic.mid_speed_mps ...]
 """
 
@@ -32,6 +33,10 @@ from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
 
 TARGET_PP = 10.0
+MEDIA = {"vacuum": AeroConfig(enabled=False),
+         "carriers": AeroConfig(enabled=True, normal_drag_coefficient=0.0, tangential_drag_coefficient=0.0),
+         "air": AeroConfig(enabled=True)}
+"""What the cloth moves through: PyBullet's vacuum, the drag's carrier bodies without drag, air."""
 
 
 def sweeps(config: PrimitiveConfig, quick: bool) -> list[tuple[str, str, list[float]]]:
@@ -91,8 +96,8 @@ def main() -> None:
     parser.add_argument("--cloths", type=int, default=None, help="number of crumpled cloths (default 20)")
     parser.add_argument("--sweeps", nargs="+", default=None, metavar="PRIMITIVE.PARAMETER",
                         help="only these sweeps, e.g. pick_and_place.lift_height_m dynamic.mid_speed_mps")
-    parser.add_argument("--air", choices=("off", "on", "both"), default="off",
-                        help="air drag on the cloth during the primitive (both: vacuum baseline and air, same starts)")
+    parser.add_argument("--media", nargs="+", choices=tuple(MEDIA), default=["vacuum"],
+                        help="vacuum, carriers (the drag's anchored bodies, no drag) and/or air, on the same starts")
     parser.add_argument("--physics", choices=("default", "training"), default="default",
                         help="sim.yaml's physics, or the training physics of config/train.yaml")
     parser.add_argument("--mass-scale", type=float, default=1.0,
@@ -113,13 +118,12 @@ def main() -> None:
           f"mass {sim.cloth.mass_kg[0]:.3g}-{sim.cloth.mass_kg[1]:.3g} kg, grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.2g} ms, fast gripper", flush=True)
     spreads: dict[str, float] = {}
     failures = 0
-    airs = {"off": [False], "on": [True], "both": [False, True]}[args.air]
     chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]
     for primitive, name, values in chosen:
-        for air in airs:
-            label = f"{primitive} [{'air' if air else 'vacuum'}]" if args.air == "both" else primitive
+        for medium in args.media:
+            label = f"{primitive} [{medium}]" if len(args.media) > 1 else primitive
             per_value: dict[float, list[float]] = {v: [] for v in values}
-            with ClothWorld(dataclasses.replace(sim, aero=AeroConfig(enabled=air))) as world:
+            with ClothWorld(dataclasses.replace(sim, aero=MEDIA[medium])) as world:
                 for i, task in enumerate(tasks):
                     for value in values:
                         world.reset(task.cloth, task.vertices_m)
@@ -134,7 +138,7 @@ def main() -> None:
                         per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
                     print(f"  {label} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)",
                           flush=True)
-            key = f"{primitive}.{name}" + (("_air" if air else "_vacuum") if args.air == "both" else "")
+            key = f"{primitive}.{name}" + (f"_{medium}" if len(args.media) > 1 else "")
             spreads[key] = print_sweep(label, name, per_value)  # as soon as it is done
 
     print(f"\nwall time {time.perf_counter() - start:.0f} s; runs skipped (explosion or rejected goal) {failures}")
