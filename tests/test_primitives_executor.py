@@ -64,3 +64,19 @@ def test_tracking_failure_aborts_the_primitive_and_the_arm_holds_still() -> None
         assert result.failure is not None and "beyond max_tracking_error_m" in result.failure
         assert world.panda is not None
         assert np.abs(world.panda.joint_state().dq_rad_s).max() < 0.05  # holding, not drifting
+
+
+@pytest.mark.slow
+def test_arm_missed_grasp_retreats_from_the_pick_not_the_place() -> None:
+    # Regression: the planned retreat starts at the place, which the arm never reaches after a miss; playing
+    # it made the target jump 0.15 m and the controller aborted with a tracking error.
+    with ClothWorld(ARM) as world:
+        world.reset(CLOTH)
+        pick, place = np.array([0.45, -0.30, 0.0]), np.array([0.60, -0.30, 0.0])  # off the 0.4 m cloth
+        result = ArmExecutor(world, SHORT, Workspace()).run(PrimitiveGoal("drag", pick, place, duration_s=3.0))
+        assert not result.grasp_success
+        assert result.failure is None
+        assert result.tracking_max_m < 0.01
+        assert world.panda is not None
+        tcp = world.panda.tcp_pose()[0]
+        assert np.linalg.norm(tcp[:2] - pick[:2]) < 0.01 and tcp[2] > 0.05  # went up above the pick

@@ -24,7 +24,7 @@ from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.gripper import ArmGripper, FastGripper, Gripper
 from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
-from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan
+from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan, retreat_after_miss
 from qdp_primitives.core.trajectory import CartesianTrajectory, Event, RestToRestProfile, Segment
 
 HOME_TCP_M = (0.3069, 0.0, 0.4869)
@@ -121,14 +121,21 @@ class PrimitiveExecutor:
         grasp = None
         failure = None
         released_at = None
+        played: list[Segment] = []
         phases: dict[str, float] = {}
         if recovery is not None:
             t0 = time.perf_counter()
             failure = self._play_joint(recovery)
             phases[recovery.name] = time.perf_counter() - t0
-        for segment in trajectory.segments if failure is None else ():
+        segments = list(trajectory.segments) if failure is None else []
+        while segments:
+            segment = segments.pop(0)
             if segment.holds_cloth and (grasp is None or not grasp.success):
-                continue  # a missed grasp: nothing to carry
+                # A missed grasp: nothing to carry. Straight up from where the TCP is (the planned retreat
+                # starts at the place, which the arm never reached), and that is all.
+                last = played[-1] if played else segment
+                segment, segments = retreat_after_miss(last.sample(last.duration_s)[0], self.config), []
+            played.append(segment)
             t0 = time.perf_counter()
             failure = self._play(segment, trajectory)
             phases[segment.name] = time.perf_counter() - t0

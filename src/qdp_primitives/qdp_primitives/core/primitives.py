@@ -160,6 +160,13 @@ def _move_time(start: np.ndarray, end: np.ndarray, speed_mps: float) -> float:
     return max(1.0, float(np.linalg.norm(end - start)) / speed_mps)
 
 
+def retreat_after_miss(from_m: np.ndarray, config: PrimitiveConfig) -> Segment:
+    """After a missed grasp there is nothing to carry: straight up from `from_m` by the approach height."""
+    start = np.asarray(from_m, float)
+    above = start + np.array([0.0, 0.0, config.approach_height_m])
+    return line_segment("retreat", start, above, _move_time(start, above, config.approach_speed_mps))
+
+
 def plan(goal: PrimitiveGoal, config: PrimitiveConfig, workspace: Workspace, start_tcp_m: np.ndarray,
          R_world_tcp: np.ndarray) -> CartesianTrajectory:
     """Validate `goal` and plan its whole motion from the TCP's current position `start_tcp_m` (3,)."""

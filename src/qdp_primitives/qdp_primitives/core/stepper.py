@@ -27,8 +27,8 @@ from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
 from qdp_primitives.core.executor import HOME_TCP_M, R_TCP_DOWN, JointMove, joint_move_home
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
-from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan
-from qdp_primitives.core.trajectory import Event, Segment, line_segment
+from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan, retreat_after_miss
+from qdp_primitives.core.trajectory import Event, Segment
 
 ABORT_HOLD_S = 1.0
 """Sim time the arm holds still after an aborted primitive before the run ends [s]."""
@@ -165,7 +165,7 @@ class PrimitiveRun:
             if segment.holds_cloth and not self.stats.grasp_success:
                 # A missed grasp: nothing to carry. Straight up from where the TCP is, then home.
                 self.stats.steps_done += sum(self._steps(s.duration_s) for s in [segment, *segments])
-                segments = self._retreat_after_miss(last_target)
+                segments = [retreat_after_miss(last_target, self.config)]
                 self.stats.steps_planned += sum(self._steps(s.duration_s) for s in segments)
                 continue
             state = yield from self._play(segment, q, dq)
@@ -185,11 +185,6 @@ class PrimitiveRun:
         q, dq = state
         self.stats.phase = "settle"
         yield from self._hold(q, dq, self.settle_steps)
-
-    def _retreat_after_miss(self, from_m: np.ndarray) -> list[Segment]:
-        above = np.asarray(from_m, float) + np.array([0.0, 0.0, self.config.approach_height_m])
-        return [line_segment("retreat", from_m, above, _move_time(np.asarray(from_m, float), above,
-                                                                   self.config.approach_speed_mps))]
 
     def _replanned(self, move: JointMove, q: np.ndarray) -> JointMove:
         """`move` planned again from the joint posture the run actually starts at."""
