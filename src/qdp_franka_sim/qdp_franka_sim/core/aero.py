@@ -75,7 +75,6 @@ class AeroDrag:
         self.carriers: list[int] = []
         self.anchors: list[int] = []
         self._previous: np.ndarray | None = None
-        self.last_forces_n: np.ndarray = np.zeros_like(vertices_m)
         self._attach(vertices_m)
 
     def _attach(self, vertices_m: np.ndarray) -> None:
@@ -106,7 +105,6 @@ class AeroDrag:
         velocities = (vertices_m - self._previous) / dt_s
         self._previous = vertices_m
         forces = face_drag_forces(vertices_m, velocities, self.faces, self.config)
-        self.last_forces_n = forces
         for body, f, p in zip(self.carriers, forces.tolist(), vertices_m.tolist()):
             pb.applyExternalForce(body, -1, f, p, pb.WORLD_FRAME, physicsClientId=self.client)
         return float(np.sqrt((velocities**2).sum(axis=1).max()))

@@ -86,11 +86,11 @@ class ClothWorld:
         self._faces = self.grid.faces
         self.cloth_id = self._load_cloth(cloth, self.grid)
         self.aero = None
-        if self.config.aero.enabled:
-            self.aero = AeroDrag(self.client, self.cloth_id, self._faces, self.vertices(), cloth.mass_kg,
-                                 self.config.aero)
         if vertices_m is not None:
             self.set_vertices(vertices_m)
+        if self.config.aero.enabled:  # after the placement: the carriers are anchored where the nodes are
+            self.aero = AeroDrag(self.client, self.cloth_id, self._faces, self.vertices(), cloth.mass_kg,
+                                 self.config.aero)
         # PyBullet's renderer draws a soft body from its node positions only after a step. The arm comes
         # after that step, so it starts at rest rather than with the velocity of one unpowered step.
         self.step(1)
