@@ -23,6 +23,7 @@ setup(
             "policy_node = qdp_policy.ros.policy_node:main",
             "qdp_train = qdp_policy.train:main",
             "qdp_evaluate = qdp_policy.evaluate:main",
+            "qdp_train_offline = qdp_policy.offline:main",
         ],
     },
 )

@@ -228,11 +228,11 @@ def plot_curves(path: Path, results: list[EpisodeResult]) -> None:
 
 
 def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
-             train_config: Path | None = None, first_index: int = 0) -> list[dict]:
+             train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = ()) -> list[dict]:
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.train_config import load_train_config
 
-    cfg = load_train_config(train_config)
+    cfg = load_train_config(train_config, overrides)
     sim_base, prims = cfg.sim_config(), cfg.primitives()
     spec_default = cfg.action.spec(prims)
     results: list[EpisodeResult] = []
@@ -267,13 +267,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first-index", type=int, default=0, help="first cloth index (to split a run)")
     parser.add_argument("--interactions", type=int, default=INTERACTIONS)
     parser.add_argument("--train-config", type=Path, default=None, help="physics/action config (config/train.yaml)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override the training config, e.g. --set action.primitive=drag --set "
+                             "action.parameter=duration_s (what `random` and `scripted` act with)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
     from qdp_policy.core.checkpoint import CheckpointError
 
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
-                        args.first_index)
+                        args.first_index, tuple(args.overrides))
     except (CheckpointError, ValueError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2

@@ -411,6 +411,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
     parser.add_argument("--sim-config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
     parser.add_argument("--resume", action="store_true", help="continue from <run-dir>/checkpoint.pt")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config value, e.g. --set action.primitive=drag --set "
+                             "action.parameter=duration_s (repeatable; recorded in the checkpoint)")
     parser.add_argument("--total-env-steps", type=int, default=None, help="override total_env_steps")
     parser.add_argument("--workers", type=int, default=None, help="override workers")
     parser.add_argument("--export", type=Path, default=None, help="also write the policy-only checkpoint here")
@@ -418,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="start a new run from a policy-only checkpoint (e.g. models/qdp_policy.pt)")
     args = parser.parse_args(argv)
     try:
-        cfg = load_train_config(args.config)
+        cfg = load_train_config(args.config, args.overrides)
         overrides = {k: v for k, v in (("total_env_steps", args.total_env_steps), ("workers", args.workers))
                      if v is not None}
         cfg = dataclasses.replace(cfg, **overrides)

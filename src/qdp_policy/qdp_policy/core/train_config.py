@@ -6,7 +6,9 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qdp_common.config import ConfigError, load_config
+import yaml
+
+from qdp_common.config import ConfigError, dataclass_from_dict, load_ros_yaml
 from qdp_common.paths import config_dir
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.load import load_sim_config
@@ -120,16 +122,50 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
-def load_train_config(path: Path | None = None) -> TrainConfig:
-    """TrainConfig from `path` (default config/train.yaml); ConfigError names the file and field."""
+def load_train_config(path: Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
+    """TrainConfig from `path` (default config/train.yaml); ConfigError names the file and field.
+
+    `overrides` are `dotted.key=value` strings (`action.primitive=drag`, `net.architecture=f2f`), each value
+    parsed as YAML and applied to the file's parameters before the strict load, so an override is checked
+    exactly like the file (an unknown key or a wrong type is an error) and the checkpoint records the result.
+    """
     path = path if path is not None else config_dir() / "train.yaml"
-    cfg = load_config(TrainConfig, path, NODE_NAME)
-    try:  # the primitive/parameter pair is only checked against the primitives config here
-        spec = cfg.action.spec(cfg.primitives())
-    except ConfigError:
-        raise
-    except ValueError as exc:
-        raise ConfigError(f"{path} [{NODE_NAME}].action: {exc}") from exc
+    params = load_ros_yaml(path, NODE_NAME)
+    where = f"{path} [{NODE_NAME}]"
+    for item in overrides:
+        _apply_override(params, item)
+    try:
+        cfg = dataclass_from_dict(TrainConfig, params, where=where)
+        try:  # the primitive/parameter pair is only checked against the primitives config here
+            spec = cfg.action.spec(cfg.primitives())
+        except ConfigError:
+            raise
+        except ValueError as exc:
+            raise ConfigError(f"{where}.action: {exc}") from exc
+    except ConfigError as exc:
+        if not overrides:
+            raise
+        raise ConfigError(f"{exc} (after the overrides {list(overrides)})") from exc
     if cfg.net.num_theta != spec.num_values:
         cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, num_theta=spec.num_values))
     return cfg
+
+
+def _apply_override(params: dict, item: str) -> None:
+    """Set `a.b.c=value` in the nested parameter dict (the section must exist; the leaf may be new, and the
+    strict load then rejects it if TrainConfig has no such field)."""
+    key, sep, raw = item.partition("=")
+    parts = key.strip().split(".")
+    if not sep or not all(parts):
+        raise ConfigError(f"override {item!r} must look like section.key=value (e.g. action.primitive=drag)")
+    node = params
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if not isinstance(child, dict):
+            raise ConfigError(f"override {item!r}: {'.'.join(parts[:i + 1])} is not a section of the training "
+                              f"config; sections: {sorted(k for k, v in node.items() if isinstance(v, dict))}")
+        node = child
+    try:
+        node[parts[-1]] = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"override {item!r}: the value is not valid YAML ({exc})") from exc
