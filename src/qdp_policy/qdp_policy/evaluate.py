@@ -260,6 +260,8 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
 
 
 def main(argv: list[str] | None = None) -> int:
+    from qdp_policy.core.train_config import add_override_argument
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--methods", nargs="+", required=True, help="qdp=CKPT | mvp=CKPT | fixed=CKPT:VALUE | random | scripted")
     parser.add_argument("--sets", nargs="+", default=["normal"], help=f"of {sorted(EVAL_SETS)}")
@@ -267,9 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first-index", type=int, default=0, help="first cloth index (to split a run)")
     parser.add_argument("--interactions", type=int, default=INTERACTIONS)
     parser.add_argument("--train-config", type=Path, default=None, help="physics/action config (config/train.yaml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override the training config, e.g. --set action.primitive=drag --set "
-                             "action.parameter=duration_s (what `random` and `scripted` act with)")
+    add_override_argument(parser)  # what `random` and `scripted` act with, and the physics
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
     from qdp_policy.core.checkpoint import CheckpointError

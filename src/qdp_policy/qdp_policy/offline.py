@@ -38,7 +38,6 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     import torch
 
     from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-    from qdp_policy.core.policy import min_place_distance_px
     from qdp_policy.core.replay import ReplayBuffer
     from qdp_policy.core.sdqn import SdqnLearner, choose_device
 
@@ -70,11 +69,7 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
 
     torch.set_num_threads(cfg.torch_threads)
     device = choose_device(cfg.device or None)
-    sim = cfg.sim_config()
-    camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
-    camera = camera.with_intrinsics(camera.intrinsics.centre_square(cfg.net.image_side_px))
-    min_px = min_place_distance_px(camera, spec, cfg.primitives().min_dynamic_distance_m)
-    learner = SdqnLearner(cfg.net, cfg.sdqn, device, seed=cfg.seed, min_place_distance_px=min_px)
+    learner = SdqnLearner(cfg.net, cfg.sdqn, device, seed=cfg.seed, min_place_distance_px=cfg.min_place_distance_px())
     rng = np.random.default_rng(cfg.seed)
     losses: list[float] = []
     t0 = time.perf_counter()
@@ -104,15 +99,14 @@ def main(argv: list[str] | None = None) -> int:
 
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
-    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.core.train_config import add_override_argument, load_train_config
     from qdp_policy.train import export_policy
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from-run", type=Path, required=True, help="training run dir with checkpoint.pt and replay.npz")
     parser.add_argument("--run-dir", type=Path, required=True, help="where this network's checkpoint goes")
     parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config value, e.g. --set net.architecture=f2f (repeatable)")
+    add_override_argument(parser)
     parser.add_argument("--updates", type=int, default=None, help="default: as many as the source run made")
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
     parser.add_argument("--export", type=Path, default=None, help="also write the policy-only checkpoint here")

@@ -163,14 +163,9 @@ class Trainer:
                                       self.device, seed=cfg.seed)
             side = cfg.mvp.image_side_px
         else:
-            from qdp_policy.core.policy import min_place_distance_px
-
             side = cfg.net.image_side_px
-            sim = cfg.sim_config(sim_config_path)
-            camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
-            camera = camera.with_intrinsics(camera.intrinsics.centre_square(side))
-            min_px = min_place_distance_px(camera, self.spec, cfg.primitives().min_dynamic_distance_m)
-            self.learner = SdqnLearner(cfg.net, cfg.sdqn, self.device, seed=cfg.seed, min_place_distance_px=min_px)
+            self.learner = SdqnLearner(cfg.net, cfg.sdqn, self.device, seed=cfg.seed,
+                                       min_place_distance_px=cfg.min_place_distance_px(sim_config_path))
         self.buffer = ReplayBuffer(cfg.replay_capacity, side)
         self.rng = np.random.default_rng(cfg.seed)
         self.counters = {"env_steps": 0, "updates": 0, "episodes": 0, "failed_episodes": 0, "resumes": 0,
@@ -403,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_common.config import ConfigError
     from qdp_common.dds import ensure_localhost_dds
     from qdp_policy.core.checkpoint import CheckpointError
-    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.core.train_config import add_override_argument, load_train_config
 
     ensure_localhost_dds()  # nothing here starts DDS, but a child may import rclpy-using code
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -411,9 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
     parser.add_argument("--sim-config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
     parser.add_argument("--resume", action="store_true", help="continue from <run-dir>/checkpoint.pt")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config value, e.g. --set action.primitive=drag --set "
-                             "action.parameter=duration_s (repeatable; recorded in the checkpoint)")
+    add_override_argument(parser)
     parser.add_argument("--total-env-steps", type=int, default=None, help="override total_env_steps")
     parser.add_argument("--workers", type=int, default=None, help="override workers")
     parser.add_argument("--export", type=Path, default=None, help="also write the policy-only checkpoint here")

@@ -118,6 +118,16 @@ class TrainConfig:
     def primitives(self) -> PrimitiveConfig:
         return load_primitives_config().primitives
 
+    def min_place_distance_px(self, sim_config_path: Path | None = None) -> int:
+        """The learner's pick-to-place minimum in the policy image [px] (the dynamic primitive's distance)."""
+        from qdp_policy.core.policy import min_place_distance_px
+
+        sim = self.sim_config(sim_config_path)
+        camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
+        camera = camera.with_intrinsics(camera.intrinsics.centre_square(self.net.image_side_px))
+        return min_place_distance_px(camera, self.action.spec(self.primitives()),
+                                     self.primitives().min_dynamic_distance_m)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -149,6 +159,14 @@ def load_train_config(path: Path | None = None, overrides: list[str] | tuple[str
     if cfg.net.num_theta != spec.num_values:
         cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, num_theta=spec.num_values))
     return cfg
+
+
+def add_override_argument(parser) -> None:
+    """The `--set KEY=VALUE` option of the training, offline-training and evaluation commands."""
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a training-config value, e.g. --set action.primitive=drag --set "
+                             "action.parameter=duration_s (repeatable; checked like the file, recorded in the "
+                             "checkpoint)")
 
 
 def _apply_override(params: dict, item: str) -> None:
