@@ -1,7 +1,7 @@
 """Train a QDP network offline, from another run's saved experience: the architecture comparison at equal data.
 
     qdp_train_offline --from-run runs/qdp_pnp_height --run-dir runs/arch_f2f --set net.architecture=f2f \
-                      [--updates N] [--export runs/arch_f2f.pt]
+                      [--updates N] [--set seed=1] [--export runs/arch_f2f.pt]
 
 Online runs of each architecture see different experience (each explores with its own Q-values), and each
 costs about an hour of both cores here. This trains a fresh network of the configured architecture on the
@@ -95,8 +95,6 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
 
 
 def main(argv: list[str] | None = None) -> int:
-    import dataclasses
-
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
     from qdp_policy.core.train_config import add_override_argument, load_train_config
@@ -108,13 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
     add_override_argument(parser)
     parser.add_argument("--updates", type=int, default=None, help="default: as many as the source run made")
-    parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
     parser.add_argument("--export", type=Path, default=None, help="also write the policy-only checkpoint here")
     args = parser.parse_args(argv)
     try:
         cfg = load_train_config(args.config, args.overrides)
-        if args.seed is not None:
-            cfg = dataclasses.replace(cfg, seed=args.seed)
         ckpt = train_offline(cfg, args.from_run, args.run_dir, args.updates)
         if args.export:
             print(f"[offline] exported {export_policy(ckpt, args.export)}")

@@ -122,11 +122,10 @@ class TrainConfig:
         """The learner's pick-to-place minimum in the policy image [px] (the dynamic primitive's distance)."""
         from qdp_policy.core.policy import min_place_distance_px
 
-        sim = self.sim_config(sim_config_path)
+        sim, prims = self.sim_config(sim_config_path), self.primitives()  # each reads its YAML
         camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
         camera = camera.with_intrinsics(camera.intrinsics.centre_square(self.net.image_side_px))
-        return min_place_distance_px(camera, self.action.spec(self.primitives()),
-                                     self.primitives().min_dynamic_distance_m)
+        return min_place_distance_px(camera, self.action.spec(prims), prims.min_dynamic_distance_m)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
