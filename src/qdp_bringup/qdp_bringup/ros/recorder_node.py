@@ -5,7 +5,8 @@ sim time and its order does not depend on DDS delivery. Images (and their camera
 every `image_period_s` of sim time, joint states every `joint_state_period_s`, cloth states every
 `cloth_period_s` (0 keeps all); everything else in full. The frames a report needs are kept whatever the
 period: the newest frame before each goal (the one the policy decided on, held back until then) and the
-first frame after each goal's final status. Ctrl-C / SIGTERM close the bag properly; every
+first frame after each goal's final status. Ctrl-C / SIGTERM close the bag properly after recording
+`drain_s` more (what was already sent); every
 `checkpoint_period_s` of wall time the data is put on disk, so a SIGKILL loses at most that much and
 `qdp_bag_repair` makes the rest readable (see qdp_bringup.core.bag).
 """
@@ -75,6 +76,9 @@ class RecorderConfig:
     Image at 1/n of its size; camera_info stays the camera's full-size calibration) [-]."""
     checkpoint_period_s: float = bounded(1.0, 0.05, 60.0)
     """Wall time between checkpoints that put the recorded data on disk [s] (what a SIGKILL can lose)."""
+    drain_s: float = bounded(0.5, 0.0, 10.0)
+    """Wall time the recorder goes on recording after Ctrl-C / SIGTERM before it closes the bag, so that
+    messages already on their way (the last goal's final status) are not lost; a second Ctrl-C skips it [s]."""
 
     def __post_init__(self) -> None:
         check_bounds(self)
@@ -135,6 +139,7 @@ class RecorderNode(Node):
         super().__init__("recorder_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.cfg = declare_config(self, RecorderConfig)
         reject_unknown_parameters(self)
+        self.drain_s = self.cfg.drain_s
         self.bag = BagWriter(Path(self.cfg.bag_path), self.cfg.storage)
         periods = {IMAGE: self.cfg.image_period_s, JOINTS: self.cfg.joint_state_period_s, CLOTH: self.cfg.cloth_period_s}
         self._next: dict[str, int] = {}

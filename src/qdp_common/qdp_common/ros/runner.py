@@ -2,14 +2,27 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
+import time
 from collections.abc import Callable
 
 from qdp_common.dds import ensure_localhost_dds
 
+SPIN_PERIOD_S = 0.1
+"""Longest a signal waits for the spin loop to notice it [s]."""
+MAX_DRAIN_S = 10.0
+"""Upper bound on a node's `drain_s` [s]."""
+
 
 def run_node(make_node: Callable[[], object], argv: list[str] | None = None, threads: int = 1) -> int:
     """Create the node with `make_node()` after `rclpy.init`, spin it until Ctrl-C / SIGTERM / shutdown.
+
+    A node with a `drain_s` attribute keeps spinning that long (wall time) after Ctrl-C / SIGTERM before
+    its `close()` (a second signal cuts that short), so that messages already sent to it are still handled (the recorder: the last goal's
+    final status reaches the bag). The signals are handled here, not by rclpy, because rclpy's handler
+    shuts the context down at once, after which nothing more can be received.
 
     Returns the process exit code: 0 after a normal or signalled stop, 1 after an error in the node's
     set-up (a bad parameter, a missing file), whose message is printed to stderr.
@@ -17,14 +30,26 @@ def run_node(make_node: Callable[[], object], argv: list[str] | None = None, thr
     ensure_localhost_dds()  # before rclpy.init: the middleware reads it when the context starts
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=sys.argv if argv is None else argv)
+    stop, hurry = threading.Event(), threading.Event()
+
+    def on_signal(_sig: int, _frame: object) -> None:
+        (hurry if stop.is_set() else stop).set()  # a second Ctrl-C ends the drain
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = make_node()
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        drain_s = min(float(getattr(node, "drain_s", 0.0)), MAX_DRAIN_S)
+        deadline = time.monotonic() + drain_s
+        while time.monotonic() < deadline and not hurry.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=min(SPIN_PERIOD_S, max(0.0, deadline - time.monotonic())))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - a node that cannot start says why, in one line, and exits 1
@@ -38,4 +63,6 @@ def run_node(make_node: Callable[[], object], argv: list[str] | None = None, thr
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return getattr(node, "exit_code", 0)
