@@ -39,7 +39,8 @@ class Graph:
             "camera_node": Proc(spec("camera_node", "qdp_perception", ["camera.yaml"],
                                      ["image_scale:=0.25", "rate_hz:=5.0"]), tmp, self.env),
             "recorder_node": Proc(spec("recorder_node", "qdp_bringup", ["recorder.yaml"],
-                                       [f"bag_path:={self.bag}", "image_period_s:=0.0"]), tmp, self.env),
+                                       [f"bag_path:={self.bag}", "image_period_s:=0.0",
+                                        "drain_s:=2.0"]), tmp, self.env),  # margin on a loaded CI machine
         }
         from sensor_msgs.msg import CameraInfo, Image, JointState
 
