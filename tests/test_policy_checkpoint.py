@@ -240,3 +240,38 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
         assert len(trainer.buffer) == 0
     finally:
         trainer.writer.close()
+
+
+def test_a_refused_greedy_place_gives_way_to_the_next_best_valid_one(scene: tuple) -> None:
+    """With a goal check, the greedy place the primitives would reject is replaced by the best place the check
+    accepts (a deterministic policy would otherwise send the rejected goal again on the unchanged image)."""
+    obs = scene[0]
+    policy = QdpPolicy(make_net(), SPEC, CPU)
+    rng = np.random.default_rng(0)
+    greedy = policy.act(obs, rng, rotations=13, correct=True)
+    refused = tuple(np.round(greedy.place_m, 6))
+    seen: list[tuple] = []
+
+    def check(goal) -> str | None:  # noqa: ANN001 - a PrimitiveGoal
+        seen.append(tuple(np.round(goal.place_m, 6)))
+        return "refused for the test" if seen[-1] == refused else None
+
+    chosen = policy.act(obs, rng, rotations=13, correct=True, check=check)
+    assert seen[0] == refused and len(seen) >= 2
+    assert tuple(np.round(chosen.place_m, 6)) == seen[-1] != refused
+    assert (chosen.pick_uv, chosen.theta, chosen.angle_deg) == (greedy.pick_uv, greedy.theta, greedy.angle_deg)
+    q = greedy.q_place
+    u, v = chosen.place_uv_rot
+    assert q[v, u] > -1e8 and q[v, u] <= q[greedy.place_uv_rot[1], greedy.place_uv_rot[0]]
+    everything_refused = policy.act(obs, rng, rotations=13, correct=True, check=lambda goal: "no")
+    assert everything_refused.place_uv == greedy.place_uv  # none valid: the original, which the executor refuses
+
+
+def test_runner_checks_against_the_primitives(ckpt: Path) -> None:
+    from qdp_primitives.core.primitives import PrimitiveGoal, goal_problem
+
+    runner = PolicyRunner.from_checkpoint(ckpt, device="cpu").check_with(PRIMITIVES)
+    bad = PrimitiveGoal("dynamic", np.array([0.5, 0.0, 0.0]), np.array([0.9, 0.0, 0.0]), mid_speed_mps=0.2)
+    assert runner.check(bad) == goal_problem(bad, PRIMITIVES, runner.workspace) is not None
+    ok = PrimitiveGoal("dynamic", np.array([0.45, 0.0, 0.0]), np.array([0.6, 0.0, 0.0]), mid_speed_mps=0.2)
+    assert runner.check(ok) is None

@@ -209,3 +209,15 @@ def test_clip_xy_keeps_a_point_inside_the_box_and_the_reach() -> None:
         assert WS.contains(np.array([cx, cy, 0.0]))
     assert WS.clip_xy(0.5, 0.1) == (0.5, 0.1)
     assert np.hypot(*WS.clip_xy(0.72, 0.35)) == pytest.approx(WS.max_reach_m)
+
+
+def test_goal_problem_says_what_plan_would_refuse() -> None:
+    from qdp_primitives.core.primitives import goal_problem
+
+    assert goal_problem(goal("dynamic", mid_speed_mps=0.2), CFG, WS, HOME) is None
+    assert goal_problem(goal("dynamic", mid_speed_mps=0.2), CFG, WS) is None  # approach from above the pick
+    assert "unknown primitive" in goal_problem(PrimitiveGoal("fold", PICK, PLACE), CFG, WS)
+    # A place on the reach limit passes the endpoint check, but the planned motion ends a hair beyond it.
+    edge = PrimitiveGoal("dynamic", np.array([0.604, -0.246, 0.037]), np.array([0.71, -0.321, 0.0]), mid_speed_mps=0.3)
+    validate(edge, CFG, WS)
+    assert "the planned motion leaves the workspace" in goal_problem(edge, CFG, WS)

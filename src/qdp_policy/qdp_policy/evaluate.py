@@ -7,7 +7,8 @@ Each evaluation cloth is crumpled from its own seed (set seed + index), so every
 cloths; none is a training cloth (training seeds differ). Reported per method and set: the maximum coverage
 reached within the episode (including the start) and the coverage improvement (max - start), both over the
 flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-180 degrees) with the depth
-correction of the pick. Writes `results.md`, `results.csv`, `episodes.csv` and `coverage.png` to --out.
+correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
+next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` and `coverage.png` to --out.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -112,7 +113,10 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
             index = matches[0]
 
         def act(obs, env, rng):
-            a = policy.act(obs, rng, epsilon=0.0, rotations=13, correct=True)
+            def check(goal):  # the goal that will run: with the forced value for `fixed`
+                return env.goal_problem(goal if index is None else spec.goal(goal.pick_m, goal.place_m, index))
+
+            a = policy.act(obs, rng, epsilon=0.0, rotations=13, correct=True, check=check)
             theta = a.theta if index is None else index
             return spec.goal(a.pick_m, a.place_m, theta), spec.values[theta]
         return act, spec

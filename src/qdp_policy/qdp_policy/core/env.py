@@ -19,7 +19,7 @@ from qdp_franka_sim.core.tasks import Task, out_of_reach, restore
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_policy.core.observation import Observation, policy_view
 from qdp_primitives.core.executor import ArmExecutor, ExecutionResult, FastExecutor
-from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
+from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal, goal_problem
 
 MAX_CRUMPLE_REDRAWS = 10
 
@@ -90,6 +90,11 @@ class ClothEnv:
 
     def coverage(self) -> float:
         return self.world.coverage()
+
+    def goal_problem(self, goal: PrimitiveGoal) -> str | None:
+        """Why `step(goal)` would reject the goal from the arm's current position, or None."""
+        assert self.executor is not None, "call reset() first"
+        return goal_problem(goal, self.primitives, self.sim.workspace, self.executor.tcp_position())
 
     @property
     def done(self) -> bool:

@@ -8,6 +8,7 @@ resized to the network's input), searches 13 rotations and returns the action wi
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,9 +21,9 @@ from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state, save_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet
 from qdp_policy.core.observation import centre_square_slices, policy_view
-from qdp_policy.core.policy import QdpPolicy
+from qdp_policy.core.policy import GoalCheck, QdpPolicy
 from qdp_policy.core.sdqn import choose_device
-from qdp_primitives.core.primitives import PrimitiveGoal
+from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, goal_problem
 
 __all__ = ["CheckpointError", "Decision", "PolicyRunner", "write_untrained_checkpoint"]
 
@@ -64,9 +65,18 @@ class PolicyRunner:
     """A loaded policy on a device, with its workspace; `decide` is deterministic."""
 
     def __init__(self, policy: QdpPolicy, workspace: Workspace, source: Path | None = None,
-                 counters: dict[str, int] | None = None) -> None:
+                 counters: dict[str, int] | None = None, check: GoalCheck | None = None) -> None:
         self.policy, self.workspace, self.source = policy, workspace, source
         self.counters = counters or {}
+        self.check = check
+        """Why a goal would be rejected, or None: with it a greedy place the primitives would refuse gives
+        way to the next-best valid one (see qdp_policy.core.policy)."""
+
+    def check_with(self, primitives: PrimitiveConfig) -> PolicyRunner:
+        """Check goals against `primitives` and this runner's workspace before deciding (approach from above
+        the pick: the arm's position is not known here)."""
+        self.check = functools.partial(goal_problem, config=primitives, workspace=self.workspace)
+        return self
 
     @classmethod
     def from_checkpoint(cls, path: Path | str, device: str | None = None,
@@ -89,7 +99,8 @@ class PolicyRunner:
         """The greedy action (13-rotation search, depth-corrected pick) for one camera image."""
         side = self.policy.net.cfg.image_side_px
         obs = policy_view(rgb, depth_m, camera, side, self.workspace)
-        action = self.policy.act(obs, np.random.default_rng(0), epsilon=0.0, rotations=EVAL_ROTATIONS, correct=True)
+        action = self.policy.act(obs, np.random.default_rng(0), epsilon=0.0, rotations=EVAL_ROTATIONS, correct=True,
+                                 check=self.check)
         rows, cols = centre_square_slices(camera.intrinsics.height_px, camera.intrinsics.width_px)
         scale = (cols.stop - cols.start) / side
         u0, v0 = cols.start, rows.start

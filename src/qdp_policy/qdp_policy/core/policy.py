@@ -3,11 +3,15 @@
 Training rotates the observation by a random angle at each step (the paper's augmentation) and stores the
 transition in the rotated frame. Evaluation rotates the image over 0-180 degrees in 15 degree steps and acts
 in the rotation whose best pick Q-value is highest; a pick that misses the cloth in the depth image is
-corrected to a cloth pixel within `pick_correction_px`.
+corrected to a cloth pixel within `pick_correction_px`. Given a goal check (`goal_problem` of the
+primitives), a greedy place whose planned motion would be rejected (the dynamic semicircle's end at the edge
+of the reach) is replaced by the next-best place of the same Q-map, up to `MAX_PLACE_TRIES`: a rejected goal
+moves nothing, so a deterministic policy would otherwise send it again on the unchanged image.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +26,11 @@ from qdp_policy.core.sdqn import greedy, to_tensor_image
 from qdp_primitives.core.primitives import PrimitiveGoal
 
 PICK_CORRECTION_PX = 10
+MAX_PLACE_TRIES = 64
+"""Places tried, in falling Q2, when the greedy one's goal would be rejected."""
+
+GoalCheck = Callable[[PrimitiveGoal], "str | None"]
+"""Why a goal would be rejected, or None (qdp_primitives.core.primitives.goal_problem with its config)."""
 
 
 @dataclass(frozen=True)
@@ -75,9 +84,10 @@ class QdpPolicy:
         return greedy(self.net, gray, pick_mask, ws_mask, min_px)
 
     def act(self, obs: Observation, rng: np.random.Generator, epsilon: float = 0.0, angle_deg: float | None = None,
-            rotations: int = 1, correct: bool = False) -> Action:
+            rotations: int = 1, correct: bool = False, check: GoalCheck | None = None) -> Action:
         """Choose an action. `angle_deg` None with rotations = 1: a random angle (training augmentation);
-        rotations > 1: search 0-180 degrees and take the rotation with the highest pick Q-value."""
+        rotations > 1: search 0-180 degrees and take the rotation with the highest pick Q-value. With
+        `check`, a greedy goal it refuses gives way to the next-best valid place (see the module doc)."""
         min_px = min_place_distance_px(obs.camera, self.spec, self.min_dynamic_distance_m)
         if rotations > 1:
             angles = angles_deg(rotations)
@@ -90,9 +100,22 @@ class QdpPolicy:
         k = int(best.q_pick.flatten(1).max(dim=1).values.argmax()) if len(views) > 1 else 0
         pick_rot = (int(best.pick_uv[k, 0]), int(best.pick_uv[k, 1]))
         place_rot = (int(best.place_uv[k, 0]), int(best.place_uv[k, 1]))
-        return self._finish(obs, views[k], pick_rot, place_rot, int(best.theta[k]), False, correct,
-                            best.q_pick[k].cpu().numpy(), best.q_place[k].cpu().numpy(),
-                            best.q_theta[k].cpu().numpy())
+        q_pick, q_place, q_theta = (best.q_pick[k].cpu().numpy(), best.q_place[k].cpu().numpy(),
+                                    best.q_theta[k].cpu().numpy())
+        theta = int(best.theta[k])
+        action = self._finish(obs, views[k], pick_rot, place_rot, theta, False, correct, q_pick, q_place, q_theta)
+        if check is None or check(action.goal) is None:
+            return action
+        order = np.argsort(-q_place, axis=None, kind="stable")[1 : MAX_PLACE_TRIES + 1]
+        for flat in order:
+            v, u = np.unravel_index(int(flat), q_place.shape)
+            if q_place[v, u] <= -1e8:  # masked: outside the workspace or too near the pick
+                break
+            other = self._finish(obs, views[k], pick_rot, (int(u), int(v)), theta, False, correct, q_pick, q_place,
+                                 q_theta)
+            if check(other.goal) is None:
+                return other
+        return action  # none valid: the executor rejects it and says why
 
     def _random(self, obs: Observation, view: RotatedView, rng: np.random.Generator, min_px: int) -> Action:
         """Uniform pick on the cloth, uniform place in the workspace, uniform theta."""

@@ -64,6 +64,7 @@ class PolicyNode(Node):
 
     def _load(self):  # -> PolicyRunner
         from qdp_policy.core.inference import CheckpointError, PolicyRunner
+        from qdp_primitives.core.load import load_primitives_config
 
         path = self.cfg.checkpoint_path()
         if not path.is_file():
@@ -74,6 +75,7 @@ class PolicyNode(Node):
             runner = PolicyRunner.from_checkpoint(path, self.cfg.device or None)
         except CheckpointError as exc:
             raise RuntimeError(f"policy checkpoint {path} cannot be used: {exc}") from exc
+        runner.check_with(load_primitives_config().primitives)  # the primitives' rules: config/primitives.yaml
         self.get_logger().info(f"loaded {path} ({runner.spec.primitive})")
         return runner
 

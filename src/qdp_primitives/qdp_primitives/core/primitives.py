@@ -191,6 +191,20 @@ def plan(goal: PrimitiveGoal, config: PrimitiveConfig, workspace: Workspace, sta
     return trajectory
 
 
+def goal_problem(goal: PrimitiveGoal, config: PrimitiveConfig, workspace: Workspace,
+                 start_tcp_m: np.ndarray | None = None) -> str | None:
+    """Why `plan` would reject `goal` (the GoalError's message), or None if it would plan it. Without the
+    TCP's position the approach starts above the pick (what a policy can check without the robot's state)."""
+    try:
+        if start_tcp_m is None:
+            validate(goal, config, workspace)
+            start_tcp_m = np.asarray(goal.pick_m, float) + np.array([0.0, 0.0, config.approach_height_m])
+        plan(goal, config, workspace, start_tcp_m, np.eye(3))
+    except GoalError as exc:
+        return str(exc)
+    return None
+
+
 def _primitive_segments(goal: PrimitiveGoal, pick: np.ndarray, place: np.ndarray) -> list[Segment]:
     if goal.primitive == "dynamic":
         return [semicircle_segment(pick, place, goal.mid_speed_mps)]
