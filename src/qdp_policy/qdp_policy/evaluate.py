@@ -8,7 +8,8 @@ cloths; none is a training cloth (training seeds differ). Reported per method an
 reached within the episode (including the start) and the coverage improvement (max - start), both over the
 flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-180 degrees) with the depth
 correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
-next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` and `coverage.png` to --out.
+next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` and
+`coverage.png` to --out.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;

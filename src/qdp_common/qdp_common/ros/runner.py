@@ -20,9 +20,9 @@ def run_node(make_node: Callable[[], object], argv: list[str] | None = None, thr
     """Create the node with `make_node()` after `rclpy.init`, spin it until Ctrl-C / SIGTERM / shutdown.
 
     A node with a `drain_s` attribute keeps spinning that long (wall time) after Ctrl-C / SIGTERM before
-    its `close()` (a second signal cuts that short), so that messages already sent to it are still handled (the recorder: the last goal's
-    final status reaches the bag). The signals are handled here, not by rclpy, because rclpy's handler
-    shuts the context down at once, after which nothing more can be received.
+    its `close()` (a second signal cuts that short), so that messages already sent to it are still handled
+    (the recorder: the last goal's final status reaches the bag). The signals are handled here, not by
+    rclpy, because rclpy's handler shuts the context down at once, after which nothing more is received.
 
     Returns the process exit code: 0 after a normal or signalled stop, 1 after an error in the node's
     set-up (a bad parameter, a missing file), whose message is printed to stderr.

@@ -65,10 +65,10 @@ class PolicyRunner:
     """A loaded policy on a device, with its workspace; `decide` is deterministic."""
 
     def __init__(self, policy: QdpPolicy, workspace: Workspace, source: Path | None = None,
-                 counters: dict[str, int] | None = None, check: GoalCheck | None = None) -> None:
+                 counters: dict[str, int] | None = None) -> None:
         self.policy, self.workspace, self.source = policy, workspace, source
         self.counters = counters or {}
-        self.check = check
+        self.check: GoalCheck | None = None
         """Why a goal would be rejected, or None: with it a greedy place the primitives would refuse gives
         way to the next-best valid one (see qdp_policy.core.policy)."""
 

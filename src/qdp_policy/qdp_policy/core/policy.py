@@ -22,7 +22,7 @@ from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.nets import QdpNet
 from qdp_policy.core.observation import (Observation, RotatedView, angles_deg, correct_pick, pick_point_m,
                                          place_point_m, rotate, unrotate_pixel)
-from qdp_policy.core.sdqn import greedy, to_tensor_image
+from qdp_policy.core.sdqn import NEG_INF, greedy, to_tensor_image
 from qdp_primitives.core.primitives import PrimitiveGoal
 
 PICK_CORRECTION_PX = 10
@@ -109,7 +109,7 @@ class QdpPolicy:
         order = np.argsort(-q_place, axis=None, kind="stable")[1 : MAX_PLACE_TRIES + 1]
         for flat in order:
             v, u = np.unravel_index(int(flat), q_place.shape)
-            if q_place[v, u] <= -1e8:  # masked: outside the workspace or too near the pick
+            if q_place[v, u] <= NEG_INF / 2:  # masked: outside the workspace or too near the pick
                 break
             other = self._finish(obs, views[k], pick_rot, (int(u), int(v)), theta, False, correct, q_pick, q_place,
                                  q_theta)
