@@ -1,14 +1,18 @@
-"""Training speed: environment steps per hour (one and two worker processes), one SDQN update and the
-13-rotation inference, each against a baseline in the same run. Prints markdown tables; the last line is
-`RESULT key=value ...`.
+"""Training speed: environment steps per hour (one and two worker processes, and the whole training loop with
+its learner), one SDQN update and the 13-rotation inference, each against a baseline in the same run. Prints
+markdown tables; the last line is `RESULT key=value ...`.
 
     .venv/bin/python bench/learning_speed.py [--quick]
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,
   including the episode resets (crumpling) and rendering. Training physics (config/train.yaml: 12 x 12 grid,
-  dt 2.5 ms) against the default physics of config/sim.yaml (16 x 16, dt 2 ms). Two workers run as two
+  dt 2.5 ms) against a coarse physics (10 x 10, dt 3.2 ms, the longest step the stability limit allows on
+  that grid) and the default physics of config/sim.yaml (16 x 16, dt 2 ms). Two workers run as two
   processes at once, as in training; the rate is their sum.
+- Training loop: `qdp_policy.train.train` itself (two workers, the learner at updates_per_env_step
+  updates per step, replay, weight pushes), its rate taken from the TensorBoard wall times of the
+  environment steps (start-up excluded). This is the figure the target is about: network updates included.
 - Network: one update of batch 32 (target chain on s', online forward, backward, Adam) and a 13-rotation
   greedy decision on one core (torch threads = 1), for the CPU-sized default network and the paper/ASR-sized
   one (32-512 channels at full resolution) as the baseline.
@@ -30,9 +34,28 @@ from report import table
 from qdp_policy.core.train_config import TrainConfig, load_train_config
 
 
-def _env_worker(cfg_dict: dict, default_physics: bool, steps: int, seed: int, out: mp.Queue) -> None:
-    from qdp_common.config import dataclass_from_dict
+# name -> (grid per edge, time step [s], grasp radius [m]); None = config/train.yaml's own
+COARSE = (10, 0.0032, 0.055)  # 7.2 cm between vertices of a 0.65 m cloth: the radius grows with the spacing
+PHYSICS = {"training": None, "coarse": COARSE, "default": "sim.yaml"}
+
+
+def physics_variant(cfg: TrainConfig, name: str) -> TrainConfig:
+    """`cfg` with its training-time physics overrides replaced by the variant `name`."""
     from qdp_franka_sim.core.load import load_sim_config
+    from qdp_policy.core.train_config import SimOverrides
+
+    spec = PHYSICS[name]
+    if spec is None:
+        return cfg
+    if spec == "sim.yaml":
+        base = load_sim_config()
+        spec = (base.physics.grid_per_edge, base.physics.time_step_s, base.gripper.grasp_radius_m)
+    grid, dt, radius = spec
+    return dataclasses.replace(cfg, sim=SimOverrides(grid_per_edge=grid, time_step_s=dt, grasp_radius_m=radius))
+
+
+def _env_worker(cfg_dict: dict, steps: int, seed: int, out: mp.Queue) -> None:
+    from qdp_common.config import dataclass_from_dict
     from qdp_policy.core.env import ClothEnv, EpisodeFailed
     from qdp_policy.core.nets import QdpNet
     from qdp_policy.core.policy import QdpPolicy
@@ -40,9 +63,6 @@ def _env_worker(cfg_dict: dict, default_physics: bool, steps: int, seed: int, ou
     torch.set_num_threads(1)
     cfg = dataclass_from_dict(TrainConfig, cfg_dict, "train config")
     sim = cfg.sim_config()
-    if default_physics:
-        base = load_sim_config()
-        sim = dataclasses.replace(sim, physics=base.physics, gripper=base.gripper)
     prims = cfg.primitives()
     policy = QdpPolicy(QdpNet(cfg.net), cfg.action.spec(prims), torch.device("cpu"))
     rng = np.random.default_rng(seed)
@@ -63,12 +83,11 @@ def _env_worker(cfg_dict: dict, default_physics: bool, steps: int, seed: int, ou
     out.put((done, time.perf_counter() - start, sim_s))
 
 
-def env_rate(cfg: TrainConfig, default_physics: bool, workers: int, steps: int) -> tuple[float, float]:
+def env_rate(cfg: TrainConfig, workers: int, steps: int) -> tuple[float, float]:
     """(env steps per hour summed over `workers` processes, mean sim seconds per step)."""
     ctx = mp.get_context("spawn")
     q: mp.Queue = ctx.Queue()
-    procs = [ctx.Process(target=_env_worker, args=(cfg.to_dict(), default_physics, steps, 100 + w, q))
-             for w in range(workers)]
+    procs = [ctx.Process(target=_env_worker, args=(cfg.to_dict(), steps, 100 + w, q)) for w in range(workers)]
     for p in procs:
         p.start()
     results = [q.get(timeout=3600) for _ in procs]
@@ -76,6 +95,41 @@ def env_rate(cfg: TrainConfig, default_physics: bool, workers: int, steps: int) 
         p.join(timeout=60)
     rate = sum(n / wall for n, wall, _ in results) * 3600
     return rate, sum(s for _, _, s in results) / sum(n for n, _, _ in results)
+
+
+def training_loop_rate(cfg: TrainConfig, workers: int, steps: int) -> tuple[float, float, int]:
+    """(env steps per hour of the real training loop, updates per env step it managed, steps measured).
+
+    Runs `train` in a temporary run directory. Updates start once the replay holds one batch (the warm-up is
+    set to the batch size); the rate is taken over the steps after that, between their TensorBoard wall
+    times, so neither process start-up nor the learner-free warm-up is counted.
+    """
+    import contextlib
+    import io
+    import tempfile
+    from pathlib import Path
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from qdp_policy.core.checkpoint import load_checkpoint
+    from qdp_policy.train import train
+
+    warmup = cfg.sdqn.batch_size
+    if steps < warmup + 8:
+        raise ValueError(f"the training loop needs more than {warmup + 8} steps to measure updates, got {steps}")
+    cfg = dataclasses.replace(cfg, total_env_steps=steps, workers=workers, warmup_env_steps=warmup,
+                              checkpoint_every_env_steps=10 * steps)
+    with tempfile.TemporaryDirectory(prefix="qdp_bench_train_") as tmp:
+        run = Path(tmp) / "run"
+        with contextlib.redirect_stdout(io.StringIO()):
+            ckpt = train(cfg, run)
+        counters = load_checkpoint(ckpt)["counters"]
+        acc = EventAccumulator(str(run / "tb"), size_guidance={"scalars": 0})
+        acc.Reload()
+        walls = [e.wall_time for e in sorted(acc.Scalars("env/epsilon"), key=lambda e: e.step)][warmup - 1:]
+    measured = len(walls) - 1
+    rate = measured / (walls[-1] - walls[0]) * 3600
+    return rate, counters["updates"] / max(1, counters["env_steps"] - warmup), measured
 
 
 def network_costs(cfg, repeats: int) -> tuple[float, float, int]:
@@ -127,21 +181,38 @@ def main() -> None:
           ["network", "channels", "stem stride", "params", "update b32 [ms]", "13-rot inference [ms]"], net_rows)
 
     env_rows, rates = [], {}
-    sim = cfg.sim_config()
-    for label, default_physics in (("training physics", False), ("default physics", True)):
-        grid = 16 if default_physics else sim.physics.grid_per_edge
-        dt = 0.002 if default_physics else sim.physics.time_step_s
+    for name in PHYSICS:
+        variant = physics_variant(cfg, name)
+        grid, dt = variant.sim.grid_per_edge, variant.sim.time_step_s
         for workers in (1, 2):
-            rate, sim_per_step = env_rate(cfg, default_physics, workers, steps)
-            rates[(label, workers)] = rate
-            env_rows.append([label, f"{grid} x {grid}", f"{dt * 1000:g}", str(workers), f"{sim_per_step:.1f}",
-                             f"{rate:.0f}", f"{rate / workers:.0f}"])
+            rate, sim_per_step = env_rate(variant, workers, steps)
+            rates[(name, workers)] = rate
+            env_rows.append([f"{name} physics", f"{grid} x {grid}", f"{dt * 1000:g}", str(workers),
+                             f"{sim_per_step:.1f}", f"{rate:.0f}", f"{rate / workers:.0f}"])
     table(f"Environment steps per hour (P-n-P, fast gripper, random actions, {steps} steps per worker)",
           ["physics", "grid", "dt [ms]", "workers", "sim s / step", "steps / h", "steps / h / worker"], env_rows)
+
+    loop_steps = 48 if args.quick else 96
+    loop_rows = []
+    for name in ("training", "coarse"):
+        variant = physics_variant(cfg, name)
+        rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
+        rates[(name, "loop")] = rate
+        env_only = rates[(name, 2)]
+        loop_rows.append([f"{name} physics", f"{variant.sim.grid_per_edge} x {variant.sim.grid_per_edge}",
+                          f"{variant.sim.time_step_s * 1000:g}", f"{cfg.updates_per_env_step:g}", f"{ups:.2f}",
+                          f"{rate:.0f}", f"{rate / 2:.0f}", f"{env_only:.0f}", f"{(rate / env_only - 1) * 100:+.0f} %"])
+    table(f"The training loop (qdp_train: 2 workers + learner on 2 cores, {measured} steps measured after the "
+          f"warm-up; target 1800 / h / core)",
+          ["physics", "grid", "dt [ms]", "updates / step asked", "updates / step done", "steps / h",
+           "steps / h / core", "env only, 2 workers", "vs env only"], loop_rows)
     d = results["default (CPU)"]
-    print(f"RESULT env_steps_per_hour_2workers={rates[('training physics', 2)]:.0f} "
-          f"env_steps_per_hour_per_core={rates[('training physics', 2)] / 2:.0f} "
-          f"baseline_default_physics_2workers={rates[('default physics', 2)]:.0f} "
+    print(f"RESULT env_steps_per_hour_2workers={rates[('training', 2)]:.0f} "
+          f"env_steps_per_hour_per_core={rates[('training', 2)] / 2:.0f} "
+          f"training_loop_steps_per_hour={rates[('training', 'loop')]:.0f} "
+          f"training_loop_steps_per_hour_per_core={rates[('training', 'loop')] / 2:.0f} "
+          f"coarse_loop_steps_per_hour={rates[('coarse', 'loop')]:.0f} "
+          f"baseline_default_physics_2workers={rates[('default', 2)]:.0f} "
           f"update_ms={d[0]:.0f} inference13_ms={d[1]:.0f}")
 
 
