@@ -19,8 +19,18 @@ def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: 
     assert 0.0 < row["max_coverage_mean"] <= 1.2 and row["improvement_mean"] >= 0.0
     for name in ("results.md", "results.csv", "episodes.csv", "coverage.png"):
         assert (tmp_path / "a" / name).stat().st_size > 0
-    with open(tmp_path / "a" / "episodes.csv") as f:
-        assert len(list(csv.DictReader(f))) == 1
+    episodes = {}
+    for run in ("a", "b"):
+        with open(tmp_path / run / "episodes.csv") as f:
+            episodes[run] = list(csv.DictReader(f))
+    assert len(episodes["a"]) == 1
+    # the pick and place of every interaction is recorded, (pick x, pick y, place x, place y) in metres,
+    # and is the same for the same seed
+    actions = [tuple(map(float, a.split(","))) for a in episodes["a"][0]["actions"].split()]
+    assert len(actions) == len(episodes["a"][0]["thetas"].split()) == 1
+    assert all(len(a) == 4 and all(abs(v) < 2.0 for v in a) for a in actions)
+    assert actions[0][:2] != actions[0][2:]
+    assert episodes["a"][0]["actions"] == episodes["b"][0]["actions"]
 
 
 def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:

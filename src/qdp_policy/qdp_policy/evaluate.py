@@ -8,8 +8,8 @@ cloths; none is a training cloth (training seeds differ). Reported per method an
 reached within the episode (including the start) and the coverage improvement (max - start), both over the
 flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-180 degrees) with the depth
 correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
-next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` and
-`coverage.png` to --out.
+next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
+episode the coverages, thetas, grasps and each interaction's pick and place xy) and `coverage.png` to --out.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -28,7 +28,7 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -51,6 +51,8 @@ class EpisodeResult:
     thetas: list[float]
     grasps: int
     wall_s: float
+    actions: list[tuple[float, float, float, float]] = field(default_factory=list)
+    """Per interaction the pick and place points in the table plane, (pick x, pick y, place x, place y) [m]."""
 
     @property
     def start(self) -> float:
@@ -145,13 +147,15 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
     return act, spec
 
 
-def run_episode(env, act, rng_seed: int, interactions: int) -> tuple[list[float], list[float], int]:
+def run_episode(env, act, rng_seed: int, interactions: int
+                ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]]]:
+    """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction)."""
     from qdp_policy.core.env import EpisodeFailed
     from qdp_policy.core.mvp import NoValidAction
 
     rng = np.random.default_rng(rng_seed)
     obs = env.reset(rng)
-    coverages, thetas, grasps = [env.start_coverage], [], 0
+    coverages, thetas, grasps, actions = [env.start_coverage], [], 0, []
     act_rng = np.random.default_rng(rng_seed + 1)
     for _ in range(interactions):
         try:
@@ -163,7 +167,8 @@ def run_episode(env, act, rng_seed: int, interactions: int) -> tuple[list[float]
         coverages.append(reward)
         thetas.append(float(theta))
         grasps += int(info.grasp_success)
-    return coverages, thetas, grasps
+        actions.append((float(goal.pick_m[0]), float(goal.pick_m[1]), float(goal.place_m[0]), float(goal.place_m[1])))
+    return coverages, thetas, grasps, actions
 
 
 def summarise(results: list[EpisodeResult]) -> list[dict]:
@@ -192,10 +197,11 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
         writer.writerows(rows)
     with (out / "episodes.csv").open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s"])
+        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s", "actions"])
         for r in results:
             writer.writerow([r.method, r.cloth_set, r.index, " ".join(f"{c:.4f}" for c in r.coverages),
-                             " ".join(f"{t:g}" for t in r.thetas), r.grasps, f"{r.wall_s:.1f}"])
+                             " ".join(f"{t:g}" for t in r.thetas), r.grasps, f"{r.wall_s:.1f}",
+                             " ".join(",".join(f"{v:.4f}" for v in a) for a in r.actions)])
     lines = [header, "", "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
              "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -252,8 +258,9 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
                 act, _spec = make_actor(kind, path, value, spec_default, sim.workspace)
                 for i in range(first_index, first_index + count):
                     t0 = time.perf_counter()
-                    covs, thetas, grasps = run_episode(env, act, seed * 1000 + i, interactions)
-                    results.append(EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0))
+                    covs, thetas, grasps, actions = run_episode(env, act, seed * 1000 + i, interactions)
+                    results.append(EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
+                                                 actions))
                     print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
                           f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s", flush=True)
     rows = summarise(results)
