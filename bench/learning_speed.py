@@ -12,7 +12,8 @@ markdown tables; the last line is `RESULT key=value ...`.
   processes at once, as in training; the rate is their sum.
 - Training loop: `qdp_policy.train.train` itself (two workers, the learner at updates_per_env_step
   updates per step, replay, weight pushes), its rate taken from the TensorBoard wall times of the
-  environment steps (start-up excluded). This is the figure the target is about: network updates included.
+  environment steps after a one-batch warm-up (start-up and the learner-free warm-up excluded). This is the
+  figure the target is about: network updates included.
 - Network: one update of batch 32 (target chain on s', online forward, backward, Adam) and a 13-rotation
   greedy decision on one core (torch threads = 1), for the CPU-sized default network and the paper/ASR-sized
   one (32-512 channels at full resolution) as the baseline.
