@@ -28,7 +28,7 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -51,7 +51,7 @@ class EpisodeResult:
     thetas: list[float]
     grasps: int
     wall_s: float
-    actions: list[tuple[float, float, float, float]] = field(default_factory=list)
+    actions: list[tuple[float, float, float, float]]
     """Per interaction the pick and place points in the table plane, (pick x, pick y, place x, place y) [m]."""
 
     @property
