@@ -38,6 +38,7 @@ qdp_train:
       batch_size: 32
       target_update_every: 100
       reward_scale: 10.0
+      reward: coverage           # the paper: C(s')/C_max; coverage_change = (C(s') - C(s))/C_max
       huber_delta: 1.0
       grad_clip_norm: 10.0
     sim:

@@ -275,3 +275,33 @@ def test_runner_checks_against_the_primitives(ckpt: Path) -> None:
     assert runner.check(bad) == goal_problem(bad, PRIMITIVES, runner.workspace) is not None
     ok = PrimitiveGoal("dynamic", np.array([0.45, 0.0, 0.0]), np.array([0.6, 0.0, 0.0]), mid_speed_mps=0.2)
     assert runner.check(ok) is None
+
+
+def _trainer_transition(side_px: int, before: float, after: float) -> dict:
+    """A worker's transition message as Trainer.add receives it (images blank; the coverage is what matters)."""
+    blank = np.zeros((side_px, side_px), np.uint8)
+    return {"gray": blank, "pick_uv": (3, 4), "place_uv": (5, 6), "theta": 1, "reward": after, "next_gray": blank,
+            "next_pick_mask": blank.astype(bool), "next_workspace_mask": blank.astype(bool), "done": False,
+            "episode_end": False, "random": True, "start_coverage": before,
+            "info": {"coverage_before": before, "coverage_after": after, "grasp_success": True}}
+
+
+@pytest.mark.parametrize(("reward", "expected"), [("coverage", 0.55), ("coverage_change", 0.55 - 0.4)])
+def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_path, reward, expected) -> None:
+    """sdqn.reward picks what replay stores; resuming with the other reward would mix two kinds: refused."""
+    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.train import Trainer
+
+    small = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", "net.crop_px=8",
+             "net.crop_channels=[4]", "net.theta_hidden=16"]
+    cfg = load_train_config(None, [*small, f"sdqn.reward={reward}"])
+    trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
+    try:
+        trainer.add(0, _trainer_transition(64, before=0.4, after=0.55))
+        assert trainer.buffer.gather(np.array([0])).reward[0] == pytest.approx(expected)
+        trainer.save()
+    finally:
+        trainer.writer.close()
+    other = "coverage" if reward == "coverage_change" else "coverage_change"
+    with pytest.raises(CheckpointError, match=f"holds '{reward}' rewards, the config asks for '{other}'"):
+        Trainer(load_train_config(None, [*small, f"sdqn.reward={other}"]), tmp_path / "run", None, resume=True)

@@ -114,6 +114,14 @@ def test_offline_refuses_another_action(tmp_path: Path, small_cfg) -> None:
         train_offline(other, source, tmp_path / "out", updates=2)
 
 
+def test_offline_refuses_another_reward(tmp_path: Path, small_cfg) -> None:
+    """The source records no sdqn.reward (a run from before the option): its replay holds coverage rewards."""
+    source = make_source_run(tmp_path / "src", small_cfg, 40)
+    other = load_train_config(None, ["net.image_side_px=64", "sdqn.reward=coverage_change"])
+    with pytest.raises(CheckpointError, match="rewards are 'coverage', the config asks for 'coverage_change'"):
+        train_offline(other, source, tmp_path / "out", updates=2)
+
+
 def test_offline_refuses_a_run_without_replay(tmp_path: Path, small_cfg) -> None:
     source = make_source_run(tmp_path / "src", small_cfg, 40)
     (source / "replay.npz").unlink()

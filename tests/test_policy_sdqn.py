@@ -334,3 +334,17 @@ def test_fixed_parameters_default_to_the_median() -> None:
     assert median_value((10.0, 11.0, 12.0, 13.0, 14.0, 15.0)) == 12.0  # the lower median is a member
     assert ActionSpec.for_primitive("pick_and_place", PRIMITIVES, fixed={"duration_s": 14.0}).fixed == {
         "duration_s": 14.0}
+
+
+def test_step_reward_is_the_paper_coverage_or_its_change() -> None:
+    from qdp_policy.core.sdqn import recorded_reward, step_reward
+
+    assert step_reward("coverage", 0.30, 0.45) == pytest.approx(0.45)  # C(s')/C_max, the paper's
+    assert step_reward("coverage_change", 0.30, 0.45) == pytest.approx(0.15)
+    assert step_reward("coverage_change", 0.45, 0.30) == pytest.approx(-0.15)
+    with pytest.raises(ValueError, match="'delta' is not one of"):
+        step_reward("delta", 0.3, 0.4)
+    with pytest.raises(ValueError, match=r"sdqn.reward = 'delta' is not one of \['coverage', 'coverage_change'\]"):
+        SdqnConfig(reward="delta")
+    assert recorded_reward({"sdqn": {"gamma": 0.5}}) == "coverage"  # checkpoints from before the option
+    assert recorded_reward({"sdqn": {"reward": "coverage_change"}}) == "coverage_change"

@@ -186,11 +186,16 @@ class Trainer:
 
     def _resume(self) -> None:
         from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
+        from qdp_policy.core.sdqn import recorded_reward
 
         payload = load_checkpoint(self.checkpoint_path, map_location=self.device)
         if payload["net_config"] != self.cfg.net or payload["action"] != self.spec:
             raise CheckpointError(f"{self.checkpoint_path} was trained with another network or action config; "
                                   f"use a new --run-dir or the config it records")
+        if recorded_reward(payload.get("train_config")) != self.cfg.sdqn.reward:
+            raise CheckpointError(f"{self.checkpoint_path}'s replay holds {recorded_reward(payload.get('train_config'))!r} "
+                                  f"rewards, the config asks for {self.cfg.sdqn.reward!r} (sdqn.reward); use a new "
+                                  f"--run-dir or the reward it records")
         load_net_state(self.learner.net, payload["net"], self.checkpoint_path)
         load_net_state(self.learner.target, payload["target"], self.checkpoint_path)
         self.learner.optimizer.load_state_dict(payload["optimizer"])
@@ -232,13 +237,15 @@ class Trainer:
 
     def add(self, worker_id: int, data: dict) -> None:
         from qdp_policy.core.replay import Transition
+        from qdp_policy.core.sdqn import step_reward
 
+        info = data["info"]
+        reward = step_reward(self.cfg.sdqn.reward, info["coverage_before"], info["coverage_after"])
         self.buffer.add(Transition(data["gray"], tuple(data["pick_uv"]), tuple(data["place_uv"]), data["theta"],
-                                   data["reward"], data["next_gray"], data["next_pick_mask"],
+                                   reward, data["next_gray"], data["next_pick_mask"],
                                    data["next_workspace_mask"], data["done"]))
         self.counters["env_steps"] += 1
         step = self.counters["env_steps"]
-        info = data["info"]
         self.writer.add_scalar("env/coverage_after", data["reward"], step)
         self.writer.add_scalar("env/coverage_delta", info["coverage_after"] - info["coverage_before"], step)
         self.writer.add_scalar("env/grasp_success", float(info["grasp_success"]), step)

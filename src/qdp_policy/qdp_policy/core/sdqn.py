@@ -24,6 +24,23 @@ from qdp_policy.core.replay import Batch
 NEG_INF = -1e9
 
 
+REWARDS = ("coverage", "coverage_change")
+
+
+def step_reward(kind: str, coverage_before: float, coverage_after: float) -> float:
+    """The reward of one environment step from the normalised coverage before and after it (`SdqnConfig.reward`)."""
+    if kind == "coverage":
+        return float(coverage_after)
+    if kind == "coverage_change":
+        return float(coverage_after - coverage_before)
+    raise ValueError(f"reward {kind!r} is not one of {sorted(REWARDS)}")
+
+
+def recorded_reward(train_config: dict | None) -> str:
+    """The reward a checkpoint's recorded train config used (checkpoints from before the option: "coverage")."""
+    return str(((train_config or {}).get("sdqn") or {}).get("reward", "coverage"))
+
+
 @dataclass(frozen=True)
 class SdqnConfig:
     """Learning hyper-parameters (the paper is silent on most; the README says why each was chosen)."""
@@ -38,8 +55,13 @@ class SdqnConfig:
     """The paper scales rewards by 10."""
     huber_delta: float = 1.0
     grad_clip_norm: float = 10.0
+    reward: str = "coverage"
+    """What a step earns (`REWARDS`): "coverage", the paper's C(s')/C_max, or "coverage_change",
+    (C(s') - C(s))/C_max as FlingBot uses (an experiment; the README reports it)."""
 
     def __post_init__(self) -> None:
+        if self.reward not in REWARDS:
+            raise ValueError(f"sdqn.reward = {self.reward!r} is not one of {sorted(REWARDS)}")
         checks = {"gamma": (0.0, 0.999), "learning_rate": (1e-7, 1e-1), "reward_scale": (0.01, 1000.0),
                   "huber_delta": (1e-3, 100.0), "grad_clip_norm": (1e-3, 1e4)}
         for name, (lo, hi) in checks.items():
