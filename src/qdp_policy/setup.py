@@ -24,6 +24,7 @@ setup(
             "qdp_train = qdp_policy.train:main",
             "qdp_evaluate = qdp_policy.evaluate:main",
             "qdp_train_offline = qdp_policy.offline:main",
+            "qdp_compare = qdp_policy.compare:main",
         ],
     },
 )

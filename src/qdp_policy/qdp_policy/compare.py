@@ -1,0 +1,184 @@
+"""Compare evaluations cloth by cloth, and describe the moves a policy made (`qdp_compare`).
+
+    qdp_compare outputs/eval_a outputs/eval_b@fixed --moves
+
+Every input is an evaluation's `episodes.csv` (or the --out directory holding it; the parts of a run split
+with --first-index joined with `+`), optionally followed by `@PREFIX` to keep only the methods whose name
+starts with PREFIX (needed when the file holds several). The first input is the base. For each other input, the cloths both evaluated (same set and index, hence the same
+seeded start) are paired: the table gives the mean and standard error of base - other in coverage
+improvement (max - start) and on how many cloths the base did better. Paired differences remove most of the
+cloth-to-cloth spread, which is far larger than the gaps between methods on 10 cloths.
+
+`--moves` adds, per input, what its interactions did (from the `actions` column): how many placed within
+`--short-m` of the pick, the median pick-to-place distance, the mean coverage gain of the short and the long
+ones, and how many distinct place points (1 cm grid) the policy used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+class MissingActions(ValueError):
+    """An evaluation written before episodes.csv recorded the actions."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    method: str
+    cloth_set: str
+    index: int
+    coverages: np.ndarray
+    actions: np.ndarray | None
+    """(n, 4) pick x, pick y, place x, place y [m]; None for files written before the column existed."""
+
+    @property
+    def improvement(self) -> float:
+        return float(self.coverages.max() - self.coverages[0])
+
+
+def load_episodes(spec: str) -> tuple[str, list[Episode]]:
+    """`PATH[+PATH...][@PREFIX]` -> (label, episodes of the one method it selects; a run split with --first-index
+    is joined with +). Errors name what was wrong."""
+    paths_text, _, prefix = spec.partition("@")
+    episodes: list[Episode] = []
+    for path_text in paths_text.split("+"):
+        episodes += _read(Path(path_text), prefix)
+    methods = sorted({e.method for e in episodes})
+    if not methods:
+        raise ValueError(f"{paths_text} has no method starting with {prefix!r}")
+    if len(methods) > 1:
+        raise ValueError(f"{paths_text} holds {methods}: add @PREFIX to choose one")
+    keys = [(e.cloth_set, e.index) for e in episodes]
+    if len(set(keys)) != len(keys):
+        raise ValueError(f"{paths_text} evaluates a cloth twice: join only the parts of one split run")
+    return f"{methods[0]} ({Path(paths_text.split('+')[0]).name})", episodes
+
+
+def _read(path: Path, prefix: str) -> list[Episode]:
+    if path.is_dir():
+        path = path / "episodes.csv"
+    if not path.is_file():
+        raise ValueError(f"{path} does not exist: give an evaluation's episodes.csv or its --out directory")
+    episodes = []
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = {"method", "set", "index", "coverages"} - set(reader.fieldnames or [])
+        if missing:
+            raise ValueError(f"{path} lacks the columns {sorted(missing)}: not a qdp_evaluate episodes.csv")
+        for line, row in enumerate(reader, start=2):
+            if not row["method"].startswith(prefix):
+                continue
+            try:
+                coverages = np.array([float(x) for x in row["coverages"].split()])
+                actions = None
+                if row.get("actions"):
+                    actions = np.array([[float(v) for v in a.split(",")] for a in row["actions"].split()])
+                    if actions.shape[1] != 4:
+                        raise ValueError(f"an action has {actions.shape[1]} values, not 4")
+            except ValueError as exc:
+                raise ValueError(f"{path} line {line}: {exc}") from None
+            if coverages.size == 0:
+                raise ValueError(f"{path} line {line}: no coverages")
+            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions))
+    return episodes
+
+
+def paired(base: list[Episode], other: list[Episode]) -> dict:
+    """base - other in improvement over the cloths both evaluated."""
+    b = {(e.cloth_set, e.index): e.improvement for e in base}
+    o = {(e.cloth_set, e.index): e.improvement for e in other}
+    keys = sorted(set(b) & set(o))
+    if not keys:
+        raise ValueError("the two evaluations share no cloth (set and index): nothing to pair")
+    diff = np.array([b[k] - o[k] for k in keys])
+    se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("nan")
+    return {"cloths": len(keys), "other_mean": float(np.mean([o[k] for k in keys])),
+            "other_std": float(np.std([o[k] for k in keys])), "diff_mean": float(diff.mean()), "diff_se": se,
+            "base_better": int((diff > 0).sum())}
+
+
+def moves(episodes: list[Episode], short_m: float = 0.10) -> dict:
+    """What the interactions did: short places, median distance, gains, distinct place points."""
+    dist, gain, places = [], [], set()
+    for e in episodes:
+        if e.actions is None:
+            raise MissingActions(f"{e.method} cloth {e.index} has no recorded actions (an evaluation from before "
+                                 f"episodes.csv had the column): re-run it for --moves")
+        n = min(len(e.actions), len(e.coverages) - 1)
+        a = e.actions[:n]
+        dist.extend(np.linalg.norm(a[:, 2:] - a[:, :2], axis=1))
+        gain.extend(np.diff(e.coverages)[:n])
+        places.update(map(tuple, np.round(a[:, 2:], 2)))
+    dist, gain = np.array(dist), np.array(gain)
+    if dist.size == 0:
+        raise ValueError("no interactions to describe")
+    short = dist < short_m
+
+    def mean_pp(sel: np.ndarray) -> float:
+        return float(gain[sel].mean() * 100) if sel.any() else float("nan")
+
+    return {"interactions": int(dist.size), "short": int(short.sum()), "median_m": float(np.median(dist)),
+            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(places)}
+
+
+def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10) -> str:
+    """The Markdown tables `qdp_compare` prints."""
+    if not specs or (len(specs) < 2 and not with_moves):
+        raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves)")
+    loaded = [load_episodes(s) for s in specs]
+    base_label, base = loaded[0]
+    sections = []
+    if len(loaded) > 1:
+        rows = [f"Paired against the base, {base_label}: improvement {np.mean([e.improvement for e in base]):+.3f}",
+                "", "| evaluation | cloths | its improvement | base - it, paired | base better on |",
+                "|---|---|---|---|---|"]
+        for label, eps in loaded[1:]:
+            p = paired(base, eps)
+            rows.append(f"| {label} | {p['cloths']} | {p['other_mean']:+.3f} ± {p['other_std']:.3f} | "
+                        f"{p['diff_mean'] * 100:+.1f} ± {p['diff_se'] * 100:.1f} pp | "
+                        f"{p['base_better']} of {p['cloths']} |")
+        sections.append("\n".join(rows))
+    if with_moves:
+        rows = [f"| evaluation | places under {short_m * 100:g} cm from the pick | median pick-to-place | "
+                f"mean gain of those | mean gain of the longer ones | distinct place points (1 cm) |",
+                "|---|---|---|---|---|---|"]
+        for label, eps in loaded:
+            try:
+                m = moves(eps, short_m)
+            except MissingActions:
+                rows.append(f"| {label} | not recorded (an evaluation from before the actions column) | | | | |")
+                continue
+            rows.append(f"| {label} | {m['short']} of {m['interactions']} | {m['median_m'] * 100:.1f} cm | "
+                        f"{m['short_gain_pp']:+.2f} pp | {m['long_gain_pp']:+.2f} pp "
+                        f"({m['interactions'] - m['short']}) | {m['distinct_places']} |")
+        sections.append("\n".join(rows))
+    return "\n\n".join(sections) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("evaluations", nargs="+", help="episodes.csv or its directory, optionally @METHOD_PREFIX; "
+                                                       "the first is the base")
+    parser.add_argument("--moves", action="store_true", help="also describe each policy's moves")
+    parser.add_argument("--short-m", type=float, default=0.10, help="a place closer than this to the pick is short")
+    args = parser.parse_args(argv)
+    if not 0 < args.short_m < 2:
+        print(f"qdp_compare: --short-m {args.short_m} must be in (0, 2) m", file=sys.stderr)
+        return 2
+    try:
+        print(report(args.evaluations, args.moves, args.short_m), end="")
+    except ValueError as exc:
+        print(f"qdp_compare: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""qdp_compare: paired differences and move statistics from evaluation files written by qdp_evaluate itself."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from qdp_policy.compare import load_episodes, main, moves, paired, report
+from qdp_policy.evaluate import EpisodeResult, summarise, write_outputs
+
+
+def _write(out: Path, method: str, improvements: list[float], place_offset_m: float = 0.05,
+           with_actions: bool = True) -> Path:
+    """An evaluation of len(improvements) cloths: start 0.3, the whole gain in the first of 2 interactions."""
+    results = []
+    for i, gain in enumerate(improvements):
+        actions = [(0.5, 0.0, 0.5 + place_offset_m, 0.0), (0.5, 0.1, 0.5, 0.1 + 0.3)] if with_actions else []
+        results.append(EpisodeResult(method, "normal", i, [0.3, 0.3 + gain, 0.3 + gain], [0.2, 0.2], 2, 1.0,
+                                     actions))
+    write_outputs(out, results, summarise(results), f"# {method}")
+    if not with_actions:  # as an evaluation from before the actions column wrote it
+        path = out / "episodes.csv"
+        lines = path.read_text().splitlines()
+        path.write_text("\n".join(line.rsplit(",", 1)[0] for line in lines) + "\n")
+    return out
+
+
+def test_paired_difference_is_per_cloth(tmp_path: Path) -> None:
+    base = load_episodes(str(_write(tmp_path / "a", "qdp(x)", [0.10, 0.20, 0.30])))[1]
+    other = load_episodes(str(_write(tmp_path / "b", "random", [0.05, 0.25, 0.10])))[1]
+    p = paired(base, other)
+    diff = np.array([0.05, -0.05, 0.20])
+    assert p["cloths"] == 3 and p["base_better"] == 2
+    assert p["diff_mean"] == pytest.approx(diff.mean(), abs=1e-4)
+    assert p["diff_se"] == pytest.approx(diff.std(ddof=1) / np.sqrt(3), abs=1e-4)
+    # only the shared cloths are paired
+    fewer = load_episodes(str(_write(tmp_path / "c", "random", [0.0, 0.0])))[1]
+    assert paired(base, fewer)["cloths"] == 2
+
+
+def test_split_runs_join_and_a_file_with_several_methods_needs_a_prefix(tmp_path: Path) -> None:
+    first = _write(tmp_path / "a", "qdp(x)", [0.1, 0.2])
+    second = tmp_path / "b"
+    results = [EpisodeResult("qdp(x)", "normal", 2, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)]),
+               EpisodeResult("random", "normal", 2, [0.3, 0.3], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
+    write_outputs(second, results, summarise(results), "# two")
+    with pytest.raises(ValueError, match=r"holds \['qdp\(x\)', 'random'\]: add @PREFIX"):
+        load_episodes(f"{first}+{second}")
+    label, joined = load_episodes(f"{first}+{second}@qdp")
+    assert sorted(e.index for e in joined) == [0, 1, 2] and label.startswith("qdp(x)")
+    with pytest.raises(ValueError, match="evaluates a cloth twice"):
+        load_episodes(f"{first}+{first}")
+
+
+def test_moves_counts_short_places_and_their_gains(tmp_path: Path) -> None:
+    eps = load_episodes(str(_write(tmp_path / "a", "qdp(x)", [0.10, 0.20], place_offset_m=0.05)))[1]
+    m = moves(eps)
+    assert m["interactions"] == 4 and m["short"] == 2  # the 5 cm places; the 30 cm ones are long
+    assert m["short_gain_pp"] == pytest.approx(15.0, abs=0.01) and m["long_gain_pp"] == pytest.approx(0.0, abs=0.01)
+    assert m["median_m"] == pytest.approx(0.175, abs=1e-3)
+    assert m["distinct_places"] == 2
+    assert moves(eps, short_m=0.01)["short"] == 0
+
+
+def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
+    a = _write(tmp_path / "a", "qdp(x)", [0.10, 0.20])
+    old = _write(tmp_path / "old", "random", [0.05, 0.05], with_actions=False)
+    text = report([str(a), str(old)], with_moves=True)
+    assert "| random (old) | 2 | +0.050 ± 0.000 | +10.0 ± 5.0 pp | 2 of 2 |" in text
+    assert "| random (old) | not recorded" in text
+    assert main([str(a)]) == 2
+    assert "give a base and at least one evaluation" in capsys.readouterr().err
+    assert main([str(tmp_path / "missing"), str(a)]) == 2
+    assert "missing does not exist: give an evaluation" in capsys.readouterr().err
+    assert main([str(a), f"{a}@mvp"]) == 2
+    assert "no method starting with 'mvp'" in capsys.readouterr().err
+    (tmp_path / "bad.csv").write_text("method,set,index,coverages\nqdp(x),normal,0,0.3 oops\n")
+    assert main([str(a), str(tmp_path / "bad.csv")]) == 2
+    assert "bad.csv line 2" in capsys.readouterr().err
+    assert main([str(a), "--moves", "--short-m", "-1"]) == 2
+    assert main([str(a), str(a), "--moves"]) == 0
+    assert "places under 10 cm" in capsys.readouterr().out
