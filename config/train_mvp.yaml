@@ -31,6 +31,7 @@ qdp_train:
       crop_px: 32
       crop_channels: [8, 16, 32]
       theta_hidden: 128
+      place_pick_offset: false   # true: the place decoder also sees each pixel's offset from the pick (not the paper's)
       num_theta: 5
     sdqn:
       gamma: 0.5

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 
 import pytest
 import torch
@@ -127,3 +128,35 @@ def test_bad_config_names_the_field(changes: dict, field: str) -> None:
 def test_defaults_are_valid() -> None:
     cfg = NetConfig()
     assert (cfg.image_side_px, cfg.stem_stride) == (128, 4)
+
+
+def test_pick_offset_maps_hold_each_cells_offset_from_the_pick() -> None:
+    from qdp_policy.core.nets import pick_offset_maps
+
+    maps = pick_offset_maps(torch.tensor([[10, 20], [0, 63]]), 64, (64, 64))
+    assert maps.shape == (2, 2, 64, 64)
+    assert maps[0, 0, 20, 10] == 0 and maps[0, 1, 20, 10] == 0  # zero at the pick itself
+    assert maps[0, 0, 5, 42] == pytest.approx((42 - 10) / 64) and maps[0, 1, 5, 42] == pytest.approx((5 - 20) / 64)
+    coarse = pick_offset_maps(torch.tensor([[10, 20]]), 64, (8, 8))  # cell (j, i) covers pixels 8i..8i+7
+    assert coarse[0, 0, 0, 1] == pytest.approx((11.5 - 10) / 64) and coarse[0, 1, 3, 0] == pytest.approx((27.5 - 20) / 64)
+
+
+@pytest.mark.parametrize("architecture", ["unet", "f2f", "mvp"])
+def test_the_offset_place_net_depends_on_where_the_pick_is(architecture: str) -> None:
+    """Same image, same crop content, two pick pixels: the paper's place-net cannot tell them apart, the
+    offset one can; both give D x D maps, and the offset one refuses to run without the pick."""
+    torch.manual_seed(0)
+    cfg = NetConfig(architecture=architecture, image_side_px=64, channels=(4, 8), stem_stride=2, crop_px=8,
+                    crop_channels=(4,), theta_hidden=16, num_theta=3)
+    s = torch.zeros(1, 1, 64, 64)
+    crop = torch.rand(1, 1, 8, 8)
+    for offset in (False, True):
+        net = QdpNet(dataclasses.replace(cfg, place_pick_offset=offset)).eval()
+        with torch.no_grad():
+            picked = net.pick(s)
+            _, q_a = net.place(s, picked, crop, torch.tensor([[10, 10]]))
+            _, q_b = net.place(s, picked, crop, torch.tensor([[50, 40]]))
+        assert q_a.shape == (1, 64, 64)
+        assert torch.equal(q_a, q_b) is not offset
+    with pytest.raises(ValueError, match="needs the pick pixels"):
+        net.place(s, picked, crop)

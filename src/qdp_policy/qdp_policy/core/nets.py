@@ -18,6 +18,7 @@ network, one per sub-action. Both keep the sequential inputs (crop for the place
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -48,6 +49,10 @@ class NetConfig:
     """Width of the theta-net's fully connected layer."""
     num_theta: int = 5
     """K: number of discrete parameter values of the primitive."""
+    place_pick_offset: bool = False
+    """False: the paper's place-net, which knows the pick only through the crop's content and must find where it
+    was taken from. True: the place decoder also gets, at every level, two channels holding each pixel's offset
+    from the pick ((u - u_pick) / D, (v - v_pick) / D), so Q2 can depend on the pick-to-place vector."""
 
     def __post_init__(self) -> None:
         if self.architecture not in ARCHITECTURES:
@@ -99,23 +104,28 @@ class _Encoder(nn.Module):
 class _Decoder(nn.Module):
     """Up-sampling blocks back to the stem's resolution, then a 1x1 head and the stem's up-sampling."""
 
-    def __init__(self, cfg: NetConfig, bottom_channels: int, skips: bool) -> None:
+    def __init__(self, cfg: NetConfig, bottom_channels: int, skips: bool, extra_channels: int = 0) -> None:
         super().__init__()
-        self.skips = skips
+        self.skips, self.extra_channels = skips, extra_channels
         chans = list(cfg.channels)
         ups, c = [], bottom_channels
         for c_skip in reversed(chans[:-1]):
-            ups.append(_block(c + (c_skip if skips else 0), c_skip))
+            ups.append(_block(c + (c_skip if skips else 0) + extra_channels, c_skip))
             c = c_skip
         self.ups = nn.ModuleList(ups)
         self.head = nn.Conv2d(c, 1, 1)
         self.stem_stride = cfg.stem_stride
 
-    def forward(self, bottom: torch.Tensor, feats: list[torch.Tensor]) -> torch.Tensor:
+    def forward(self, bottom: torch.Tensor, feats: list[torch.Tensor],
+                extra: Callable[[tuple[int, int]], torch.Tensor] | None = None) -> torch.Tensor:
+        """`extra(size)`: (B, extra_channels, *size) maps joined to every up block's input."""
         x = bottom
         for up, skip in zip(self.ups, reversed(feats[:-1])):
             x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
-            x = up(torch.cat([x, skip], 1) if self.skips else x)
+            parts = [x, skip] if self.skips else [x]
+            if self.extra_channels:
+                parts.append(extra(tuple(skip.shape[-2:])))
+            x = up(torch.cat(parts, 1))
         q = self.head(x)
         if self.stem_stride > 1:
             q = F.interpolate(q, scale_factor=self.stem_stride, mode="bilinear", align_corners=False)
@@ -190,7 +200,8 @@ class QdpNet(nn.Module):
         # Without sharing, the place and theta networks encode the image themselves.
         self.place_encoder = None if shared else _Encoder(enc_cfg)
         self.theta_encoder = None if shared else _Encoder(enc_cfg)
-        self.place_decoder = _Decoder(enc_cfg, bottom + w, skips=shared)
+        offset = 2 if cfg.place_pick_offset else 0
+        self.place_decoder = _Decoder(enc_cfg, bottom + w + offset, skips=shared, extra_channels=offset)
         self.theta_head = _ThetaHead(cfg, bottom, w)
 
     # --- the three sub-action networks ------------------------------------------------------------------
@@ -199,18 +210,44 @@ class QdpNet(nn.Module):
         feats = self.pick_encoder(s)
         return PickOutput(self.pick_decoder(feats[-1], feats), feats)
 
-    def place(self, s: torch.Tensor, picked: PickOutput, crop: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """h2: g(s) and the (B, 1, E, E) crop -> (w (B, C), Q2 (B, D, D))."""
+    def place(self, s: torch.Tensor, picked: PickOutput, crop: torch.Tensor,
+              pick_uv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """h2: g(s) and the (B, 1, E, E) crop -> (w (B, C), Q2 (B, D, D)); the (B, 2) pick pixels `pick_uv` are
+        needed when `place_pick_offset` is set (and ignored otherwise)."""
         w = self.crop_encoder(crop)
         feats = picked.features if self.place_encoder is None else self.place_encoder(s)
         bottom = feats[-1]
         w_map = w[:, :, None, None].expand(-1, -1, *bottom.shape[-2:])
-        return w, self.place_decoder(torch.cat([bottom, w_map], 1), feats)
+        if not self.cfg.place_pick_offset:
+            return w, self.place_decoder(torch.cat([bottom, w_map], 1), feats)
+        if pick_uv is None:
+            raise ValueError("this place-net (net.place_pick_offset) needs the pick pixels: place(..., pick_uv=)")
+        side = s.shape[-1]
+
+        def offsets(size: tuple[int, int]) -> torch.Tensor:
+            return pick_offset_maps(pick_uv, side, size).to(bottom.dtype)
+
+        return w, self.place_decoder(torch.cat([bottom, w_map, offsets(tuple(bottom.shape[-2:]))], 1), feats,
+                                     offsets)
 
     def theta(self, s: torch.Tensor, picked: PickOutput, w: torch.Tensor, q_place: torch.Tensor) -> torch.Tensor:
         """h3: (g(s), w, Q2) -> Q3 (B, K)."""
         g = picked.features[-1] if self.theta_encoder is None else self.theta_encoder(s)[-1]
         return self.theta_head(g, w, q_place)
+
+
+def pick_offset_maps(pick_uv: torch.Tensor, side_px: int, size: tuple[int, int]) -> torch.Tensor:
+    """(B, 2, h, w): each cell's centre minus the (B, 2) pick pixel (u, v), over D, for a map of `size` covering
+    the D x D image."""
+    h, w = size
+    dev = pick_uv.device
+    u = (torch.arange(w, device=dev, dtype=torch.float32) + 0.5) * (side_px / w) - 0.5
+    v = (torch.arange(h, device=dev, dtype=torch.float32) + 0.5) * (side_px / h) - 0.5
+    pu = pick_uv[:, 0].to(torch.float32)[:, None, None]
+    pv = pick_uv[:, 1].to(torch.float32)[:, None, None]
+    du = (u[None, None, :] - pu).expand(-1, h, w)
+    dv = (v[None, :, None] - pv).expand(-1, h, w)
+    return torch.stack([du, dv], 1) / side_px
 
 
 def crop_at(images: torch.Tensor, pixels_uv: torch.Tensor, side_px: int) -> torch.Tensor:

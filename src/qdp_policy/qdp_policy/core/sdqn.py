@@ -128,7 +128,7 @@ def greedy(net: QdpNet, gray: torch.Tensor, pick_mask: torch.Tensor, workspace_m
     picked = net.pick(gray)
     q1 = picked.q_pick.masked_fill(~pick_mask, NEG_INF)
     pick_uv = _argmax_uv(q1)
-    w, q2_raw = net.place(gray, picked, crop_at(gray, pick_uv, net.cfg.crop_px))
+    w, q2_raw = net.place(gray, picked, crop_at(gray, pick_uv, net.cfg.crop_px), pick_uv)
     place_mask = workspace_mask
     if min_place_distance_px > 0:
         place_mask = place_mask & _distance_mask(pick_uv, gray.shape[-1], min_place_distance_px)
@@ -176,7 +176,7 @@ class SdqnLearner:
         place = torch.as_tensor(batch.place_uv, device=dev)
         theta = torch.as_tensor(batch.theta, device=dev)
         picked = self.net.pick(gray)
-        w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px))
+        w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px), pick)
         q3 = self.net.theta(gray, picked, w, q2)
         return _at(picked.q_pick, pick), _at(q2, place), q3.gather(1, theta[:, None])[:, 0]
 
