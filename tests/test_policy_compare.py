@@ -82,3 +82,29 @@ def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     assert main([str(a), "--moves", "--short-m", "-1"]) == 2
     assert main([str(a), str(a), "--moves"]) == 0
     assert "places under 10 cm" in capsys.readouterr().out
+
+
+def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -> None:
+    """On a uniform image every crop looks the same: the paper's place-net gives one map whatever the pick (a
+    location prior), the offset place-net a different map per pick."""
+    import dataclasses
+
+    import torch
+
+    from qdp_policy.core.nets import NetConfig, QdpNet
+    from qdp_policy.probe import probe_place
+
+    torch.manual_seed(0)
+    cfg = NetConfig(image_side_px=64, channels=(4, 8), stem_stride=2, crop_px=8, crop_channels=(4,), theta_hidden=16,
+                    num_theta=3)
+    gray = np.full((64, 64), 0.5, np.float32)
+    cloth = np.zeros((64, 64), bool)
+    cloth[20:44, 20:44] = True  # crops of 8 px around these picks stay inside the uniform image
+    ws = np.ones((64, 64), bool)
+    plain = probe_place(QdpNet(cfg), gray, cloth, ws, 12, np.random.default_rng(0))
+    assert plain.picks == 12 and plain.distinct_places == 1 and plain.std_over_picks == pytest.approx(0, abs=1e-7)
+    offset = probe_place(QdpNet(dataclasses.replace(cfg, place_pick_offset=True)), gray, cloth, ws, 12,
+                         np.random.default_rng(0))
+    assert offset.std_over_picks > 1e-4
+    with pytest.raises(ValueError, match="cloth mask is empty"):
+        probe_place(QdpNet(cfg), gray, np.zeros_like(cloth), ws, 4, np.random.default_rng(0))

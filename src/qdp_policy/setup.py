@@ -25,6 +25,7 @@ setup(
             "qdp_evaluate = qdp_policy.evaluate:main",
             "qdp_train_offline = qdp_policy.offline:main",
             "qdp_compare = qdp_policy.compare:main",
+            "qdp_probe_place = qdp_policy.probe:main",
         ],
     },
 )
