@@ -79,6 +79,11 @@ def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     (tmp_path / "bad.csv").write_text("method,set,index,coverages\nqdp(x),normal,0,0.3 oops\n")
     assert main([str(a), str(tmp_path / "bad.csv")]) == 2
     assert "bad.csv line 2" in capsys.readouterr().err
+    (tmp_path / "nan.csv").write_text("method,set,index,coverages\nqdp(x),normal,0,0.3 nan\n")
+    assert main([str(a), str(tmp_path / "nan.csv")]) == 2
+    assert "nan.csv line 2: the coverages must be one or more finite numbers" in capsys.readouterr().err
+    assert main([str(a), str(a / "episodes.csv")]) == 0
+    assert "| qdp(x) (a) | 2 |" in capsys.readouterr().out
     assert main([str(a), "--moves", "--short-m", "-1"]) == 2
     assert main([str(a), str(a), "--moves"]) == 0
     assert "places under 10 cm" in capsys.readouterr().out

@@ -58,7 +58,8 @@ def load_episodes(spec: str) -> tuple[str, list[Episode]]:
     keys = [(e.cloth_set, e.index) for e in episodes]
     if len(set(keys)) != len(keys):
         raise ValueError(f"{paths_text} evaluates a cloth twice: join only the parts of one split run")
-    return f"{methods[0]} ({Path(paths_text.split('+')[0]).name})", episodes
+    first = Path(paths_text.split("+")[0])
+    return f"{methods[0]} ({first.parent.name if first.name == 'episodes.csv' else first.name})", episodes
 
 
 def _read(path: Path, prefix: str) -> list[Episode]:
@@ -84,8 +85,8 @@ def _read(path: Path, prefix: str) -> list[Episode]:
                         raise ValueError(f"an action has {actions.shape[1]} values, not 4")
             except ValueError as exc:
                 raise ValueError(f"{path} line {line}: {exc}") from None
-            if coverages.size == 0:
-                raise ValueError(f"{path} line {line}: no coverages")
+            if coverages.size == 0 or not np.isfinite(coverages).all():
+                raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
             episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions))
     return episodes
 
