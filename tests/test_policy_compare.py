@@ -62,6 +62,7 @@ def test_moves_counts_short_places_and_their_gains(tmp_path: Path) -> None:
     assert m["median_m"] == pytest.approx(0.175, abs=1e-3)
     assert m["distinct_places"] == 2
     assert moves(eps, short_m=0.01)["short"] == 0
+    assert "| 0 of 4 | 17.5 cm | - | +7.50 pp (4) | 2 |" in report([str(tmp_path / "a")], with_moves=True, short_m=0.01)
 
 
 def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:

@@ -129,6 +129,10 @@ def moves(episodes: list[Episode], short_m: float = 0.10) -> dict:
             "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(places)}
 
 
+def _pp(value: float) -> str:
+    return "-" if np.isnan(value) else f"{value:+.2f} pp"
+
+
 def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10) -> str:
     """The Markdown tables `qdp_compare` prints."""
     if not specs or (len(specs) < 2 and not with_moves):
@@ -157,7 +161,7 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10) ->
                 rows.append(f"| {label} | not recorded (an evaluation from before the actions column) | | | | |")
                 continue
             rows.append(f"| {label} | {m['short']} of {m['interactions']} | {m['median_m'] * 100:.1f} cm | "
-                        f"{m['short_gain_pp']:+.2f} pp | {m['long_gain_pp']:+.2f} pp "
+                        f"{_pp(m['short_gain_pp'])} | {_pp(m['long_gain_pp'])} "
                         f"({m['interactions'] - m['short']}) | {m['distinct_places']} |")
         sections.append("\n".join(rows))
     return "\n\n".join(sections) + "\n"
