@@ -138,7 +138,8 @@ def test_pick_offset_maps_hold_each_cells_offset_from_the_pick() -> None:
     assert maps[0, 0, 20, 10] == 0 and maps[0, 1, 20, 10] == 0  # zero at the pick itself
     assert maps[0, 0, 5, 42] == pytest.approx((42 - 10) / 64) and maps[0, 1, 5, 42] == pytest.approx((5 - 20) / 64)
     coarse = pick_offset_maps(torch.tensor([[10, 20]]), 64, (8, 8))  # cell (j, i) covers pixels 8i..8i+7
-    assert coarse[0, 0, 0, 1] == pytest.approx((11.5 - 10) / 64) and coarse[0, 1, 3, 0] == pytest.approx((27.5 - 20) / 64)
+    assert coarse[0, 0, 0, 1] == pytest.approx((11.5 - 10) / 64)
+    assert coarse[0, 1, 3, 0] == pytest.approx((27.5 - 20) / 64)
 
 
 @pytest.mark.parametrize("architecture", ["unet", "f2f", "mvp"])

@@ -4,9 +4,10 @@
 
 Every input is an evaluation's `episodes.csv` (or the --out directory holding it; the parts of a run split
 with --first-index joined with `+`), optionally followed by `@PREFIX` to keep only the methods whose name
-starts with PREFIX (needed when the file holds several). The first input is the base. For each other input, the cloths both evaluated (same set and index, hence the same
-seeded start) are paired: the table gives the mean and standard error of base - other in coverage
-improvement (max - start) and on how many cloths the base did better. Paired differences remove most of the
+starts with PREFIX (needed when the file holds several). The first input is the base. For each other input,
+the cloths both evaluated (same set and index, hence the same seeded start) are paired: the table gives the
+mean and standard error of base - other in coverage improvement (max - start) and on how many cloths the
+base did better. Paired differences remove most of the
 cloth-to-cloth spread, which is far larger than the gaps between methods on 10 cloths.
 
 `--moves` adds, per input, what its interactions did (from the `actions` column): how many placed within

@@ -192,10 +192,10 @@ class Trainer:
         if payload["net_config"] != self.cfg.net or payload["action"] != self.spec:
             raise CheckpointError(f"{self.checkpoint_path} was trained with another network or action config; "
                                   f"use a new --run-dir or the config it records")
-        if recorded_reward(payload.get("train_config")) != self.cfg.sdqn.reward:
-            raise CheckpointError(f"{self.checkpoint_path}'s replay holds {recorded_reward(payload.get('train_config'))!r} "
-                                  f"rewards, the config asks for {self.cfg.sdqn.reward!r} (sdqn.reward); use a new "
-                                  f"--run-dir or the reward it records")
+        stored = recorded_reward(payload.get("train_config"))
+        if stored != self.cfg.sdqn.reward:
+            raise CheckpointError(f"{self.checkpoint_path}'s replay holds {stored!r} rewards, the config asks for "
+                                  f"{self.cfg.sdqn.reward!r} (sdqn.reward); use a new --run-dir or the reward it records")
         load_net_state(self.learner.net, payload["net"], self.checkpoint_path)
         load_net_state(self.learner.target, payload["target"], self.checkpoint_path)
         self.learner.optimizer.load_state_dict(payload["optimizer"])
