@@ -55,9 +55,10 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     if source["net_config"].image_side_px != cfg.net.image_side_px:
         raise CheckpointError(f"{source_ckpt}'s images are {source['net_config'].image_side_px} px, the config's "
                               f"{cfg.net.image_side_px} px")
-    if recorded_reward(source.get("train_config")) != cfg.sdqn.reward:
-        raise CheckpointError(f"{source_replay}'s rewards are {recorded_reward(source.get('train_config'))!r}, the "
-                              f"config asks for {cfg.sdqn.reward!r} (sdqn.reward): train with the source's reward")
+    stored = recorded_reward(source.get("train_config"))
+    if stored != cfg.sdqn.reward:
+        raise CheckpointError(f"{source_replay}'s rewards are {stored!r}, the config asks for {cfg.sdqn.reward!r} "
+                              f"(sdqn.reward): train with the source's reward")
     buffer = ReplayBuffer(max(cfg.replay_capacity, 1), cfg.net.image_side_px)
     buffer.load(source_replay)
     if buffer.total_added > len(buffer):
