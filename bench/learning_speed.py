@@ -16,7 +16,9 @@ markdown tables; the last line is `RESULT key=value ...`.
   figure the target is about: network updates included.
 - Network: one update of batch 32 (target chain on s', online forward, backward, Adam) and a 13-rotation
   greedy decision on one core (torch threads = 1), for the CPU-sized default network and the paper/ASR-sized
-  one (32-512 channels at full resolution) as the baseline.
+  one (32-512 channels at full resolution) as the baseline; the default network's learner also in the
+  default (contiguous) memory layout, the baseline for the channels-last layout the learners train in; and
+  one MVP update in both layouts.
 Targets: >= 1800 env steps per hour per core; update <= 250 ms; 13-rotation inference <= 100 ms.
 """
 
@@ -133,14 +135,16 @@ def training_loop_rate(cfg: TrainConfig, workers: int, steps: int) -> tuple[floa
     return rate, counters["updates"] / max(1, counters["env_steps"] - warmup), measured
 
 
-def network_costs(cfg, repeats: int) -> tuple[float, float, int]:
-    """(update ms, 13-rotation inference ms, parameter count) on one thread."""
-    from qdp_policy.core.nets import parameter_count
+def network_costs(cfg, repeats: int, channels_last: bool = True) -> tuple[float, float, int]:
+    """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout given, the
+    inference on a copy in the default layout, as the policy runs it."""
+    from qdp_policy.core.nets import QdpNet, parameter_count
     from qdp_policy.core.replay import Batch
     from qdp_policy.core.sdqn import SdqnLearner, greedy
 
     torch.set_num_threads(1)
-    learner = SdqnLearner(cfg, dataclasses.replace(TrainConfig().sdqn), torch.device("cpu"))
+    learner = SdqnLearner(cfg, dataclasses.replace(TrainConfig().sdqn), torch.device("cpu"),
+                          channels_last=channels_last)
     d, b = cfg.image_side_px, 32
     rng = np.random.default_rng(0)
     masks = np.ones((b, d, d), bool)
@@ -154,13 +158,34 @@ def network_costs(cfg, repeats: int) -> tuple[float, float, int]:
     update_ms = (time.perf_counter() - t0) / repeats * 1000
     images = torch.rand(13, 1, d, d)
     m = torch.ones(13, d, d, dtype=torch.bool)
+    net = QdpNet(cfg).eval()
+    net.load_state_dict(learner.net.state_dict())
     with torch.no_grad():
-        greedy(learner.net, images, m, m)
+        greedy(net, images, m, m)
         t0 = time.perf_counter()
         for _ in range(repeats):
-            greedy(learner.net, images, m, m)
+            greedy(net, images, m, m)
     infer_ms = (time.perf_counter() - t0) / repeats * 1000
     return update_ms, infer_ms, parameter_count(learner.net)
+
+
+def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
+    """One MVP update (batch 32: its target warps `target_transforms` copies of each s') on one thread."""
+    from qdp_policy.core.mvp import MvpLearner
+
+    torch.set_num_threads(1)
+    sd = TrainConfig().sdqn
+    learner = MvpLearner(cfg, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every,
+                         torch.device("cpu"), channels_last=channels_last)
+    d, b = cfg.image_side_px, 32
+    rng = np.random.default_rng(0)
+    args = (rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.random(b, dtype=np.float32),
+            rng.random((b, d, d), dtype=np.float32), np.ones((b, d, d), bool), np.zeros(b, np.float32))
+    learner.update(*args)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        learner.update(*args)
+    return (time.perf_counter() - t0) / repeats * 1000
 
 
 def main() -> None:
@@ -173,13 +198,22 @@ def main() -> None:
     from qdp_policy.core.nets import NetConfig
 
     net_rows, results = [], {}
-    for label, net_cfg in (("default (CPU)", cfg.net), ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta))):
-        update_ms, infer_ms, params = network_costs(net_cfg, repeats)
+    for label, net_cfg, layout in (("default (CPU)", cfg.net, True),
+                                   ("default (CPU), baseline layout", cfg.net, False),
+                                   ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True)):
+        update_ms, infer_ms, params = network_costs(net_cfg, repeats, channels_last=layout)
         results[label] = (update_ms, infer_ms)
         net_rows.append([label, f"{net_cfg.channels}", str(net_cfg.stem_stride), f"{params / 1e6:.2f} M",
-                         f"{update_ms:.0f}", f"{infer_ms:.0f}"])
-    table("SDQN network cost, one core (torch threads = 1)",
-          ["network", "channels", "stem stride", "params", "update b32 [ms]", "13-rot inference [ms]"], net_rows)
+                         "channels-last" if layout else "contiguous", f"{update_ms:.0f}", f"{infer_ms:.0f}"])
+    table("SDQN network cost, one core (torch threads = 1); the learners train channels-last",
+          ["network", "channels", "stem stride", "params", "learner layout", "update b32 [ms]",
+           "13-rot inference [ms]"], net_rows)
+    mvp_ms = {layout: mvp_update_ms(cfg.mvp, repeats, layout) for layout in (True, False)}
+    table("MVP update (batch 32, its target over {} of the {} warped copies of each s'), one core".format(
+              cfg.mvp.target_transforms, len(cfg.mvp.transforms)),
+          ["learner layout", "update b32 [ms]", "vs contiguous"],
+          [["channels-last", f"{mvp_ms[True]:.0f}", f"{mvp_ms[False] / mvp_ms[True]:.2f}x faster"],
+           ["contiguous (baseline)", f"{mvp_ms[False]:.0f}", "-"]])
 
     env_rows, rates = [], {}
     for name in PHYSICS:
@@ -214,7 +248,9 @@ def main() -> None:
           f"training_loop_steps_per_hour_per_core={rates[('training', 'loop')] / 2:.0f} "
           f"coarse_loop_steps_per_hour={rates[('coarse', 'loop')]:.0f} "
           f"baseline_default_physics_2workers={rates[('default', 2)]:.0f} "
-          f"update_ms={d[0]:.0f} inference13_ms={d[1]:.0f}")
+          f"update_ms={d[0]:.0f} update_ms_contiguous={results['default (CPU), baseline layout'][0]:.0f} "
+          f"mvp_update_ms={mvp_ms[True]:.0f} mvp_update_ms_contiguous={mvp_ms[False]:.0f} "
+          f"inference13_ms={d[1]:.0f}")
 
 
 if __name__ == "__main__":

@@ -58,3 +58,21 @@ def test_no_cloth_in_view_is_a_no_valid_action_error() -> None:
     blank = dataclasses.replace(obs, cloth_mask=np.zeros_like(obs.cloth_mask))
     with pytest.raises(NoValidAction, match="no valid pick"):
         policy().act(blank, np.random.default_rng(0), epsilon=0.0)
+
+
+def test_the_mvp_learner_trains_channels_last_and_matches_the_default_layout() -> None:
+    from qdp_policy.core.mvp import MvpLearner
+
+    cfg = dataclasses.replace(CFG, image_side_px=32, target_transforms=2)
+    fast = MvpLearner(cfg, 0.5, 1e-3, 10.0, 100, torch.device("cpu"), seed=2)
+    plain = MvpLearner(cfg, 0.5, 1e-3, 10.0, 100, torch.device("cpu"), seed=2, channels_last=False)
+    assert any(not m.weight.is_contiguous() for m in fast.net.modules() if isinstance(m, torch.nn.Conv2d))
+    assert all(m.weight.is_contiguous() for m in plain.net.modules() if isinstance(m, torch.nn.Conv2d))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        args = (rng.random((4, 32, 32), dtype=np.float32), rng.integers(0, 32, (4, 2)),
+                rng.random(4, dtype=np.float32), rng.random((4, 32, 32), dtype=np.float32),
+                np.ones((4, 32, 32), bool), np.zeros(4, np.float32))
+        assert fast.update(*args) == pytest.approx(plain.update(*args), rel=1e-4, abs=1e-6)
+    for a, b in zip(fast.net.parameters(), plain.net.parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)

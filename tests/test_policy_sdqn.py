@@ -348,3 +348,24 @@ def test_step_reward_is_the_paper_coverage_or_its_change() -> None:
         SdqnConfig(reward="delta")
     assert recorded_reward({"sdqn": {"gamma": 0.5}}) == "coverage"  # checkpoints from before the option
     assert recorded_reward({"sdqn": {"reward": "coverage_change"}}) == "coverage_change"
+
+
+# --- the learner's memory layout ---------------------------------------------------------------------------
+def test_the_learner_trains_channels_last_and_matches_the_default_layout() -> None:
+    fast = SdqnLearner(NET, SdqnConfig(), CPU, seed=3)
+    plain = SdqnLearner(NET, SdqnConfig(), CPU, seed=3, channels_last=False)
+    convs = [m.weight for m in fast.net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert convs and all(w.is_contiguous(memory_format=torch.channels_last) and not w.is_contiguous()
+                         for w in convs if w.shape[1] > 1 and w.shape[-1] > 1)
+    assert all(m.weight.is_contiguous() for m in plain.net.modules() if isinstance(m, torch.nn.Conv2d))
+    for seed in range(3):  # the same updates, up to float rounding
+        batch = hand_batch(reward=[0.1, 0.5, 0.9, 0.3], done=[0.0, 0.0, 1.0, 0.0], seed=seed)
+        assert fast.update(batch)["loss"] == pytest.approx(plain.update(batch)["loss"], rel=1e-4, abs=1e-6)
+    for a, b in zip(fast.net.parameters(), plain.net.parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    # what the learner saves loads into the inference network (default layout) and gives the same maps
+    infer = QdpNet(NET)
+    infer.load_state_dict(fast.net.state_dict())
+    gray = torch.as_tensor(hand_batch([0.0], [0.0]).gray)[:, None]
+    with torch.no_grad():
+        torch.testing.assert_close(infer.pick(gray).q_pick, fast.net.pick(gray).q_pick, rtol=1e-4, atol=1e-5)

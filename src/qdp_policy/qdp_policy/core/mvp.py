@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from qdp_policy.core.actions import ActionSpec
-from qdp_policy.core.nets import NetConfig, _Decoder, _Encoder
+from qdp_policy.core.nets import NetConfig, _Decoder, _Encoder, training_layout
 from qdp_policy.core.observation import Observation, background_gray, pick_point_m, place_point_m
 
 
@@ -188,11 +188,11 @@ class MvpLearner:
     """Online/target MVP networks and the TD update (shared procedure with the SDQN)."""
 
     def __init__(self, cfg: MvpConfig, gamma: float, lr: float, reward_scale: float, target_update_every: int,
-                 device: torch.device, seed: int = 0) -> None:
+                 device: torch.device, seed: int = 0, channels_last: bool = True) -> None:
         torch.manual_seed(seed)
         self.cfg, self.gamma, self.reward_scale = cfg, gamma, reward_scale
         self.target_update_every, self.device = target_update_every, device
-        self.net = MvpNet(cfg).to(device)
+        self.net = training_layout(MvpNet(cfg), device, channels_last)
         self.target = copy.deepcopy(self.net).eval()
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=lr)
         self.updates = 0

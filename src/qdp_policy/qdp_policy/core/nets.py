@@ -261,6 +261,14 @@ def crop_at(images: torch.Tensor, pixels_uv: torch.Tensor, side_px: int) -> torc
     return torch.stack(rows)
 
 
+def training_layout(net: nn.Module, device: torch.device, channels_last: bool = True) -> nn.Module:
+    """`net` on `device`, its convolution weights channels-last when `channels_last`: the layout oneDNN (and
+    cuDNN) convolve fastest in, which makes the batch-32 updates 1.2x (SDQN) and 1.8x (MVP) faster on one CPU
+    core (bench/learning_speed.py). The learners use it; inference keeps the default layout, so evaluations
+    stay bit-for-bit what they were. Weights load and save the same either way (state dicts copy values)."""
+    return net.to(device=device, memory_format=torch.channels_last if channels_last else torch.contiguous_format)
+
+
 def parameter_count(net: nn.Module) -> int:
     """Number of trainable parameters."""
     return sum(p.numel() for p in net.parameters() if p.requires_grad)

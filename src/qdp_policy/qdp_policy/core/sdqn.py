@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from qdp_policy.core.nets import NetConfig, QdpNet, crop_at
+from qdp_policy.core.nets import NetConfig, QdpNet, crop_at, training_layout
 from qdp_policy.core.replay import Batch
 
 NEG_INF = -1e9
@@ -146,11 +146,11 @@ class SdqnLearner:
     """Online and target QDP-Nets, the optimiser and the update."""
 
     def __init__(self, net_config: NetConfig, config: SdqnConfig, device: torch.device, seed: int = 0,
-                 min_place_distance_px: int = 0) -> None:
+                 min_place_distance_px: int = 0, channels_last: bool = True) -> None:
         torch.manual_seed(seed)
         self.net_config, self.config, self.device = net_config, config, device
         self.min_place_distance_px = min_place_distance_px
-        self.net = QdpNet(net_config).to(device)
+        self.net = training_layout(QdpNet(net_config), device, channels_last)
         self.target = copy.deepcopy(self.net).eval()
         for p in self.target.parameters():
             p.requires_grad_(False)
