@@ -42,3 +42,31 @@ def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
 def test_an_unknown_set_names_the_allowed_ones(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown evaluation set 'tablecloth'; allowed"):
         evaluate(["random"], ["tablecloth"], count=1, interactions=1, out=tmp_path)
+
+
+def _tiny_mvp_checkpoint(path: Path) -> Path:
+    import dataclasses
+
+    import torch
+
+    from qdp_policy.core.checkpoint import save_checkpoint
+    from qdp_policy.core.mvp import MvpConfig, MvpNet
+    from qdp_policy.core.train_config import TrainConfig
+
+    cfg = dataclasses.replace(TrainConfig(), method="mvp",
+                              mvp=MvpConfig(channels=(4, 8), rotations=2, scales=(1.0,), theta_value=0.2))
+    torch.manual_seed(0)
+    return save_checkpoint(path, net_state=MvpNet(cfg.mvp).state_dict(), net_config=cfg.net,
+                           action=cfg.action.spec(cfg.primitives()), train_config=cfg.to_dict())
+
+
+def test_mvp_runs_at_its_trained_parameter_or_at_a_value_given_after_a_colon(tmp_path: Path) -> None:
+    ckpt = _tiny_mvp_checkpoint(tmp_path / "mvp.pt")
+    evaluate([f"mvp={ckpt}", f"mvp={ckpt}:0.1"], ["towel"], count=1, interactions=1, out=tmp_path / "e")
+    with open(tmp_path / "e" / "episodes.csv") as f:
+        thetas = {row["method"]: row["thetas"] for row in csv.DictReader(f)}
+    assert thetas == {"mvp(mvp)": "0.2", "mvp(mvp, 0.1)": "0.1"}
+    with pytest.raises(ValueError, match=r"mvp=.*mvp.pt:0.15: .* is not one of lift_height_m's values \[0.1, "):
+        evaluate([f"mvp={ckpt}:0.15"], ["towel"], count=1, interactions=1, out=tmp_path / "f")
+    with pytest.raises(ValueError, match="the value after ':' must be a number"):
+        evaluate([f"mvp={ckpt}:high"], ["towel"], count=1, interactions=1, out=tmp_path / "g")

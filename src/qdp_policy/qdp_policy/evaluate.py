@@ -13,7 +13,9 @@ episode the coverages, thetas, grasps and each interaction's pick and place xy) 
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
-- `mvp=CKPT`: the MVP baseline (trained with `method: mvp`), parameters fixed;
+- `mvp=CKPT`: the MVP baseline (trained with `method: mvp`), parameters fixed at its `mvp.theta_value`;
+  `mvp=CKPT:VALUE` runs it with the parameter fixed at VALUE instead (one of the primitive's values; e.g. the
+  median of what another QDP policy proposes);
 - `fixed=CKPT:VALUE`: the same pick and place, with the learnt parameter forced to VALUE (a fixed-parameter
   policy: how much choosing the parameter matters);
 - `random`: uniform pick on the cloth, uniform place in the workspace, uniform parameter value;
@@ -68,16 +70,24 @@ class EpisodeResult:
 
 
 def _parse_method(text: str) -> tuple[str, str, str | None, float | None]:
-    """'qdp=path' | 'fixed=path:value' | 'random' | 'scripted' -> (label, kind, path, value)."""
+    """'qdp=path' | 'mvp=path[:value]' | 'fixed=path:value' | 'random' | 'scripted' -> (label, kind, path, value)."""
     kind, _, rest = text.partition("=")
     if kind in ("random", "scripted") and not rest:
         return kind, kind, None, None
+    if kind == "mvp" and ":" in rest:
+        path, _, value = rest.rpartition(":")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ValueError(f"method {text!r}: the value after ':' must be a number (mvp=CKPT:VALUE)") from None
+        return f"mvp({Path(path).stem}, {number:g})", kind, path, number
     if kind in ("qdp", "mvp") and rest:
         return f"{kind}({Path(rest).stem})", kind, rest, None
     if kind == "fixed" and ":" in rest:
         path, _, value = rest.rpartition(":")
         return f"fixed({float(value):g})", kind, path, float(value)
-    raise ValueError(f"method {text!r} not understood; use qdp=CKPT, fixed=CKPT:VALUE, random or scripted")
+    raise ValueError(f"method {text!r} not understood; use qdp=CKPT, mvp=CKPT, mvp=CKPT:VALUE, fixed=CKPT:VALUE, "
+                     "random or scripted")
 
 
 def make_actor(kind: str, path: str | None, value: float | None, spec_default, workspace) -> tuple[Callable, object]:
@@ -100,10 +110,15 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
         net = MvpNet(mvp_cfg)
         load_net_state(net, payload["net"], Path(path))
         spec = payload["action"]
-        mvp = MvpPolicy(net, mvp_cfg, spec, theta_index(spec, mvp_cfg.theta_value), torch.device("cpu"))
+        fixed = mvp_cfg.theta_value if value is None else value
+        try:
+            index = theta_index(spec, fixed)
+        except ValueError as err:
+            raise ValueError(f"mvp={path}{'' if value is None else f':{value:g}'}: {err}") from None
+        mvp = MvpPolicy(net, mvp_cfg, spec, index, torch.device("cpu"))
 
         def act(obs, env, rng):
-            return mvp.act(obs, rng).goal, mvp_cfg.theta_value
+            return mvp.act(obs, rng).goal, fixed
         return act, spec
     if kind in ("qdp", "fixed"):
         runner = PolicyRunner.from_checkpoint(path, workspace=workspace)
@@ -275,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.train_config import add_override_argument
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--methods", nargs="+", required=True, help="qdp=CKPT | mvp=CKPT | fixed=CKPT:VALUE | random | scripted")
+    parser.add_argument("--methods", nargs="+", required=True, help="qdp=CKPT | mvp=CKPT[:VALUE] | fixed=CKPT:VALUE | random | scripted")
     parser.add_argument("--sets", nargs="+", default=["normal"], help=f"of {sorted(EVAL_SETS)}")
     parser.add_argument("--count", type=int, default=10, help="cloths per set")
     parser.add_argument("--first-index", type=int, default=0, help="first cloth index (to split a run)")
