@@ -135,6 +135,15 @@ def training_loop_rate(cfg: TrainConfig, workers: int, steps: int) -> tuple[floa
     return rate, counters["updates"] / max(1, counters["env_steps"] - warmup), measured
 
 
+def _ms_per_call(call, repeats: int) -> float:
+    """Mean wall time of `call()` in ms over `repeats` calls, after one untimed warm-up call."""
+    call()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        call()
+    return (time.perf_counter() - t0) / repeats * 1000
+
+
 def network_costs(cfg, repeats: int, channels_last: bool = True) -> tuple[float, float, int]:
     """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout given, the
     inference on a copy in the default layout, as the policy runs it."""
@@ -151,21 +160,13 @@ def network_costs(cfg, repeats: int, channels_last: bool = True) -> tuple[float,
     batch = Batch(rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.integers(0, d, (b, 2)),
                   rng.integers(0, cfg.num_theta, b), rng.random(b, dtype=np.float32), rng.random((b, d, d), dtype=np.float32),
                   masks, masks, np.zeros(b, np.float32))
-    learner.update(batch)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        learner.update(batch)
-    update_ms = (time.perf_counter() - t0) / repeats * 1000
+    update_ms = _ms_per_call(lambda: learner.update(batch), repeats)
     images = torch.rand(13, 1, d, d)
     m = torch.ones(13, d, d, dtype=torch.bool)
     net = QdpNet(cfg).eval()
     net.load_state_dict(learner.net.state_dict())
     with torch.no_grad():
-        greedy(net, images, m, m)
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            greedy(net, images, m, m)
-    infer_ms = (time.perf_counter() - t0) / repeats * 1000
+        infer_ms = _ms_per_call(lambda: greedy(net, images, m, m), repeats)
     return update_ms, infer_ms, parameter_count(learner.net)
 
 
@@ -181,11 +182,7 @@ def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
     rng = np.random.default_rng(0)
     args = (rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.random(b, dtype=np.float32),
             rng.random((b, d, d), dtype=np.float32), np.ones((b, d, d), bool), np.zeros(b, np.float32))
-    learner.update(*args)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        learner.update(*args)
-    return (time.perf_counter() - t0) / repeats * 1000
+    return _ms_per_call(lambda: learner.update(*args), repeats)
 
 
 def main() -> None:

@@ -74,18 +74,16 @@ def _parse_method(text: str) -> tuple[str, str, str | None, float | None]:
     kind, _, rest = text.partition("=")
     if kind in ("random", "scripted") and not rest:
         return kind, kind, None, None
-    if kind == "mvp" and ":" in rest:
+    if kind in ("mvp", "fixed") and ":" in rest:
         path, _, value = rest.rpartition(":")
         try:
             number = float(value)
         except ValueError:
-            raise ValueError(f"method {text!r}: the value after ':' must be a number (mvp=CKPT:VALUE)") from None
-        return f"mvp({Path(path).stem}, {number:g})", kind, path, number
+            raise ValueError(f"method {text!r}: the value after ':' must be a number ({kind}=CKPT:VALUE)") from None
+        label = f"mvp({Path(path).stem}, {number:g})" if kind == "mvp" else f"fixed({number:g})"
+        return label, kind, path, number
     if kind in ("qdp", "mvp") and rest:
         return f"{kind}({Path(rest).stem})", kind, rest, None
-    if kind == "fixed" and ":" in rest:
-        path, _, value = rest.rpartition(":")
-        return f"fixed({float(value):g})", kind, path, float(value)
     raise ValueError(f"method {text!r} not understood; use qdp=CKPT, mvp=CKPT, mvp=CKPT:VALUE, fixed=CKPT:VALUE, "
                      "random or scripted")
 
