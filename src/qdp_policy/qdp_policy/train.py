@@ -211,7 +211,8 @@ class Trainer:
 
     def _init_from(self, path: Path) -> None:
         """Start from a policy-only checkpoint (the shipped one): its weights in both networks, its step
-        counters (so epsilon continues its schedule), a fresh optimiser and an empty replay buffer."""
+        counters (so epsilon continues its schedule), a fresh optimiser, an empty replay buffer and the update
+        schedule (warm-up, then updates_per_env_step) started afresh."""
         from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
 
         payload = load_checkpoint(path, map_location=self.device)
@@ -222,6 +223,10 @@ class Trainer:
         self.learner.sync_target()
         for key in ("env_steps", "updates", "episodes"):
             self.counters[key] = int(payload["counters"].get(key, 0))
+        # The update schedule (warm-up, updates per step) starts again here: the replay is empty, and updates the
+        # source run owed (its learner fell behind) are not this run's to catch up on a handful of transitions.
+        self.counters["schedule_env_steps"] = self.counters["env_steps"]
+        self.counters["schedule_updates"] = self.counters["updates"]
         self.learner.updates = self.counters["updates"]
         self.history = list(payload.get("history", []))
         print(f"[train] initialised from {path}: {self.counters['env_steps']} env steps seen before", flush=True)
@@ -275,11 +280,14 @@ class Trainer:
                 self.writer.add_scalar(f"train/{key}", value, self.counters["env_steps"])
 
     def updates_due(self) -> int:
+        """Updates owed now: updates_per_env_step per step after the warm-up, counted from the run's start (or
+        from the checkpoint an --init-from run started at)."""
         c = self.cfg
-        if self.counters["env_steps"] < c.warmup_env_steps or len(self.buffer) < c.sdqn.batch_size:
+        steps = self.counters["env_steps"] - self.counters.get("schedule_env_steps", 0)
+        if steps < c.warmup_env_steps or len(self.buffer) < c.sdqn.batch_size:
             return 0
-        wanted = int((self.counters["env_steps"] - c.warmup_env_steps + 1) * c.updates_per_env_step)
-        return max(0, wanted - self.counters["updates"])
+        wanted = int((steps - c.warmup_env_steps + 1) * c.updates_per_env_step)
+        return max(0, wanted - (self.counters["updates"] - self.counters.get("schedule_updates", 0)))
 
     def save(self) -> None:
         from qdp_policy.core.checkpoint import save_checkpoint
