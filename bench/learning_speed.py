@@ -7,11 +7,12 @@ markdown tables; the last line is `RESULT key=value ...`.
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,
   including the episode resets (crumpling) and rendering. Training physics (config/train.yaml: 12 x 12 grid,
-  dt 2.5 ms) against a coarse physics (10 x 10, dt 3.2 ms, the longest step the stability limit allows on
-  that grid) and the default physics of config/sim.yaml (16 x 16, dt 2 ms). Two workers run as two
+  dt 2.5 ms) against coarser physics (10 x 10, dt 3.2 ms and 8 x 8, dt 4 ms: the longest steps the stability
+  limit allows on those grids) and the default physics of config/sim.yaml (16 x 16, dt 2 ms). Two workers run as two
   processes at once, as in training; the rate is their sum.
 - Training loop: `qdp_policy.train.train` itself (two workers, the learner at updates_per_env_step
-  updates per step, replay, weight pushes), its rate taken from the TensorBoard wall times of the
+  updates per step, replay, weight pushes; the coarsest physics also at 2 updates per step, what its learner
+  sustains beside two workers: the table shows the updates per step asked and done), its rate taken from the TensorBoard wall times of the
   environment steps after a one-batch warm-up (start-up and the learner-free warm-up excluded). This is the
   figure the target is about: network updates included.
 - Network: one update of batch 32 (target chain on s', online forward, backward, Adam) and a 13-rotation
@@ -39,7 +40,10 @@ from qdp_policy.core.train_config import TrainConfig, load_train_config
 
 # name -> (grid per edge, time step [s], grasp radius [m]); None = config/train.yaml's own
 COARSE = (10, 0.0032, 0.055)  # 7.2 cm between vertices of a 0.65 m cloth: the radius grows with the spacing
-PHYSICS = {"training": None, "coarse": COARSE, "default": "sim.yaml"}
+COARSEST = (8, 0.004, 0.07)  # 9.3 cm between vertices; 4 ms is the stability limit's longest step on 8 x 8
+PHYSICS = {"training": None, "coarse": COARSE, "coarsest": COARSEST, "default": "sim.yaml"}
+LEARNER_BOUND_UPDATES = 2.0
+"""Updates per env step the learner sustained beside two workers at the coarsest physics (session 9: 2.3 of 4 asked)."""
 
 
 def physics_variant(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -226,24 +230,31 @@ def main() -> None:
 
     loop_steps = 48 if args.quick else 96
     loop_rows = []
-    for name in ("training", "coarse"):
-        variant = physics_variant(cfg, name)
+    # The coarsest physics also at 2 updates per step: the most its learner keeps up with (one thread beside two
+    # workers on two cores); at 4 asked it falls behind, so the loop's rate there is not at the asked ratio.
+    for name, ratio in (("training", cfg.updates_per_env_step), ("coarse", cfg.updates_per_env_step),
+                        ("coarsest", cfg.updates_per_env_step), ("coarsest", LEARNER_BOUND_UPDATES)):
+        variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)
         rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
-        rates[(name, "loop")] = rate
+        rates[(name, "loop", ratio)] = rate
         env_only = rates[(name, 2)]
         loop_rows.append([f"{name} physics", f"{variant.sim.grid_per_edge} x {variant.sim.grid_per_edge}",
-                          f"{variant.sim.time_step_s * 1000:g}", f"{cfg.updates_per_env_step:g}", f"{ups:.2f}",
+                          f"{variant.sim.time_step_s * 1000:g}", f"{ratio:g}", f"{ups:.2f}",
                           f"{rate:.0f}", f"{rate / 2:.0f}", f"{env_only:.0f}", f"{(rate / env_only - 1) * 100:+.0f} %"])
     table(f"The training loop (qdp_train: 2 workers + learner on 2 cores, {measured} steps measured after the "
           f"warm-up; target 1800 / h / core)",
           ["physics", "grid", "dt [ms]", "updates / step asked", "updates / step done", "steps / h",
            "steps / h / core", "env only, 2 workers", "vs env only"], loop_rows)
     d = results["default (CPU)"]
+    asked = cfg.updates_per_env_step
     print(f"RESULT env_steps_per_hour_2workers={rates[('training', 2)]:.0f} "
           f"env_steps_per_hour_per_core={rates[('training', 2)] / 2:.0f} "
-          f"training_loop_steps_per_hour={rates[('training', 'loop')]:.0f} "
-          f"training_loop_steps_per_hour_per_core={rates[('training', 'loop')] / 2:.0f} "
-          f"coarse_loop_steps_per_hour={rates[('coarse', 'loop')]:.0f} "
+          f"training_loop_steps_per_hour={rates[('training', 'loop', asked)]:.0f} "
+          f"training_loop_steps_per_hour_per_core={rates[('training', 'loop', asked)] / 2:.0f} "
+          f"coarse_loop_steps_per_hour={rates[('coarse', 'loop', asked)]:.0f} "
+          f"coarsest_loop_steps_per_hour_per_core={rates[('coarsest', 'loop', asked)] / 2:.0f} "
+          f"coarsest_loop_2updates_steps_per_hour_per_core="
+          f"{rates[('coarsest', 'loop', LEARNER_BOUND_UPDATES)] / 2:.0f} "
           f"baseline_default_physics_2workers={rates[('default', 2)]:.0f} "
           f"update_ms={d[0]:.0f} update_ms_contiguous={results['default (CPU), baseline layout'][0]:.0f} "
           f"mvp_update_ms={mvp_ms[True]:.0f} mvp_update_ms_contiguous={mvp_ms[False]:.0f} "
