@@ -230,8 +230,6 @@ def main() -> None:
 
     loop_steps = 48 if args.quick else 96
     loop_rows = []
-    # The coarsest physics also at 2 updates per step: the most its learner keeps up with (one thread beside two
-    # workers on two cores); at 4 asked it falls behind, so the loop's rate there is not at the asked ratio.
     for name, ratio in (("training", cfg.updates_per_env_step), ("coarse", cfg.updates_per_env_step),
                         ("coarsest", cfg.updates_per_env_step), ("coarsest", LEARNER_BOUND_UPDATES)):
         variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)

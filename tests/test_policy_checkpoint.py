@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 from test_policy_observation import WORKSPACE, scene_observation
+from test_policy_sdqn import transition
 
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -16,7 +17,7 @@ from qdp_policy.core.inference import Decision, PolicyRunner, write_untrained_ch
 from qdp_policy.core.nets import NetConfig, QdpNet, crop_at
 from qdp_policy.core.observation import angles_deg
 from qdp_policy.core.policy import QdpPolicy
-from qdp_policy.core.replay import Batch, Transition
+from qdp_policy.core.replay import Batch
 from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import validate
@@ -240,15 +241,9 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
         assert len(trainer.buffer) == 0
         # The update schedule starts again: no catch-up of the source run's updates, a new warm-up.
         assert trainer.updates_due() == 0
-        trainer.counters["updates"] -= 1000  # as if the source run's learner had fallen 1000 updates behind
-        trainer.counters["schedule_updates"] -= 1000
         trainer.counters["env_steps"] += cfg.warmup_env_steps + 9
-        side = cfg.net.image_side_px
-        blank = Transition(np.zeros((side, side), np.float32), (1, 1), (2, 2), 0, 0.0,
-                           np.zeros((side, side), np.float32), np.ones((side, side), bool), np.ones((side, side), bool),
-                           False)
-        for _ in range(cfg.sdqn.batch_size):
-            trainer.buffer.add(blank)
+        for i in range(cfg.sdqn.batch_size):
+            trainer.buffer.add(transition(i, cfg.net.image_side_px))
         assert trainer.updates_due() == int(10 * cfg.updates_per_env_step)
     finally:
         trainer.writer.close()
