@@ -148,16 +148,17 @@ def _ms_per_call(call, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats * 1000
 
 
-def network_costs(cfg, repeats: int, channels_last: bool = True) -> tuple[float, float, int]:
-    """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout given, the
-    inference on a copy in the default layout, as the policy runs it."""
+def network_costs(cfg, repeats: int, channels_last: bool = True, stem_maps: bool = True) -> tuple[float, float, int]:
+    """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout given and
+    reading its Q-values off the stem maps or the up-sampled ones, the inference on a copy in the default layout,
+    as the policy runs it."""
     from qdp_policy.core.nets import QdpNet, parameter_count
     from qdp_policy.core.replay import Batch
     from qdp_policy.core.sdqn import SdqnLearner, greedy
 
     torch.set_num_threads(1)
     learner = SdqnLearner(cfg, dataclasses.replace(TrainConfig().sdqn), torch.device("cpu"),
-                          channels_last=channels_last)
+                          channels_last=channels_last, stem_maps=stem_maps)
     d, b = cfg.image_side_px, 32
     rng = np.random.default_rng(0)
     masks = np.ones((b, d, d), bool)
@@ -199,15 +200,17 @@ def main() -> None:
     from qdp_policy.core.nets import NetConfig
 
     net_rows, results = [], {}
-    for label, net_cfg, layout in (("default (CPU)", cfg.net, True),
-                                   ("default (CPU), baseline layout", cfg.net, False),
-                                   ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True)):
-        update_ms, infer_ms, params = network_costs(net_cfg, repeats, channels_last=layout)
+    for label, net_cfg, layout, stem in (("default (CPU)", cfg.net, True, True),
+                                         ("default (CPU), baseline: full-size maps", cfg.net, True, False),
+                                         ("default (CPU), baseline: contiguous", cfg.net, False, True),
+                                         ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True, True)):
+        update_ms, infer_ms, params = network_costs(net_cfg, repeats, channels_last=layout, stem_maps=stem)
         results[label] = (update_ms, infer_ms)
         net_rows.append([label, f"{net_cfg.channels}", str(net_cfg.stem_stride), f"{params / 1e6:.2f} M",
-                         "channels-last" if layout else "contiguous", f"{update_ms:.0f}", f"{infer_ms:.0f}"])
-    table("SDQN network cost, one core (torch threads = 1); the learners train channels-last",
-          ["network", "channels", "stem stride", "params", "learner layout", "update b32 [ms]",
+                         "channels-last" if layout else "contiguous", "stem" if stem else "up-sampled",
+                         f"{update_ms:.0f}", f"{infer_ms:.0f}"])
+    table("SDQN network cost, one core (torch threads = 1); the learners train channels-last on the stem maps",
+          ["network", "channels", "stem stride", "params", "learner layout", "Q1, Q2 read off", "update b32 [ms]",
            "13-rot inference [ms]"], net_rows)
     mvp_ms = {layout: mvp_update_ms(cfg.mvp, repeats, layout) for layout in (True, False)}
     table("MVP update (batch 32, its target over {} of the {} warped copies of each s'), one core".format(
@@ -254,7 +257,8 @@ def main() -> None:
           f"coarsest_loop_2updates_steps_per_hour_per_core="
           f"{rates[('coarsest', 'loop', LEARNER_BOUND_UPDATES)] / 2:.0f} "
           f"baseline_default_physics_2workers={rates[('default', 2)]:.0f} "
-          f"update_ms={d[0]:.0f} update_ms_contiguous={results['default (CPU), baseline layout'][0]:.0f} "
+          f"update_ms={d[0]:.0f} update_ms_full_maps={results['default (CPU), baseline: full-size maps'][0]:.0f} "
+          f"update_ms_contiguous={results['default (CPU), baseline: contiguous'][0]:.0f} "
           f"mvp_update_ms={mvp_ms[True]:.0f} mvp_update_ms_contiguous={mvp_ms[False]:.0f} "
           f"inference13_ms={d[1]:.0f}")
 

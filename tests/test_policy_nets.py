@@ -161,3 +161,39 @@ def test_the_offset_place_net_depends_on_where_the_pick_is(architecture: str) ->
         assert torch.equal(q_a, q_b) is not offset
     with pytest.raises(ValueError, match="needs the pick pixels"):
         net.place(s, picked, crop)
+
+
+# --- reading the up-sampled maps without up-sampling them ---------------------------------------------------
+@pytest.mark.parametrize("stride", [2, 4])
+def test_values_and_pooling_of_the_upsampled_map_come_from_the_stem_map(stride: int) -> None:
+    import torch.nn.functional as F
+
+    from qdp_policy.core.nets import pool_upsampled, upsampling_matrix, value_at_upsampled
+
+    h = 8
+    q_low = torch.randn(3, h, h, generator=torch.Generator().manual_seed(stride), requires_grad=True)
+    full = F.interpolate(q_low[:, None], scale_factor=stride, mode="bilinear", align_corners=False)[:, 0]
+    side = h * stride
+    assert upsampling_matrix(h, stride).shape == (side, h)
+    uv = torch.tensor([[0, 0], [side - 1, side - 1], [5, side - 2]])  # corners: the clamped edge weights
+    picked = value_at_upsampled(q_low, uv, stride)
+    torch.testing.assert_close(picked, full[torch.arange(3), uv[:, 1], uv[:, 0]], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(pool_upsampled(q_low, stride, 4), F.adaptive_avg_pool2d(full[:, None], 4),
+                               rtol=1e-5, atol=1e-6)
+    # the gradients too: the loss reaches the stem cells with the up-sampling's weights
+    (grad_direct,) = torch.autograd.grad(picked.sum(), q_low)
+    (grad_full,) = torch.autograd.grad(full[torch.arange(3), uv[:, 1], uv[:, 0]].sum(), q_low)
+    torch.testing.assert_close(grad_direct, grad_full, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("architecture", ARCHITECTURES)
+def test_the_heads_give_the_same_q3_from_the_stem_maps(architecture: str) -> None:
+    net = QdpNet(tiny(architecture, stem_stride=2)).eval()
+    s = torch.rand(2, 1, D_PX, D_PX, generator=torch.Generator().manual_seed(1))
+    pick_uv = torch.tensor([[3, 4], [30, 31]])
+    with torch.no_grad():
+        q1, q2, q3 = forward(net, s, pick_uv)
+        picked = net.pick(s, upsample=False)
+        w, q2_low = net.place(s, picked, crop_at(s, pick_uv, net.cfg.crop_px), upsample=False)
+        assert picked.q_pick.shape == q2_low.shape == (2, D_PX // 2, D_PX // 2)
+        torch.testing.assert_close(net.theta(s, picked, w, q2_low), q3, rtol=1e-5, atol=1e-6)

@@ -369,3 +369,20 @@ def test_the_learner_trains_channels_last_and_matches_the_default_layout() -> No
     gray = torch.as_tensor(hand_batch([0.0], [0.0]).gray)[:, None]
     with torch.no_grad():
         torch.testing.assert_close(infer.pick(gray).q_pick, fast.net.pick(gray).q_pick, rtol=1e-4, atol=1e-5)
+
+
+def test_the_learner_reads_q_off_the_stem_maps_as_off_the_upsampled_ones() -> None:
+    """`stem_maps` (the default) reads Q1 and Q2 at the stored pixels without up-sampling the maps: the same loss
+    and the same updates as reading the full-size maps, to float rounding, edge pixels included."""
+    stem = SdqnLearner(NET, SdqnConfig(), CPU, seed=5)
+    full = SdqnLearner(NET, SdqnConfig(), CPU, seed=5, stem_maps=False)
+    batch = hand_batch(reward=[0.1, 0.5, 0.9, 0.3], done=[0.0, 0.0, 1.0, 0.0], seed=4)
+    batch = batch._replace(pick_uv=np.array([[0, 0], [D_PX - 1, D_PX - 1], [0, D_PX - 1], [13, 6]]),
+                           place_uv=np.array([[D_PX - 1, 0], [1, 30], [16, 17], [0, 0]]))
+    for a, b in zip(stem.q_values(batch), full.q_values(batch)):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    for seed in range(3):
+        step = batch if seed == 0 else hand_batch(reward=[0.2, 0.4], done=[0.0, 1.0], seed=seed)
+        assert stem.update(step)["loss"] == pytest.approx(full.update(step)["loss"], rel=1e-4, abs=1e-6)
+    for a, b in zip(stem.net.parameters(), full.net.parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)

@@ -117,8 +117,10 @@ class _Decoder(nn.Module):
         self.stem_stride = cfg.stem_stride
 
     def forward(self, bottom: torch.Tensor, feats: list[torch.Tensor],
-                extra: Callable[[tuple[int, int]], torch.Tensor] | None = None) -> torch.Tensor:
-        """`extra(size)`: (B, extra_channels, *size) maps joined to every up block's input."""
+                extra: Callable[[tuple[int, int]], torch.Tensor] | None = None,
+                upsample: bool = True) -> torch.Tensor:
+        """`extra(size)`: (B, extra_channels, *size) maps joined to every up block's input. `upsample` False: the
+        map at the stem's resolution, before the bilinear up-sampling (see `StemMap`)."""
         x = bottom
         for up, skip in zip(self.ups, reversed(feats[:-1])):
             x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
@@ -127,7 +129,7 @@ class _Decoder(nn.Module):
                 parts.append(extra(tuple(skip.shape[-2:])))
             x = up(torch.cat(parts, 1))
         q = self.head(x)
-        if self.stem_stride > 1:
+        if upsample and self.stem_stride > 1:
             q = F.interpolate(q, scale_factor=self.stem_stride, mode="bilinear", align_corners=False)
         return q[:, 0]
 
@@ -154,14 +156,19 @@ class _ThetaHead(nn.Module):
 
     def __init__(self, cfg: NetConfig, g_channels: int, w_channels: int) -> None:
         super().__init__()
+        self.side_px, self.stem_stride = cfg.image_side_px, cfg.stem_stride
         self.conv = nn.Sequential(nn.Conv2d(g_channels + w_channels + 1, cfg.theta_hidden // 2, 3, padding=1),
                                   nn.ReLU(inplace=True))
         self.fc = nn.Sequential(nn.Linear(cfg.theta_hidden // 2, cfg.theta_hidden), nn.ReLU(inplace=True),
                                 nn.Linear(cfg.theta_hidden, cfg.num_theta))
 
     def forward(self, g: torch.Tensor, w: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
+        """`q2`: the (B, D, D) Q2, or its (B, D / stem, D / stem) map before the up-sampling (the same Q3)."""
         size = g.shape[-2:]
-        q2_small = F.adaptive_avg_pool2d(q2[:, None], size)
+        if q2.shape[-1] == self.side_px:
+            q2_small = F.adaptive_avg_pool2d(q2[:, None], size)
+        else:
+            q2_small = pool_upsampled(q2, self.stem_stride, size[-1])
         w_map = w[:, :, None, None].expand(-1, -1, *size)
         x = self.conv(torch.cat([g, w_map, q2_small], 1))
         return self.fc(x.amax(dim=(-2, -1)))
@@ -205,21 +212,22 @@ class QdpNet(nn.Module):
         self.theta_head = _ThetaHead(cfg, bottom, w)
 
     # --- the three sub-action networks ------------------------------------------------------------------
-    def pick(self, s: torch.Tensor) -> PickOutput:
-        """h1: (B, 1, D, D) -> Q1 (B, D, D) and g(s)."""
+    def pick(self, s: torch.Tensor, upsample: bool = True) -> PickOutput:
+        """h1: (B, 1, D, D) -> Q1 (B, D, D) and g(s). `upsample` False: Q1 at the stem's resolution, before its
+        bilinear up-sampling, for `value_at_upsampled` (the learner's cheaper path to the same values)."""
         feats = self.pick_encoder(s)
-        return PickOutput(self.pick_decoder(feats[-1], feats), feats)
+        return PickOutput(self.pick_decoder(feats[-1], feats, upsample=upsample), feats)
 
     def place(self, s: torch.Tensor, picked: PickOutput, crop: torch.Tensor,
-              pick_uv: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+              pick_uv: torch.Tensor | None = None, upsample: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """h2: g(s) and the (B, 1, E, E) crop -> (w (B, C), Q2 (B, D, D)); the (B, 2) pick pixels `pick_uv` are
-        needed when `place_pick_offset` is set (and ignored otherwise)."""
+        needed when `place_pick_offset` is set (and ignored otherwise); `upsample` as in `pick`."""
         w = self.crop_encoder(crop)
         feats = picked.features if self.place_encoder is None else self.place_encoder(s)
         bottom = feats[-1]
         w_map = w[:, :, None, None].expand(-1, -1, *bottom.shape[-2:])
         if not self.cfg.place_pick_offset:
-            return w, self.place_decoder(torch.cat([bottom, w_map], 1), feats)
+            return w, self.place_decoder(torch.cat([bottom, w_map], 1), feats, upsample=upsample)
         if pick_uv is None:
             raise ValueError("this place-net (net.place_pick_offset) needs the pick pixels: place(..., pick_uv=)")
         side = s.shape[-1]
@@ -228,12 +236,39 @@ class QdpNet(nn.Module):
             return pick_offset_maps(pick_uv, side, size).to(bottom.dtype)
 
         return w, self.place_decoder(torch.cat([bottom, w_map, offsets(tuple(bottom.shape[-2:]))], 1), feats,
-                                     offsets)
+                                     offsets, upsample=upsample)
 
     def theta(self, s: torch.Tensor, picked: PickOutput, w: torch.Tensor, q_place: torch.Tensor) -> torch.Tensor:
-        """h3: (g(s), w, Q2) -> Q3 (B, K)."""
+        """h3: (g(s), w, Q2) -> Q3 (B, K); Q2 up-sampled or not (`place(upsample=)`)."""
         g = picked.features[-1] if self.theta_encoder is None else self.theta_encoder(s)[-1]
         return self.theta_head(g, w, q_place)
+
+
+def upsampling_matrix(size: int, stride: int, dtype: torch.dtype = torch.float32,
+                      device: torch.device | None = None) -> torch.Tensor:
+    """(size * stride, size) U such that U @ x @ U.T is x (size x size) up-sampled as the decoders do it (bilinear,
+    `scale_factor` = stride, align_corners False): that up-sampling is separable, so each of its rows is 1-D."""
+    eye = torch.eye(size, dtype=dtype, device=device)[:, None, :]
+    return F.interpolate(eye, scale_factor=stride, mode="linear", align_corners=False)[:, 0, :].T
+
+
+def value_at_upsampled(q_low: torch.Tensor, uv: torch.Tensor, stride: int) -> torch.Tensor:
+    """(B,) values at the (B, 2) pixels (u, v) of the up-sampled (B, h, h) maps `q_low`, without up-sampling them:
+    each is U[v] @ q_low @ U[u] (`upsampling_matrix`), four stem cells' weighted sum. The learner reads its Q1 and
+    Q2 so: the same values (to float rounding) and gradients, without the full-size maps and their backward."""
+    rows = torch.arange(q_low.shape[0], device=q_low.device)
+    if stride == 1:
+        return q_low[rows, uv[:, 1], uv[:, 0]]
+    u_mat = upsampling_matrix(q_low.shape[-1], stride, q_low.dtype, q_low.device)
+    return torch.einsum("bi,bij,bj->b", u_mat[uv[:, 1]], q_low, u_mat[uv[:, 0]])
+
+
+def pool_upsampled(q_low: torch.Tensor, stride: int, size: int) -> torch.Tensor:
+    """(B, 1, size, size): `F.adaptive_avg_pool2d` of the up-sampled (B, h, h) maps `q_low`, computed as
+    M @ q_low @ M.T with M the pooling of the up-sampling matrix (both operators are separable)."""
+    u_mat = upsampling_matrix(q_low.shape[-1], stride, q_low.dtype, q_low.device)
+    m = F.adaptive_avg_pool1d(u_mat.T[:, None, :], size)[:, 0, :].T
+    return (m @ q_low @ m.T)[:, None]
 
 
 def pick_offset_maps(pick_uv: torch.Tensor, side_px: int, size: tuple[int, int]) -> torch.Tensor:

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from qdp_policy.core.nets import NetConfig, QdpNet, crop_at, training_layout
+from qdp_policy.core.nets import NetConfig, QdpNet, crop_at, training_layout, value_at_upsampled
 from qdp_policy.core.replay import Batch
 
 NEG_INF = -1e9
@@ -138,16 +138,15 @@ def greedy(net: QdpNet, gray: torch.Tensor, pick_mask: torch.Tensor, workspace_m
     return GreedyChoice(pick_uv, place_uv, q3.argmax(dim=1), q1, q2, q3)
 
 
-def _at(q: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
-    return q[torch.arange(q.shape[0], device=q.device), uv[:, 1], uv[:, 0]]
-
-
 class SdqnLearner:
     """Online and target QDP-Nets, the optimiser and the update."""
 
     def __init__(self, net_config: NetConfig, config: SdqnConfig, device: torch.device, seed: int = 0,
-                 min_place_distance_px: int = 0, channels_last: bool = True) -> None:
+                 min_place_distance_px: int = 0, channels_last: bool = True, stem_maps: bool = True) -> None:
+        """`channels_last` (`training_layout`) and `stem_maps` (`q_values`) choose how, not what, the learner
+        computes; bench/learning_speed.py times each against its alternative."""
         torch.manual_seed(seed)
+        self.stem_maps = stem_maps
         self.net_config, self.config, self.device = net_config, config, device
         self.min_place_distance_px = min_place_distance_px
         self.net = training_layout(QdpNet(net_config), device, channels_last)
@@ -169,16 +168,21 @@ class SdqnLearner:
             return reward + self.config.gamma * (1.0 - done) * nxt.value
 
     def q_values(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(B,) Q1, Q2, Q3 of the stored sub-actions under the online network."""
+        """(B,) Q1, Q2, Q3 of the stored sub-actions under the online network. With `stem_maps`, Q1 and Q2 are read
+        off the maps at the stem's resolution (`value_at_upsampled`): the loss needs one pixel of each, not the
+        up-sampled maps, and skipping them and their backward makes an update about 7 % faster."""
         dev = self.device
         gray = torch.as_tensor(batch.gray, device=dev)[:, None]
         pick = torch.as_tensor(batch.pick_uv, device=dev)
         place = torch.as_tensor(batch.place_uv, device=dev)
         theta = torch.as_tensor(batch.theta, device=dev)
-        picked = self.net.pick(gray)
-        w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px), pick)
+        full = not self.stem_maps
+        picked = self.net.pick(gray, upsample=full)
+        w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px), pick, upsample=full)
         q3 = self.net.theta(gray, picked, w, q2)
-        return _at(picked.q_pick, pick), _at(q2, place), q3.gather(1, theta[:, None])[:, 0]
+        stride = 1 if full else self.net_config.stem_stride
+        return (value_at_upsampled(picked.q_pick, pick, stride), value_at_upsampled(q2, place, stride),
+                q3.gather(1, theta[:, None])[:, 0])
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on `batch`; returns the loss terms and mean Q-values."""
