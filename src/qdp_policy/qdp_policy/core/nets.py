@@ -120,7 +120,7 @@ class _Decoder(nn.Module):
                 extra: Callable[[tuple[int, int]], torch.Tensor] | None = None,
                 upsample: bool = True) -> torch.Tensor:
         """`extra(size)`: (B, extra_channels, *size) maps joined to every up block's input. `upsample` False: the
-        map at the stem's resolution, before the bilinear up-sampling (see `StemMap`)."""
+        map at the stem's resolution, before the bilinear up-sampling (see `value_at_upsampled`)."""
         x = bottom
         for up, skip in zip(self.ups, reversed(feats[:-1])):
             x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
@@ -256,9 +256,8 @@ def value_at_upsampled(q_low: torch.Tensor, uv: torch.Tensor, stride: int) -> to
     """(B,) values at the (B, 2) pixels (u, v) of the up-sampled (B, h, h) maps `q_low`, without up-sampling them:
     each is U[v] @ q_low @ U[u] (`upsampling_matrix`), four stem cells' weighted sum. The learner reads its Q1 and
     Q2 so: the same values (to float rounding) and gradients, without the full-size maps and their backward."""
-    rows = torch.arange(q_low.shape[0], device=q_low.device)
     if stride == 1:
-        return q_low[rows, uv[:, 1], uv[:, 0]]
+        return q_low[torch.arange(q_low.shape[0], device=q_low.device), uv[:, 1], uv[:, 0]]
     u_mat = upsampling_matrix(q_low.shape[-1], stride, q_low.dtype, q_low.device)
     return torch.einsum("bi,bij,bj->b", u_mat[uv[:, 1]], q_low, u_mat[uv[:, 0]])
 
