@@ -16,7 +16,7 @@ from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_ch
 from qdp_policy.core.inference import Decision, PolicyRunner, write_untrained_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet, crop_at
 from qdp_policy.core.observation import angles_deg
-from qdp_policy.core.policy import QdpPolicy
+from qdp_policy.core.policy import QdpPolicy, min_place_distance_px
 from qdp_policy.core.replay import Batch
 from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner
 from qdp_primitives.core.load import load_primitives_config
@@ -272,6 +272,33 @@ def test_a_refused_greedy_place_gives_way_to_the_next_best_valid_one(scene: tupl
     assert q[v, u] > -1e8 and q[v, u] <= q[greedy.place_uv_rot[1], greedy.place_uv_rot[0]]
     everything_refused = policy.act(obs, rng, rotations=13, correct=True, check=lambda goal: "no")
     assert everything_refused.place_uv == greedy.place_uv  # none valid: the original, which the executor refuses
+
+
+def test_a_move_floor_keeps_the_place_away_from_the_pick(ckpt: Path, scene: tuple) -> None:
+    """`min_move_m` (deployment only): the place is the best Q2 at least the floor from the pick; the pick, the
+    rotation and theta stay what the policy chose without it."""
+    obs = scene[0]
+    net = make_net()
+    free = QdpPolicy(net, SPEC, CPU).act(obs, np.random.default_rng(0), rotations=13)
+    assert np.linalg.norm(free.place_m[:2] - free.pick_m[:2]) < 0.06, "the test needs a short greedy move"
+    floor_px = min_place_distance_px(obs.camera, SPEC, PRIMITIVES.min_dynamic_distance_m, 0.1)
+    assert min_place_distance_px(obs.camera, SPEC, PRIMITIVES.min_dynamic_distance_m) == 0  # P-n-P: none
+    dynamic = ActionSpec.for_primitive("dynamic", PRIMITIVES)
+    assert (min_place_distance_px(obs.camera, dynamic, 0.04, 0.1) == floor_px
+            > min_place_distance_px(obs.camera, dynamic, 0.04) > 0)  # the larger of the chord and the floor
+    floored = QdpPolicy(net, SPEC, CPU, min_move_m=0.1).act(obs, np.random.default_rng(0), rotations=13)
+    assert (floored.pick_uv, floored.theta, floored.angle_deg) == (free.pick_uv, free.theta, free.angle_deg)
+    du, dv = np.subtract(floored.place_uv_rot, floored.pick_uv_rot)
+    assert du * du + dv * dv >= floor_px**2
+    assert np.linalg.norm(floored.place_m[:2] - floored.pick_m[:2]) >= 0.1 - 1.2 / D_PX  # a pixel of rounding
+    vv, uu = np.mgrid[:D_PX, :D_PX]
+    far = (uu - floored.pick_uv_rot[0]) ** 2 + (vv - floored.pick_uv_rot[1]) ** 2 >= floor_px**2
+    q_free = free.q_place  # the same Q2 before the floor's mask
+    assert q_free[dv + floored.pick_uv_rot[1], du + floored.pick_uv_rot[0]] == q_free[far].max()
+    assert PolicyRunner.from_checkpoint(ckpt, device="cpu", min_move_m=0.1).policy.min_move_m == 0.1
+    for bad in (-0.01, float("nan"), 0.31, "0.1"):
+        with pytest.raises(ValueError, match=r"min_move_m must be a number from 0 to 0.3 m"):
+            QdpPolicy(net, SPEC, CPU, min_move_m=bad)
 
 
 def test_runner_checks_against_the_primitives(ckpt: Path) -> None:

@@ -70,3 +70,24 @@ def test_mvp_runs_at_its_trained_parameter_or_at_a_value_given_after_a_colon(tmp
         evaluate([f"mvp={ckpt}:0.15"], ["towel"], count=1, interactions=1, out=tmp_path / "f")
     with pytest.raises(ValueError, match="the value after ':' must be a number"):
         evaluate([f"mvp={ckpt}:high"], ["towel"], count=1, interactions=1, out=tmp_path / "g")
+
+
+def test_a_move_floor_is_named_in_the_label_and_holds_in_the_episode(tmp_path: Path) -> None:
+    """`--min-move-m`: every QDP place keeps the floor from its pick (to the pick correction's pixel or two)."""
+    import numpy as np
+
+    from qdp_policy.core.inference import write_untrained_checkpoint
+    from qdp_policy.core.nets import NetConfig
+
+    ckpt = write_untrained_checkpoint(tmp_path / "qdp.pt", net_config=NetConfig(channels=(4, 8), crop_channels=(4,),
+                                                                                theta_hidden=16))
+    evaluate([f"qdp={ckpt}"], ["towel"], count=1, interactions=2, out=tmp_path / "m", min_move_m=0.25)
+    with open(tmp_path / "m" / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["method"] for row in rows] == ["qdp(qdp, move >= 0.25 m)"]
+    moves = [tuple(map(float, a.split(","))) for a in rows[0]["actions"].split()]
+    assert len(moves) == 2
+    for px, py, qx, qy in moves:
+        assert np.hypot(qx - px, qy - py) >= 0.25 - 0.03
+    with pytest.raises(ValueError, match=r"min_move_m must be a number from 0 to 0.3 m"):
+        evaluate([f"qdp={ckpt}"], ["towel"], count=1, interactions=1, out=tmp_path / "n", min_move_m=0.5)

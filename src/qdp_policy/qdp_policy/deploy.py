@@ -13,6 +13,7 @@ from pathlib import Path
 
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.paths import repo_root
+from qdp_policy.core.actions import MAX_MIN_MOVE_M
 
 ACCEPTED, REJECTED, RUNNING, SUCCEEDED, FAILED = range(5)
 FINAL = (REJECTED, SUCCEEDED, FAILED)
@@ -34,6 +35,9 @@ class PolicyNodeConfig:
     """Wall time given to the status history (transient local) to arrive before the first decision [s]."""
     exit_when_done: bool = True
     """Exit (code 0) when the episode ends, which ends a bring-up run."""
+    min_move_m: float = bounded(0.0, 0.0, MAX_MIN_MOVE_M)
+    """Places nearer the pick than this are not considered [m] (0 = the policy as trained; see
+    qdp_policy.core.policy.QdpPolicy)."""
 
     def __post_init__(self) -> None:
         check_bounds(self)

@@ -23,6 +23,11 @@ LEARNT_PARAMETERS: dict[str, tuple[str, ...]] = {
 _SET_OF = {"lift_height_m": "lift_heights_m", "duration_s": "durations_s", "mid_speed_mps": "mid_speeds_mps"}
 
 
+MAX_MIN_MOVE_M = 0.3
+"""Largest deployment floor on the pick-to-place distance [m] (QdpPolicy's `min_move_m`): beyond it most of
+the workspace is out of reach of a pick near its middle."""
+
+
 @dataclass(frozen=True)
 class ActionSpec:
     """The primitive, the learnt parameter with its values, and the fixed values of the others."""

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from qdp_perception.core.camera import Camera
-from qdp_policy.core.actions import ActionSpec
+from qdp_policy.core.actions import MAX_MIN_MOVE_M, ActionSpec
 from qdp_policy.core.nets import QdpNet
 from qdp_policy.core.observation import (Observation, RotatedView, angles_deg, correct_pick, pick_point_m,
                                          place_point_m, rotate, unrotate_pixel)
@@ -58,20 +58,30 @@ class Action:
     """(D, D) float32: the image the action was chosen on (what replay stores)."""
 
 
-def min_place_distance_px(camera: Camera, spec: ActionSpec, min_distance_m: float) -> int:
-    """Pixels of `camera`'s view the place must keep from the pick (the dynamic semicircle's minimum chord,
-    measured on the table), 0 for the other primitives."""
-    if spec.primitive != "dynamic":
+def min_place_distance_px(camera: Camera, spec: ActionSpec, min_distance_m: float, min_move_m: float = 0.0) -> int:
+    """Pixels of `camera`'s view the place must keep from the pick, measured on the table: the dynamic
+    semicircle's minimum chord `min_distance_m` for the dynamic primitive, and for every primitive the floor
+    `min_move_m` (a deployment choice, 0 = none); 0 when neither applies."""
+    floor_m = max(min_distance_m if spec.primitive == "dynamic" else 0.0, min_move_m)
+    if floor_m <= 0.0:
         return 0
-    return int(np.ceil(min_distance_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3])) + 1
+    return int(np.ceil(floor_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3])) + 1
 
 
 class QdpPolicy:
     """A QDP-Net plus its action spec, acting on observations."""
 
-    def __init__(self, net: QdpNet, spec: ActionSpec, device: torch.device, min_dynamic_distance_m: float = 0.04):
+    def __init__(self, net: QdpNet, spec: ActionSpec, device: torch.device, min_dynamic_distance_m: float = 0.04,
+                 min_move_m: float = 0.0):
+        """`min_move_m`: places nearer the pick than this [m] are not considered, for every primitive (0 = the
+        policy as trained). A deployment choice against the loop of near-null moves on an image the last move
+        barely changed; training never uses it."""
+        if not (isinstance(min_move_m, (int, float)) and 0.0 <= min_move_m <= MAX_MIN_MOVE_M):
+            raise ValueError(f"min_move_m must be a number from 0 to {MAX_MIN_MOVE_M} m (0 = no floor), got "
+                             f"{min_move_m!r}")
         self.net, self.spec, self.device = net, spec, device
         self.min_dynamic_distance_m = min_dynamic_distance_m
+        self.min_move_m = float(min_move_m)
 
     # --- greedy ------------------------------------------------------------------------------------------
     @torch.no_grad()
@@ -88,7 +98,7 @@ class QdpPolicy:
         """Choose an action. `angle_deg` None with rotations = 1: a random angle (training augmentation);
         rotations > 1: search 0-180 degrees and take the rotation with the highest pick Q-value. With
         `check`, a greedy goal it refuses gives way to the next-best valid place (see the module doc)."""
-        min_px = min_place_distance_px(obs.camera, self.spec, self.min_dynamic_distance_m)
+        min_px = min_place_distance_px(obs.camera, self.spec, self.min_dynamic_distance_m, self.min_move_m)
         if rotations > 1:
             angles = angles_deg(rotations)
         else:
