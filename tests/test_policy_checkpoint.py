@@ -339,3 +339,29 @@ def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_pat
     other = "coverage" if reward == "coverage_change" else "coverage_change"
     with pytest.raises(CheckpointError, match=f"holds '{reward}' rewards, the config asks for '{other}'"):
         Trainer(load_train_config(None, [*small, f"sdqn.reward={other}"]), tmp_path / "run", None, resume=True)
+
+
+def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
+    """`qdp_train --resume` without --config continues with the recorded config (sim physics included), --set
+    on top; a policy-only export records none and says so."""
+    from qdp_common.config import ConfigError
+    from qdp_policy.core.train_config import load_train_config, recorded_train_config
+    from qdp_policy.train import Trainer
+
+    small = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", "net.crop_px=8",
+             "net.crop_channels=[4]", "net.theta_hidden=16", "sdqn.reward=coverage_change", "sim.grid_per_edge=8",
+             "sim.time_step_s=0.004", "seed=3"]
+    cfg = load_train_config(None, small)
+    trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
+    try:
+        trainer.save()
+        ckpt = trainer.checkpoint_path
+    finally:
+        trainer.writer.close()
+    assert recorded_train_config(ckpt) == cfg != load_train_config()
+    longer = recorded_train_config(ckpt, ["total_env_steps=5000"])
+    assert longer == dataclasses.replace(cfg, total_env_steps=5000)
+    with pytest.raises(ConfigError, match=r"checkpoint.pt \[train_config\].*sdqn.*after the overrides"):
+        recorded_train_config(ckpt, ["sdqn.gamma=2.0"])
+    with pytest.raises(CheckpointError, match="records no training config"):
+        recorded_train_config(write_untrained_checkpoint(tmp_path / "untrained.pt"))

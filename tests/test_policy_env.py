@@ -174,8 +174,8 @@ def test_tiny_training_run_and_resume(tmp_path: Path) -> None:
     assert len(replay) == 12
 
     exported = tmp_path / "policy.pt"
-    assert main(["--run-dir", str(run), "--config", str(config), "--resume", "--total-env-steps", "16",
-                 "--export", str(exported)]) == 0
+    # no --config: the resumed run keeps the recorded one (a 64 px net: config/train.yaml's would be refused)
+    assert main(["--run-dir", str(run), "--resume", "--total-env-steps", "16", "--export", str(exported)]) == 0
     resumed = load_checkpoint(run / "checkpoint.pt")["counters"]
     assert resumed["env_steps"] == 16 and resumed["resumes"] == 1
     assert resumed["updates"] > counters["updates"]

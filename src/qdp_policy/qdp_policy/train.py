@@ -7,7 +7,8 @@ episodes (random rotation of the observation at each step) and send transitions 
 fills the replay buffer, runs `updates_per_env_step` SDQN updates per collected step and sends its weights
 back every `weight_sync_every_updates` updates. Every `checkpoint_every_env_steps` the run directory gets
 `checkpoint.pt` (networks, optimiser, counters, config, episode history) and `replay.npz`; `--resume`
-continues from them. TensorBoard scalars go to `<run-dir>/tb` (loss, epsilon, Q-values, coverage).
+continues from them, with the config the checkpoint records (plus any --set; --config gives another file,
+which must then agree with it on the network, the action and the reward). TensorBoard scalars go to `<run-dir>/tb` (loss, epsilon, Q-values, coverage).
 """
 
 from __future__ import annotations
@@ -413,12 +414,13 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_common.config import ConfigError
     from qdp_common.dds import ensure_localhost_dds
     from qdp_policy.core.checkpoint import CheckpointError
-    from qdp_policy.core.train_config import add_override_argument, load_train_config
+    from qdp_policy.core.train_config import add_override_argument, load_train_config, recorded_train_config
 
     ensure_localhost_dds()  # nothing here starts DDS, but a child may import rclpy-using code
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run-dir", type=Path, required=True, help="where checkpoints and TensorBoard logs go")
-    parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="training YAML (default config/train.yaml; with --resume, the config the checkpoint records)")
     parser.add_argument("--sim-config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
     parser.add_argument("--resume", action="store_true", help="continue from <run-dir>/checkpoint.pt")
     add_override_argument(parser)
@@ -429,7 +431,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="start a new run from a policy-only checkpoint (e.g. models/qdp_policy.pt)")
     args = parser.parse_args(argv)
     try:
-        cfg = load_train_config(args.config, args.overrides)
+        if args.resume and args.config is None:  # continue the run as it was configured, --set on top
+            cfg = recorded_train_config(args.run_dir / "checkpoint.pt", args.overrides)
+            print(f"[train] resuming with the config recorded in {args.run_dir / 'checkpoint.pt'}"
+                  f"{' and ' + ' '.join(args.overrides) if args.overrides else ''}", flush=True)
+        else:
+            cfg = load_train_config(args.config, args.overrides)
         overrides = {k: v for k, v in (("total_env_steps", args.total_env_steps), ("workers", args.workers))
                      if v is not None}
         cfg = dataclasses.replace(cfg, **overrides)

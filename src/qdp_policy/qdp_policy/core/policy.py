@@ -7,6 +7,8 @@ corrected to a cloth pixel within `pick_correction_px`. Given a goal check (`goa
 primitives), a greedy place whose planned motion would be rejected (the dynamic semicircle's end at the edge
 of the reach) is replaced by the next-best place of the same Q-map, up to `MAX_PLACE_TRIES`: a rejected goal
 moves nothing, so a deterministic policy would otherwise send it again on the unchanged image.
+A deployment floor on the pick-to-place distance (`min_move_m`, 0 = none) masks the places nearer the pick
+before the place argmax; the pick and theta are unchanged by it.
 """
 
 from __future__ import annotations

@@ -139,8 +139,26 @@ def load_train_config(path: Path | None = None, overrides: list[str] | tuple[str
     exactly like the file (an unknown key or a wrong type is an error) and the checkpoint records the result.
     """
     path = path if path is not None else config_dir() / "train.yaml"
-    params = load_ros_yaml(path, NODE_NAME)
-    where = f"{path} [{NODE_NAME}]"
+    return _train_config(load_ros_yaml(path, NODE_NAME), f"{path} [{NODE_NAME}]", overrides)
+
+
+def recorded_train_config(checkpoint: Path, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
+    """The TrainConfig a training checkpoint records (what `qdp_train --resume` continues with), with
+    `overrides` applied on top as in `load_train_config`. CheckpointError when the checkpoint is missing,
+    corrupt or records no config; ConfigError when the record or an override does not fit TrainConfig."""
+    import copy
+
+    from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint
+
+    payload = load_checkpoint(Path(checkpoint))
+    recorded = payload.get("train_config")
+    if not isinstance(recorded, dict) or not recorded:
+        raise CheckpointError(f"{checkpoint} records no training config; pass --config and the --set options it "
+                              f"was trained with")
+    return _train_config(copy.deepcopy(recorded), f"{checkpoint} [train_config]", overrides)
+
+
+def _train_config(params: dict, where: str, overrides: list[str] | tuple[str, ...]) -> TrainConfig:
     for item in overrides:
         _apply_override(params, item)
     try:
