@@ -76,8 +76,8 @@ class QdpPolicy:
     def __init__(self, net: QdpNet, spec: ActionSpec, device: torch.device, min_dynamic_distance_m: float = 0.04,
                  min_move_m: float = 0.0):
         """`min_move_m`: places nearer the pick than this [m] are not considered, for every primitive (0 = the
-        policy as trained). A deployment choice against the loop of near-null moves on an image the last move
-        barely changed; training never uses it."""
+        policy as trained). A deployment choice that training never uses; a 10 cm floor made the shipped
+        policy slightly worse (README, "A floor on the pick-to-place distance")."""
         if not (isinstance(min_move_m, (int, float)) and 0.0 <= min_move_m <= MAX_MIN_MOVE_M):
             raise ValueError(f"min_move_m must be a number from 0 to {MAX_MIN_MOVE_M} m (0 = no floor), got "
                              f"{min_move_m!r}")
