@@ -10,4 +10,4 @@ recorder_node:
     cloth_period_s: 0.5
     image_stride: 4              # 1280 x 720 frames stored as 320 x 180 (0.46 MB a pair); 1 keeps the raw bytes
     checkpoint_period_s: 1.0     # wall time between flushes to disk (the most a SIGKILL can lose)
-    drain_s: 0.5                 # wall time recorded after Ctrl-C / SIGTERM before the bag closes (in-flight messages)
+    drain_s: 2.0                 # wall time recorded after Ctrl-C / SIGTERM before the bag closes (in-flight messages)

@@ -76,7 +76,7 @@ class RecorderConfig:
     Image at 1/n of its size; camera_info stays the camera's full-size calibration) [-]."""
     checkpoint_period_s: float = bounded(1.0, 0.05, 60.0)
     """Wall time between checkpoints that put the recorded data on disk [s] (what a SIGKILL can lose)."""
-    drain_s: float = bounded(0.5, 0.0, 10.0)
+    drain_s: float = bounded(2.0, 0.0, 10.0)
     """Wall time the recorder goes on recording after Ctrl-C / SIGTERM before it closes the bag, so that
     messages already on their way (the last goal's final status) are not lost; a second Ctrl-C skips it [s]."""
 
