@@ -2,7 +2,10 @@
 its learner), one SDQN update and the 13-rotation inference, each against a baseline in the same run. Prints
 markdown tables; the last line is `RESULT key=value ...`.
 
-    .venv/bin/python bench/learning_speed.py [--quick]
+    .venv/bin/python bench/learning_speed.py [--quick] [--physics NAME ...] [--loop-steps N] [--skip-networks]
+
+`--physics coarsest --skip-networks --loop-steps 200` is the same-machine A/B of the shipped recipe's loop at 4
+updates per step asked against 2 (about 15 minutes here).
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,
@@ -193,10 +196,55 @@ def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps and repeats (about 2 minutes)")
+    parser.add_argument("--physics", nargs="+", choices=list(PHYSICS), default=list(PHYSICS),
+                        help="only these physics in the environment and training-loop tables (default: all)")
+    parser.add_argument("--loop-steps", type=int, default=None,
+                        help="environment steps per training-loop row (default 48 with --quick, else 96); the "
+                             "first batch-size steps are the warm-up, not measured")
+    parser.add_argument("--skip-networks", action="store_true", help="leave out the network-cost tables")
     args = parser.parse_args()
     cfg = load_train_config()
     steps = 4 if args.quick else 20
     repeats = 2 if args.quick else 5
+    loop_steps = args.loop_steps if args.loop_steps is not None else (48 if args.quick else 96)
+    if loop_steps < cfg.sdqn.batch_size + 8:
+        parser.error(f"--loop-steps must be at least {cfg.sdqn.batch_size + 8} (a {cfg.sdqn.batch_size}-step "
+                     f"warm-up, then steps to measure), got {loop_steps}")
+    results, mvp_ms = ({}, {}) if args.skip_networks else network_tables(cfg, repeats)
+
+    env_rows, rates = [], {}
+    for name in args.physics:
+        variant = physics_variant(cfg, name)
+        grid, dt = variant.sim.grid_per_edge, variant.sim.time_step_s
+        for workers in (1, 2):
+            rate, sim_per_step = env_rate(variant, workers, steps)
+            rates[(name, workers)] = rate
+            env_rows.append([f"{name} physics", f"{grid} x {grid}", f"{dt * 1000:g}", str(workers),
+                             f"{sim_per_step:.1f}", f"{rate:.0f}", f"{rate / workers:.0f}"])
+    table(f"Environment steps per hour (P-n-P, fast gripper, random actions, {steps} steps per worker)",
+          ["physics", "grid", "dt [ms]", "workers", "sim s / step", "steps / h", "steps / h / worker"], env_rows)
+
+    loop_rows = []
+    asked = cfg.updates_per_env_step
+    loops = [(name, asked) for name in ("training", "coarse", "coarsest")] + [("coarsest", LEARNER_BOUND_UPDATES)]
+    measured = 0
+    for name, ratio in (loop for loop in loops if loop[0] in args.physics):
+        variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)
+        rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
+        rates[(name, "loop", ratio)] = rate
+        env_only = rates[(name, 2)]
+        loop_rows.append([f"{name} physics", f"{variant.sim.grid_per_edge} x {variant.sim.grid_per_edge}",
+                          f"{variant.sim.time_step_s * 1000:g}", f"{ratio:g}", f"{ups:.2f}",
+                          f"{rate:.0f}", f"{rate / 2:.0f}", f"{env_only:.0f}", f"{(rate / env_only - 1) * 100:+.0f} %"])
+    table(f"The training loop (qdp_train: 2 workers + learner on 2 cores, {measured} steps measured after the "
+          f"warm-up; target 1800 / h / core)",
+          ["physics", "grid", "dt [ms]", "updates / step asked", "updates / step done", "steps / h",
+           "steps / h / core", "env only, 2 workers", "vs env only"], loop_rows)
+    print("RESULT " + " ".join(f"{k}={v}" for k, v in result_fields(rates, results, mvp_ms, asked).items()))
+
+
+def network_tables(cfg: TrainConfig, repeats: int) -> tuple[dict, dict]:
+    """Print the SDQN and MVP network-cost tables; ({label: (update ms, inference ms)}, {channels_last: MVP ms})."""
     from qdp_policy.core.nets import NetConfig
 
     net_rows, results = [], {}
@@ -218,50 +266,35 @@ def main() -> None:
           ["learner layout", "update b32 [ms]", "vs contiguous"],
           [["channels-last", f"{mvp_ms[True]:.0f}", f"{mvp_ms[False] / mvp_ms[True]:.2f}x faster"],
            ["contiguous (baseline)", f"{mvp_ms[False]:.0f}", "-"]])
+    return results, mvp_ms
 
-    env_rows, rates = [], {}
-    for name in PHYSICS:
-        variant = physics_variant(cfg, name)
-        grid, dt = variant.sim.grid_per_edge, variant.sim.time_step_s
-        for workers in (1, 2):
-            rate, sim_per_step = env_rate(variant, workers, steps)
-            rates[(name, workers)] = rate
-            env_rows.append([f"{name} physics", f"{grid} x {grid}", f"{dt * 1000:g}", str(workers),
-                             f"{sim_per_step:.1f}", f"{rate:.0f}", f"{rate / workers:.0f}"])
-    table(f"Environment steps per hour (P-n-P, fast gripper, random actions, {steps} steps per worker)",
-          ["physics", "grid", "dt [ms]", "workers", "sim s / step", "steps / h", "steps / h / worker"], env_rows)
 
-    loop_steps = 48 if args.quick else 96
-    loop_rows = []
-    for name, ratio in (("training", cfg.updates_per_env_step), ("coarse", cfg.updates_per_env_step),
-                        ("coarsest", cfg.updates_per_env_step), ("coarsest", LEARNER_BOUND_UPDATES)):
-        variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)
-        rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
-        rates[(name, "loop", ratio)] = rate
-        env_only = rates[(name, 2)]
-        loop_rows.append([f"{name} physics", f"{variant.sim.grid_per_edge} x {variant.sim.grid_per_edge}",
-                          f"{variant.sim.time_step_s * 1000:g}", f"{ratio:g}", f"{ups:.2f}",
-                          f"{rate:.0f}", f"{rate / 2:.0f}", f"{env_only:.0f}", f"{(rate / env_only - 1) * 100:+.0f} %"])
-    table(f"The training loop (qdp_train: 2 workers + learner on 2 cores, {measured} steps measured after the "
-          f"warm-up; target 1800 / h / core)",
-          ["physics", "grid", "dt [ms]", "updates / step asked", "updates / step done", "steps / h",
-           "steps / h / core", "env only, 2 workers", "vs env only"], loop_rows)
-    d = results["default (CPU)"]
-    asked = cfg.updates_per_env_step
-    print(f"RESULT env_steps_per_hour_2workers={rates[('training', 2)]:.0f} "
-          f"env_steps_per_hour_per_core={rates[('training', 2)] / 2:.0f} "
-          f"training_loop_steps_per_hour={rates[('training', 'loop', asked)]:.0f} "
-          f"training_loop_steps_per_hour_per_core={rates[('training', 'loop', asked)] / 2:.0f} "
-          f"coarse_loop_steps_per_hour={rates[('coarse', 'loop', asked)]:.0f} "
-          f"coarsest_loop_steps_per_hour_per_core={rates[('coarsest', 'loop', asked)] / 2:.0f} "
-          f"coarsest_loop_2updates_steps_per_hour_per_core="
-          f"{rates[('coarsest', 'loop', LEARNER_BOUND_UPDATES)] / 2:.0f} "
-          f"baseline_default_physics_2workers={rates[('default', 2)]:.0f} "
-          f"update_ms={d[0]:.0f} update_ms_full_maps={results['default (CPU), baseline: full-size maps'][0]:.0f} "
-          f"update_ms_contiguous={results['default (CPU), baseline: contiguous'][0]:.0f} "
-          f"mvp_update_ms={mvp_ms[True]:.0f} mvp_update_ms_contiguous={mvp_ms[False]:.0f} "
-          f"inference13_ms={d[1]:.0f}")
+def result_fields(rates: dict, results: dict, mvp_ms: dict, asked: float) -> dict[str, str]:
+    """The RESULT line's key=value pairs, for what this run measured (`--physics`, `--skip-networks` leave
+    some out)."""
+    out: dict[str, str] = {}
 
+    def put(key: str, source: dict, k: object, scale: float = 1.0) -> None:
+        if k in source:
+            out[key] = f"{source[k] / scale:.0f}"
+
+    put("env_steps_per_hour_2workers", rates, ("training", 2))
+    put("env_steps_per_hour_per_core", rates, ("training", 2), 2)
+    put("training_loop_steps_per_hour", rates, ("training", "loop", asked))
+    put("training_loop_steps_per_hour_per_core", rates, ("training", "loop", asked), 2)
+    put("coarse_loop_steps_per_hour", rates, ("coarse", "loop", asked))
+    put("coarsest_env_steps_per_hour_2workers", rates, ("coarsest", 2))
+    put("coarsest_loop_steps_per_hour_per_core", rates, ("coarsest", "loop", asked), 2)
+    put("coarsest_loop_2updates_steps_per_hour_per_core", rates, ("coarsest", "loop", LEARNER_BOUND_UPDATES), 2)
+    put("baseline_default_physics_2workers", rates, ("default", 2))
+    if results:
+        out["update_ms"] = f"{results['default (CPU)'][0]:.0f}"
+        out["update_ms_full_maps"] = f"{results['default (CPU), baseline: full-size maps'][0]:.0f}"
+        out["update_ms_contiguous"] = f"{results['default (CPU), baseline: contiguous'][0]:.0f}"
+        out["mvp_update_ms"] = f"{mvp_ms[True]:.0f}"
+        out["mvp_update_ms_contiguous"] = f"{mvp_ms[False]:.0f}"
+        out["inference13_ms"] = f"{results['default (CPU)'][1]:.0f}"
+    return out
 
 if __name__ == "__main__":
     main()
