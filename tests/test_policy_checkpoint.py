@@ -365,3 +365,18 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
         recorded_train_config(ckpt, ["sdqn.gamma=2.0"])
     with pytest.raises(CheckpointError, match="records no training config"):
         recorded_train_config(write_untrained_checkpoint(tmp_path / "untrained.pt"))
+
+
+def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
+    """config/train_8x8.yaml trains what models/qdp_policy.pt was trained with, every value (physics, reward,
+    budget) included; the seed-1 policy differs from it only in the seed, the 2-updates one only in that."""
+    from qdp_policy.core.train_config import load_train_config, recorded_train_config
+
+    repo = Path(__file__).resolve().parents[1]
+    recipe = load_train_config(repo / "config" / "train_8x8.yaml")
+    assert recorded_train_config(repo / "models" / "qdp_policy.pt") == recipe
+    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1.pt") == dataclasses.replace(recipe, seed=1)
+    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_u2.pt")
+            == dataclasses.replace(recipe, updates_per_env_step=2.0))
+    assert (recipe.sim.grid_per_edge, recipe.sdqn.reward) == (8, "coverage_change")
+    assert recipe != load_train_config()

@@ -104,6 +104,18 @@ def test_repository_config_loads() -> None:
     assert cfg.sim_config().physics.grid_per_edge == cfg.sim.grid_per_edge
 
 
+@pytest.mark.parametrize("name", ["train_paper.yaml", "train_mvp.yaml", "train_8x8.yaml"])
+def test_every_training_config_of_the_repository_loads(name: str) -> None:
+    """The other training YAMLs load strictly too, and each changes what its header says it changes."""
+    path = Path(__file__).resolve().parents[1] / "config" / name
+    cfg, base = load_train_config(path), load_train_config()
+    assert cfg.net.num_theta == cfg.action.spec(cfg.primitives()).num_values
+    changed = {"train_paper.yaml": cfg.net != base.net and cfg.total_env_steps == 40_000,
+               "train_mvp.yaml": cfg.method == "mvp" and cfg.sdqn == base.sdqn,
+               "train_8x8.yaml": cfg.sim.grid_per_edge == 8 and cfg.net == base.net}
+    assert changed[name]
+
+
 def test_theta_count_follows_the_action(tmp_path: Path) -> None:
     params = repo_params()
     params["action"] = {**params["action"], "parameter": "duration_s"}
