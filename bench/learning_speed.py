@@ -4,8 +4,8 @@ markdown tables; the last line is `RESULT key=value ...`.
 
     .venv/bin/python bench/learning_speed.py [--quick] [--physics NAME ...] [--loop-steps N] [--skip-networks]
 
-`--physics coarsest --skip-networks --loop-steps 200` is the same-machine A/B of the shipped recipe's loop at 4
-updates per step asked against 2 (about 15 minutes here).
+`--physics coarsest --skip-networks --loop-steps 136` is the same-machine A/B of the shipped recipe's loop at 4
+updates per step asked against 2, 104 steps measured each (about 12 minutes in session 12).
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,
@@ -228,7 +228,7 @@ def main() -> None:
     asked = cfg.updates_per_env_step
     loops = [(name, asked) for name in ("training", "coarse", "coarsest")] + [("coarsest", LEARNER_BOUND_UPDATES)]
     measured = 0
-    for name, ratio in (loop for loop in loops if loop[0] in args.physics):
+    for name, ratio in [(name, ratio) for name, ratio in loops if name in args.physics]:
         variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)
         rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
         rates[(name, "loop", ratio)] = rate
@@ -274,19 +274,19 @@ def result_fields(rates: dict, results: dict, mvp_ms: dict, asked: float) -> dic
     some out)."""
     out: dict[str, str] = {}
 
-    def put(key: str, source: dict, k: object, scale: float = 1.0) -> None:
-        if k in source:
-            out[key] = f"{source[k] / scale:.0f}"
+    def put(key: str, k: tuple, scale: float = 1.0) -> None:
+        if k in rates:
+            out[key] = f"{rates[k] / scale:.0f}"
 
-    put("env_steps_per_hour_2workers", rates, ("training", 2))
-    put("env_steps_per_hour_per_core", rates, ("training", 2), 2)
-    put("training_loop_steps_per_hour", rates, ("training", "loop", asked))
-    put("training_loop_steps_per_hour_per_core", rates, ("training", "loop", asked), 2)
-    put("coarse_loop_steps_per_hour", rates, ("coarse", "loop", asked))
-    put("coarsest_env_steps_per_hour_2workers", rates, ("coarsest", 2))
-    put("coarsest_loop_steps_per_hour_per_core", rates, ("coarsest", "loop", asked), 2)
-    put("coarsest_loop_2updates_steps_per_hour_per_core", rates, ("coarsest", "loop", LEARNER_BOUND_UPDATES), 2)
-    put("baseline_default_physics_2workers", rates, ("default", 2))
+    put("env_steps_per_hour_2workers", ("training", 2))
+    put("env_steps_per_hour_per_core", ("training", 2), 2)
+    put("training_loop_steps_per_hour", ("training", "loop", asked))
+    put("training_loop_steps_per_hour_per_core", ("training", "loop", asked), 2)
+    put("coarse_loop_steps_per_hour", ("coarse", "loop", asked))
+    put("coarsest_env_steps_per_hour_2workers", ("coarsest", 2))
+    put("coarsest_loop_steps_per_hour_per_core", ("coarsest", "loop", asked), 2)
+    put("coarsest_loop_2updates_steps_per_hour_per_core", ("coarsest", "loop", LEARNER_BOUND_UPDATES), 2)
+    put("baseline_default_physics_2workers", ("default", 2))
     if results:
         out["update_ms"] = f"{results['default (CPU)'][0]:.0f}"
         out["update_ms_full_maps"] = f"{results['default (CPU), baseline: full-size maps'][0]:.0f}"
