@@ -65,6 +65,20 @@ def test_moves_counts_short_places_and_their_gains(tmp_path: Path) -> None:
     assert "| 0 of 4 | 17.5 cm | - | +7.50 pp (4) | 2 |" in report([str(tmp_path / "a")], with_moves=True, short_m=0.01)
 
 
+def test_moves_counts_places_on_the_workspace_edge_and_the_busiest_place(tmp_path: Path) -> None:
+    from qdp_common.workspace import Workspace
+
+    # each cloth: a place at (0.55, 0.0), 17 cm inside, then one at (0.5, 0.4), outside |y| <= 0.35
+    eps = load_episodes(str(_write(tmp_path / "a", "qdp(x)", [0.10, 0.20], place_offset_m=0.05)))[1]
+    m = moves(eps, workspace=Workspace())
+    assert m["edge"] == 2 and m["edge_gain_pp"] == pytest.approx(0.0, abs=0.01)
+    assert m["busiest_place_m"] == (0.5, 0.4) and m["busiest_count"] == 2  # a tie: the smaller x
+    assert moves(eps, workspace=Workspace(y_abs_max_m=0.6), edge_m=0.02)["edge"] == 0
+    assert moves(eps, workspace=Workspace(), edge_m=0.3)["edge"] == 4
+    text = report([str(tmp_path / "a")], with_moves=True, workspace=Workspace())
+    assert "| 2 of 4 (+0.00 pp) | (0.50, 0.40) m, 2 |" in text
+
+
 def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     a = _write(tmp_path / "a", "qdp(x)", [0.10, 0.20])
     old = _write(tmp_path / "old", "random", [0.05, 0.05], with_actions=False)
@@ -87,7 +101,13 @@ def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     assert "| qdp(x) (a) | 2 |" in capsys.readouterr().out
     assert main([str(a), "--moves", "--short-m", "-1"]) == 2
     assert main([str(a), str(a), "--moves"]) == 0
-    assert "places under 10 cm" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "places under 10 cm" in out and "within 2 cm of the workspace edge" in out
+    assert main([str(a), "--moves", "--edge-m", "0"]) == 2
+    assert "--edge-m 0.0 must be in (0, 0.5) m" in capsys.readouterr().err
+    (tmp_path / "sim.yaml").write_text("sim_node:\n  ros__parameters:\n    workspace:\n      y_abs_max_m: oops\n")
+    assert main([str(a), "--moves", "--sim-config", str(tmp_path / "sim.yaml")]) == 2
+    assert "y_abs_max_m" in capsys.readouterr().err
 
 
 def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -> None:

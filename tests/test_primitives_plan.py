@@ -211,6 +211,26 @@ def test_clip_xy_keeps_a_point_inside_the_box_and_the_reach() -> None:
     assert np.hypot(*WS.clip_xy(0.72, 0.35)) == pytest.approx(WS.max_reach_m)
 
 
+def test_edge_distance_is_the_distance_to_the_nearest_side_or_the_reach_circle() -> None:
+    x = np.array([0.51, 0.31, 0.51, 0.705, 0.2])
+    y = np.array([0.0, 0.0, -0.33, 0.325, 0.0])
+    d = WS.edge_distance_xy(x, y)
+    assert d[0] == pytest.approx(0.21)  # the far side x = 0.72
+    assert d[1] == pytest.approx(0.01)  # the near side x = 0.30
+    assert d[2] == pytest.approx(0.02)  # the side y = -0.35
+    assert d[3] == pytest.approx(WS.max_reach_m - np.hypot(0.705, 0.325))  # the reach circle, nearer than the sides
+    assert d[3] < 0.005
+    assert d[4] < 0  # outside: x < 0.30
+    # Brute force on a fine grid: the distance to the nearest reachable-region edge point found by sampling.
+    gx, gy = np.meshgrid(np.linspace(0.25, 0.8, 221), np.linspace(-0.4, 0.4, 321))
+    inside = WS.reachable_xy(gx, gy)
+    edge = inside & ~(np.roll(inside, 1, 0) & np.roll(inside, -1, 0) & np.roll(inside, 1, 1) & np.roll(inside, -1, 1))
+    ex, ey = gx[edge], gy[edge]
+    for px, py in [(0.5, 0.1), (0.65, 0.3), (0.4, -0.2)]:
+        sampled = np.min(np.hypot(ex - px, ey - py))
+        assert WS.edge_distance_xy(px, py) == pytest.approx(sampled, abs=0.004)
+
+
 def test_goal_problem_says_what_plan_would_refuse() -> None:
     from qdp_primitives.core.primitives import goal_problem
 

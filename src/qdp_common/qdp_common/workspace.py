@@ -88,6 +88,15 @@ class Workspace:
         return ((x >= self.x_min_m) & (x <= self.x_max_m) & (np.abs(y) <= self.y_abs_max_m)
                 & (np.hypot(x, y) <= self.max_reach_m))
 
+    def edge_distance_xy(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Elementwise distance [m] of the table point (x, y) from the edge of the reachable region (the box's
+        x/y bounds cut by the reach circle), negative outside it. Inside, it is exact: the distance to the
+        complement of an intersection is the least distance to the complement of each of its sets (the four
+        half-planes and the disc). Outside, only the sign is."""
+        x, y = np.asarray(x_m, float), np.asarray(y_m, float)
+        return np.minimum.reduce([x - self.x_min_m, self.x_max_m - x, self.y_abs_max_m - np.abs(y),
+                                  self.max_reach_m - np.hypot(x, y)])
+
     def clip_xy(self, x_m: float, y_m: float) -> tuple[float, float]:
         """The allowed table point nearest-ish to (x, y) [m]: clipped to the box, then pulled in to the reach."""
         x = float(np.clip(x_m, self.x_min_m, self.x_max_m))

@@ -12,7 +12,9 @@ cloth-to-cloth spread, which is far larger than the gaps between methods on 10 c
 
 `--moves` adds, per input, what its interactions did (from the `actions` column): how many placed within
 `--short-m` of the pick, the median pick-to-place distance, the mean coverage gain of the short and the long
-ones, and how many distinct place points (1 cm grid) the policy used.
+ones, how many distinct place points (1 cm grid) the policy used, how many places lay within `--edge-m` of the
+edge of the workspace (config/sim.yaml's, or `--sim-config`'s: the box cut by the reach circle) and the place
+point used most.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from qdp_common.workspace import Workspace
 
 
 class MissingActions(ValueError):
@@ -106,9 +110,12 @@ def paired(base: list[Episode], other: list[Episode]) -> dict:
             "base_better": int((diff > 0).sum())}
 
 
-def moves(episodes: list[Episode], short_m: float = 0.10) -> dict:
-    """What the interactions did: short places, median distance, gains, distinct place points."""
-    dist, gain, places = [], [], set()
+def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace | None = None,
+          edge_m: float = 0.02) -> dict:
+    """What the interactions did: short places, median distance, gains, distinct place points, places within
+    `edge_m` of `workspace`'s edge (default: the default Workspace) and the busiest place point (1 cm grid)."""
+    workspace = workspace if workspace is not None else Workspace()
+    dist, gain, places, place_xy = [], [], set(), []
     for e in episodes:
         if e.actions is None:
             raise MissingActions(f"{e.method} cloth {e.index} has no recorded actions (an evaluation from before "
@@ -118,23 +125,32 @@ def moves(episodes: list[Episode], short_m: float = 0.10) -> dict:
         dist.extend(np.linalg.norm(a[:, 2:] - a[:, :2], axis=1))
         gain.extend(np.diff(e.coverages)[:n])
         places.update(map(tuple, np.round(a[:, 2:], 2)))
+        place_xy.extend(a[:, 2:])
     dist, gain = np.array(dist), np.array(gain)
     if dist.size == 0:
         raise ValueError("no interactions to describe")
     short = dist < short_m
+    place_xy = np.array(place_xy)
+    edge = workspace.edge_distance_xy(place_xy[:, 0], place_xy[:, 1]) < edge_m
+    points, counts = np.unique(np.round(place_xy, 2), axis=0, return_counts=True)
+    busiest = int(np.argmax(counts))  # np.unique sorts the points: ties go to the smallest x, then y
 
     def mean_pp(sel: np.ndarray) -> float:
         return float(gain[sel].mean() * 100) if sel.any() else float("nan")
 
     return {"interactions": int(dist.size), "short": int(short.sum()), "median_m": float(np.median(dist)),
-            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(places)}
+            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(places),
+            "edge": int(edge.sum()), "edge_gain_pp": mean_pp(edge),
+            "busiest_place_m": (float(points[busiest, 0]), float(points[busiest, 1])),
+            "busiest_count": int(counts[busiest])}
 
 
 def _pp(value: float) -> str:
     return "-" if np.isnan(value) else f"{value:+.2f} pp"
 
 
-def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10) -> str:
+def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, workspace: Workspace | None = None,
+           edge_m: float = 0.02) -> str:
     """The Markdown tables `qdp_compare` prints."""
     if not specs or (len(specs) < 2 and not with_moves):
         raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves)")
@@ -153,17 +169,20 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10) ->
         sections.append("\n".join(rows))
     if with_moves:
         rows = [f"| evaluation | places under {short_m * 100:g} cm from the pick | median pick-to-place | "
-                f"mean gain of those | mean gain of the longer ones | distinct place points (1 cm) |",
-                "|---|---|---|---|---|---|"]
+                f"mean gain of those | mean gain of the longer ones | distinct place points (1 cm) | "
+                f"places within {edge_m * 100:g} cm of the workspace edge (their mean gain) | place point used most |",
+                "|---|---|---|---|---|---|---|---|"]
         for label, eps in loaded:
             try:
-                m = moves(eps, short_m)
+                m = moves(eps, short_m, workspace, edge_m)
             except MissingActions:
-                rows.append(f"| {label} | not recorded (an evaluation from before the actions column) | | | | |")
+                rows.append(f"| {label} | not recorded (an evaluation from before the actions column) | | | | | | |")
                 continue
             rows.append(f"| {label} | {m['short']} of {m['interactions']} | {m['median_m'] * 100:.1f} cm | "
                         f"{_pp(m['short_gain_pp'])} | {_pp(m['long_gain_pp'])} "
-                        f"({m['interactions'] - m['short']}) | {m['distinct_places']} |")
+                        f"({m['interactions'] - m['short']}) | {m['distinct_places']} | "
+                        f"{m['edge']} of {m['interactions']} ({_pp(m['edge_gain_pp'])}) | "
+                        f"({m['busiest_place_m'][0]:.2f}, {m['busiest_place_m'][1]:.2f}) m, {m['busiest_count']} |")
         sections.append("\n".join(rows))
     return "\n\n".join(sections) + "\n"
 
@@ -174,12 +193,22 @@ def main(argv: list[str] | None = None) -> int:
                                                        "the first is the base")
     parser.add_argument("--moves", action="store_true", help="also describe each policy's moves")
     parser.add_argument("--short-m", type=float, default=0.10, help="a place closer than this to the pick is short")
+    parser.add_argument("--edge-m", type=float, default=0.02,
+                        help="a place closer than this to the workspace's edge is an edge place")
+    parser.add_argument("--sim-config", type=Path, default=None,
+                        help="sim YAML whose workspace the edge is measured on (default config/sim.yaml)")
     args = parser.parse_args(argv)
     if not 0 < args.short_m < 2:
         print(f"qdp_compare: --short-m {args.short_m} must be in (0, 2) m", file=sys.stderr)
         return 2
+    if not 0 < args.edge_m < 0.5:
+        print(f"qdp_compare: --edge-m {args.edge_m} must be in (0, 0.5) m", file=sys.stderr)
+        return 2
     try:
-        print(report(args.evaluations, args.moves, args.short_m), end="")
+        from qdp_franka_sim.core.load import load_sim_config
+
+        workspace = load_sim_config(args.sim_config).workspace if args.moves else None
+        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m), end="")
     except ValueError as exc:
         print(f"qdp_compare: {exc}", file=sys.stderr)
         return 2
