@@ -380,3 +380,22 @@ def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
             == dataclasses.replace(recipe, updates_per_env_step=2.0))
     assert (recipe.sim.grid_per_edge, recipe.sdqn.reward) == (8, "coverage_change")
     assert recipe != load_train_config()
+
+
+def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
+    """`updates_per_env_step` is what the learner owes; with too little CPU it does fewer, and the run says so."""
+    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.train import Trainer, update_shortfall
+
+    cfg = load_train_config(overrides=["updates_per_env_step=2", "warmup_env_steps=64"])
+    trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
+    try:
+        assert trainer.update_rate() == 0.0
+        trainer.counters["env_steps"], trainer.counters["updates"] = 64 + 199, 88  # 200 steps owe 400 updates
+        assert trainer.update_rate() == pytest.approx(0.44)
+    finally:
+        trainer.writer.close()
+    message = update_shortfall(0.44, 2.0, 200)
+    assert message is not None and "0.44 updates per env step, under 50% of the 2 asked" in message
+    assert update_shortfall(1.0, 2.0, 200) is None  # half is enough
+    assert update_shortfall(0.1, 2.0, 99) is None  # too early to tell

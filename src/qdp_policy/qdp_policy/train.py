@@ -290,6 +290,13 @@ class Trainer:
         wanted = int((steps - c.warmup_env_steps + 1) * c.updates_per_env_step)
         return max(0, wanted - (self.counters["updates"] - self.counters.get("schedule_updates", 0)))
 
+    def update_rate(self) -> float:
+        """Updates done per env step since the warm-up (what `updates_per_env_step` asked for, if the learner kept
+        up; it does not when it gets less CPU than the workers leave it)."""
+        steps = self.counters["env_steps"] - self.counters.get("schedule_env_steps", 0) - self.cfg.warmup_env_steps + 1
+        done = self.counters["updates"] - self.counters.get("schedule_updates", 0)
+        return done / steps if steps > 0 else 0.0
+
     def save(self) -> None:
         from qdp_policy.core.checkpoint import save_checkpoint
 
@@ -362,8 +369,11 @@ def train(cfg, run_dir: Path, config_path: Path | None = None, resume: bool = Fa
                     bar.update(1)
                     if data["episode_end"] and trainer.history:
                         h = trainer.history[-1]
+                        rate = trainer.update_rate()
                         bar.set_postfix(eps=f"{h['epsilon']:.2f}", cov=f"{h['start']:.2f}->{h['final']:.2f}",
-                                        loss=f"{trainer.last_metrics.get('loss', float('nan')):.3f}")
+                                        loss=f"{trainer.last_metrics.get('loss', float('nan')):.3f}",
+                                        upd=f"{rate:.2f}/{cfg.updates_per_env_step:g}")
+                        trainer.writer.add_scalar("train/updates_per_env_step", rate, trainer.counters["env_steps"])
                 elif kind == "episode_failed":
                     trainer.counters["failed_episodes"] += 1
                     tqdm.write(f"[train] worker {wid}: episode failed, starting a new one: {data['error']}")
@@ -406,8 +416,35 @@ def train(cfg, run_dir: Path, config_path: Path | None = None, resume: bool = Fa
     hours = (time.perf_counter() - start_wall) / 3600
     print(f"[train] {trainer.counters['env_steps']} env steps, {trainer.counters['updates']} updates, "
           f"{trainer.counters['episodes']} episodes ({trainer.counters['failed_episodes']} failed); "
-          f"checkpoint {trainer.checkpoint_path}; {hours * 60:.1f} min this run", flush=True)
+          f"checkpoint {trainer.checkpoint_path}; {hours * 60:.1f} min this run; {trainer.update_rate():.2f} "
+          f"updates per env step after the warm-up ({cfg.updates_per_env_step:g} asked)", flush=True)
+    shortfall = update_shortfall(trainer.update_rate(), cfg.updates_per_env_step,
+                                 trainer.counters["env_steps"] - trainer.counters.get("schedule_env_steps", 0)
+                                 - cfg.warmup_env_steps)
+    if shortfall:
+        print(f"[train] warning: {shortfall}", flush=True)
     return trainer.checkpoint_path
+
+
+SHORTFALL_FRACTION = 0.5
+"""A run whose learner did less than this share of the updates asked gets a warning."""
+SHORTFALL_MIN_STEPS = 100
+"""... once this many env steps past the warm-up show it (the first updates wait for a batch)."""
+
+
+def update_shortfall(rate: float, asked: float, steps_after_warmup: int) -> str | None:
+    """Why a run's updates fell short of `updates_per_env_step`, or None when they did not (or too early to tell).
+
+    The learner does the updates owed when it gets the CPU; the workers do not wait for it. A learner that gets
+    less CPU than it needs (other jobs on the cores, or a lower priority than its workers: a session-13 run whose
+    learner was reniced to 10 did 0.44 updates per step of 2 asked) trains another recipe than its config records.
+    """
+    if steps_after_warmup < SHORTFALL_MIN_STEPS or rate >= SHORTFALL_FRACTION * asked:
+        return None
+    return (f"the learner did {rate:.2f} updates per env step, under {SHORTFALL_FRACTION:.0%} of the "
+            f"{asked:g} asked (updates_per_env_step): it got too little CPU beside the workers (other load on the "
+            f"cores, or a lower priority than theirs). This run is not the recipe its config records; compare "
+            f"it by its counters (updates, env_steps), or train again on otherwise idle cores")
 
 
 def main(argv: list[str] | None = None) -> int:
