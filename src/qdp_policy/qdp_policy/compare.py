@@ -115,7 +115,7 @@ def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace |
     """What the interactions did: short places, median distance, gains, distinct place points, places within
     `edge_m` of `workspace`'s edge (default: the default Workspace) and the busiest place point (1 cm grid)."""
     workspace = workspace if workspace is not None else Workspace()
-    dist, gain, places, place_xy = [], [], set(), []
+    dist, gain, place_xy = [], [], []
     for e in episodes:
         if e.actions is None:
             raise MissingActions(f"{e.method} cloth {e.index} has no recorded actions (an evaluation from before "
@@ -124,7 +124,6 @@ def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace |
         a = e.actions[:n]
         dist.extend(np.linalg.norm(a[:, 2:] - a[:, :2], axis=1))
         gain.extend(np.diff(e.coverages)[:n])
-        places.update(map(tuple, np.round(a[:, 2:], 2)))
         place_xy.extend(a[:, 2:])
     dist, gain = np.array(dist), np.array(gain)
     if dist.size == 0:
@@ -139,7 +138,7 @@ def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace |
         return float(gain[sel].mean() * 100) if sel.any() else float("nan")
 
     return {"interactions": int(dist.size), "short": int(short.sum()), "median_m": float(np.median(dist)),
-            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(places),
+            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(points),
             "edge": int(edge.sum()), "edge_gain_pp": mean_pp(edge),
             "busiest_place_m": (float(points[busiest, 0]), float(points[busiest, 1])),
             "busiest_count": int(counts[busiest])}

@@ -284,18 +284,24 @@ class Trainer:
         """Updates owed now: updates_per_env_step per step after the warm-up, counted from the run's start (or
         from the checkpoint an --init-from run started at)."""
         c = self.cfg
-        steps = self.counters["env_steps"] - self.counters.get("schedule_env_steps", 0)
-        if steps < c.warmup_env_steps or len(self.buffer) < c.sdqn.batch_size:
+        steps = self.steps_after_warmup()
+        if steps < 0 or len(self.buffer) < c.sdqn.batch_size:
             return 0
-        wanted = int((steps - c.warmup_env_steps + 1) * c.updates_per_env_step)
-        return max(0, wanted - (self.counters["updates"] - self.counters.get("schedule_updates", 0)))
+        return max(0, int((steps + 1) * c.updates_per_env_step) - self._scheduled_updates())
+
+    def steps_after_warmup(self) -> int:
+        """Env steps of the update schedule (from the run's start, or the checkpoint an --init-from run started
+        at) past the warm-up; negative during it."""
+        return self.counters["env_steps"] - self.counters.get("schedule_env_steps", 0) - self.cfg.warmup_env_steps
+
+    def _scheduled_updates(self) -> int:
+        return self.counters["updates"] - self.counters.get("schedule_updates", 0)
 
     def update_rate(self) -> float:
         """Updates done per env step since the warm-up (what `updates_per_env_step` asked for, if the learner kept
         up; it does not when it gets less CPU than the workers leave it)."""
-        steps = self.counters["env_steps"] - self.counters.get("schedule_env_steps", 0) - self.cfg.warmup_env_steps + 1
-        done = self.counters["updates"] - self.counters.get("schedule_updates", 0)
-        return done / steps if steps > 0 else 0.0
+        steps = self.steps_after_warmup() + 1
+        return self._scheduled_updates() / steps if steps > 0 else 0.0
 
     def save(self) -> None:
         from qdp_policy.core.checkpoint import save_checkpoint
@@ -414,13 +420,12 @@ def train(cfg, run_dir: Path, config_path: Path | None = None, resume: bool = Fa
                 p.join(timeout=5)
         trainer.writer.close()
     hours = (time.perf_counter() - start_wall) / 3600
+    rate = trainer.update_rate()
     print(f"[train] {trainer.counters['env_steps']} env steps, {trainer.counters['updates']} updates, "
           f"{trainer.counters['episodes']} episodes ({trainer.counters['failed_episodes']} failed); "
-          f"checkpoint {trainer.checkpoint_path}; {hours * 60:.1f} min this run; {trainer.update_rate():.2f} "
+          f"checkpoint {trainer.checkpoint_path}; {hours * 60:.1f} min this run; {rate:.2f} "
           f"updates per env step after the warm-up ({cfg.updates_per_env_step:g} asked)", flush=True)
-    shortfall = update_shortfall(trainer.update_rate(), cfg.updates_per_env_step,
-                                 trainer.counters["env_steps"] - trainer.counters.get("schedule_env_steps", 0)
-                                 - cfg.warmup_env_steps)
+    shortfall = update_shortfall(rate, cfg.updates_per_env_step, trainer.steps_after_warmup())
     if shortfall:
         print(f"[train] warning: {shortfall}", flush=True)
     return trainer.checkpoint_path
