@@ -8,3 +8,4 @@ policy_node:
     history_wait_s: 1.0                # wall time for the status history to arrive (resuming after a restart)
     exit_when_done: true               # exit 0 at the end of the episode (ends a bring-up run)
     min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none (README, Results)
+    place_margin_m: 0.0                # places keep this far inside the workspace's edge [m], 0 = none (README)

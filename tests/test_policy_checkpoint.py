@@ -15,8 +15,8 @@ from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from qdp_policy.core.inference import Decision, PolicyRunner, write_untrained_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet, crop_at
-from qdp_policy.core.observation import angles_deg
-from qdp_policy.core.policy import QdpPolicy, min_place_distance_px
+from qdp_policy.core.observation import angles_deg, rotate
+from qdp_policy.core.policy import QdpPolicy, min_place_distance_px, place_region
 from qdp_policy.core.replay import Batch
 from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner
 from qdp_primitives.core.load import load_primitives_config
@@ -299,6 +299,35 @@ def test_a_move_floor_keeps_the_place_away_from_the_pick(ckpt: Path, scene: tupl
     for bad in (-0.01, float("nan"), 0.31, "0.1"):
         with pytest.raises(ValueError, match=r"min_move_m must be a number from 0 to 0.3 m"):
             QdpPolicy(net, SPEC, CPU, min_move_m=bad)
+
+
+def test_a_place_margin_keeps_the_place_inside_the_workspace_edge(ckpt: Path, scene: tuple) -> None:
+    """`place_margin_m` (deployment only): the place is the best Q2 at least the margin inside the workspace's
+    edge (the box cut by the reach circle); the pick, the rotation and theta stay what the policy chose."""
+    obs = scene[0]
+    net = make_net()
+    free = QdpPolicy(net, SPEC, CPU).act(obs, np.random.default_rng(0), rotations=13)
+    margin = 0.1
+    assert WORKSPACE.edge_distance_xy(*free.place_m[:2]) < margin, "the test needs a greedy place near the edge"
+    kept = QdpPolicy(net, SPEC, CPU, place_margin_m=margin).act(obs, np.random.default_rng(0), rotations=13)
+    assert (kept.pick_uv, kept.theta, kept.angle_deg) == (free.pick_uv, free.theta, free.angle_deg)
+    m_per_px = obs.camera.T_world_cam[2, 3] / obs.camera.intrinsics.fx_px
+    assert WORKSPACE.edge_distance_xy(*kept.place_m[:2]) >= margin - 1.5 * m_per_px  # a pixel of rounding
+    region = place_region(rotate(obs, kept.angle_deg).workspace_mask, obs.camera, margin)
+    assert region.sum() < 0.6 * rotate(obs, kept.angle_deg).workspace_mask.sum()
+    u, v = kept.place_uv_rot
+    assert region[v, u] and free.q_place[v, u] == free.q_place[region].max()  # the same Q2 before the mask
+    # a random action keeps the margin too
+    for seed in range(5):
+        rand = QdpPolicy(net, SPEC, CPU, place_margin_m=margin).act(obs, np.random.default_rng(seed), epsilon=1.0)
+        assert rand.random and WORKSPACE.edge_distance_xy(*rand.place_m[:2]) >= margin - 1.5 * m_per_px
+    assert place_region(obs.workspace_mask, obs.camera, 0.0) is obs.workspace_mask
+    with pytest.raises(ValueError, match=r"place margin of 0.1 m \(\d+ px\) leaves no place"):
+        place_region(np.pad(np.ones((4, 4), bool), 30), obs.camera, margin)
+    assert PolicyRunner.from_checkpoint(ckpt, device="cpu", place_margin_m=0.05).policy.place_margin_m == 0.05
+    for bad in (-0.01, float("nan"), 0.16, "0.1"):
+        with pytest.raises(ValueError, match=r"place_margin_m must be a number from 0 to 0.15 m"):
+            QdpPolicy(net, SPEC, CPU, place_margin_m=bad)
 
 
 def test_runner_checks_against_the_primitives(ckpt: Path) -> None:

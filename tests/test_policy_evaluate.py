@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from qdp_policy.evaluate import EVAL_SETS, evaluate
+from qdp_policy.evaluate import EVAL_SETS, evaluate, main
 
 
 def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: Path) -> None:
@@ -91,3 +91,27 @@ def test_a_move_floor_is_named_in_the_label_and_holds_in_the_episode(tmp_path: P
         assert np.hypot(qx - px, qy - py) >= 0.25 - 0.03
     with pytest.raises(ValueError, match=r"min_move_m must be a number from 0 to 0.3 m"):
         evaluate([f"qdp={ckpt}"], ["towel"], count=1, interactions=1, out=tmp_path / "n", min_move_m=0.5)
+
+
+def test_a_place_margin_is_named_in_the_label_and_holds_in_the_episode(tmp_path: Path) -> None:
+    """`--place-margin-m`: every QDP place keeps the margin inside the workspace's edge (to a pixel or two)."""
+    import numpy as np
+
+    from qdp_common.workspace import Workspace
+    from qdp_policy.core.inference import write_untrained_checkpoint
+    from qdp_policy.core.nets import NetConfig
+
+    ckpt = write_untrained_checkpoint(tmp_path / "qdp.pt", net_config=NetConfig(channels=(4, 8), crop_channels=(4,),
+                                                                                theta_hidden=16))
+    assert main(["--methods", f"qdp={ckpt}", "--sets", "towel", "--count", "1", "--interactions", "2",
+                 "--place-margin-m", "0.08", "--out", str(tmp_path / "e")]) == 0
+    with open(tmp_path / "e" / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["method"] for row in rows] == ["qdp(qdp, edge >= 0.08 m)"]
+    moves = [tuple(map(float, a.split(","))) for a in rows[0]["actions"].split()]
+    assert len(moves) == 2
+    ws = Workspace()
+    for _px, _py, qx, qy in moves:
+        assert ws.edge_distance_xy(qx, qy) >= 0.08 - 0.015
+    assert main(["--methods", f"qdp={ckpt}", "--sets", "towel", "--count", "1", "--interactions", "1",
+                 "--place-margin-m", "0.2", "--out", str(tmp_path / "f")]) == 2

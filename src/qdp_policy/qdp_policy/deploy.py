@@ -13,7 +13,7 @@ from pathlib import Path
 
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.paths import repo_root
-from qdp_policy.core.actions import MAX_MIN_MOVE_M
+from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M
 
 ACCEPTED, REJECTED, RUNNING, SUCCEEDED, FAILED = range(5)
 FINAL = (REJECTED, SUCCEEDED, FAILED)
@@ -38,6 +38,8 @@ class PolicyNodeConfig:
     min_move_m: float = bounded(0.0, 0.0, MAX_MIN_MOVE_M)
     """Places nearer the pick than this are not considered [m] (0 = the policy as trained; see
     qdp_policy.core.policy.QdpPolicy)."""
+    place_margin_m: float = bounded(0.0, 0.0, MAX_PLACE_MARGIN_M)
+    """Places nearer the workspace's edge than this are not considered [m] (0 = the policy as trained)."""
 
     def __post_init__(self) -> None:
         check_bounds(self)

@@ -89,9 +89,10 @@ def _parse_method(text: str) -> tuple[str, str, str | None, float | None]:
 
 
 def make_actor(kind: str, path: str | None, value: float | None, spec_default, workspace,
-               min_move_m: float = 0.0) -> tuple[Callable, object]:
+               min_move_m: float = 0.0, place_margin_m: float = 0.0) -> tuple[Callable, object]:
     """Returns (act(obs, env, rng) -> (goal, theta value), spec). `min_move_m`: the floor on the
-    pick-to-place distance of `qdp` and `fixed` (QdpPolicy)."""
+    pick-to-place distance of `qdp` and `fixed`; `place_margin_m`: their places' margin from the workspace's
+    edge (QdpPolicy)."""
     import torch
 
     from qdp_policy.core.inference import PolicyRunner
@@ -121,7 +122,8 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
             return mvp.act(obs, rng).goal, fixed
         return act, spec
     if kind in ("qdp", "fixed"):
-        runner = PolicyRunner.from_checkpoint(path, workspace=workspace, min_move_m=min_move_m)
+        runner = PolicyRunner.from_checkpoint(path, workspace=workspace, min_move_m=min_move_m,
+                                              place_margin_m=place_margin_m)
         policy, spec = runner.policy, runner.spec
         index = None
         if kind == "fixed":
@@ -255,7 +257,7 @@ def plot_curves(path: Path, results: list[EpisodeResult]) -> None:
 
 def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
              train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
-             min_move_m: float = 0.0) -> list[dict]:
+             min_move_m: float = 0.0, place_margin_m: float = 0.0) -> list[dict]:
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.train_config import load_train_config
 
@@ -271,9 +273,11 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
         with ClothEnv(sim, prims, cfg.net.image_side_px, interactions) as env:
             for text in methods:
                 label, kind, path, value = _parse_method(text)
-                act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, min_move_m)
+                act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, min_move_m, place_margin_m)
                 if min_move_m > 0.0 and kind in ("qdp", "fixed"):
                     label = f"{label[:-1]}, move >= {min_move_m:g} m)"
+                if place_margin_m > 0.0 and kind in ("qdp", "fixed"):
+                    label = f"{label[:-1]}, edge >= {place_margin_m:g} m)"
                 for i in range(first_index, first_index + count):
                     t0 = time.perf_counter()
                     covs, thetas, grasps, actions = run_episode(env, act, seed * 1000 + i, interactions)
@@ -300,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--interactions", type=int, default=INTERACTIONS)
     parser.add_argument("--min-move-m", type=float, default=0.0,
                         help="qdp and fixed: places nearer the pick than this are not considered [m] (0 = none)")
+    parser.add_argument("--place-margin-m", type=float, default=0.0,
+                        help="qdp and fixed: places nearer the workspace's edge than this are not considered [m] "
+                             "(0 = none)")
     parser.add_argument("--train-config", type=Path, default=None, help="physics/action config (config/train.yaml)")
     add_override_argument(parser)  # what `random` and `scripted` act with, and the physics
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
@@ -308,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
-                        args.first_index, tuple(args.overrides), args.min_move_m)
+                        args.first_index, tuple(args.overrides), args.min_move_m, args.place_margin_m)
     except (CheckpointError, ValueError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2

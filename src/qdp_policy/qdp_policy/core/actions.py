@@ -27,6 +27,10 @@ MAX_MIN_MOVE_M = 0.3
 """Largest deployment floor on the pick-to-place distance [m] (QdpPolicy's `min_move_m`): beyond it most of
 the workspace is out of reach of a pick near its middle."""
 
+MAX_PLACE_MARGIN_M = 0.15
+"""Largest deployment margin between a place and the workspace's edge [m] (QdpPolicy's `place_margin_m`): the
+default workspace (0.42 x 0.70 m, cut by the reach circle) keeps a region about 0.12 x 0.40 m inside it."""
+
 
 @dataclass(frozen=True)
 class ActionSpec:

@@ -80,9 +80,11 @@ class PolicyRunner:
 
     @classmethod
     def from_checkpoint(cls, path: Path | str, device: str | None = None,
-                        workspace: Workspace | None = None, min_move_m: float = 0.0) -> PolicyRunner:
+                        workspace: Workspace | None = None, min_move_m: float = 0.0,
+                        place_margin_m: float = 0.0) -> PolicyRunner:
         """Load `path`; CheckpointError when it is missing, corrupt or does not fit its recorded config.
-        `min_move_m`: the floor on the pick-to-place distance (QdpPolicy; 0 = the policy as trained)."""
+        `min_move_m`: the floor on the pick-to-place distance; `place_margin_m`: the margin between a place and
+        the workspace's edge (QdpPolicy; 0 = the policy as trained)."""
         path = Path(path)
         dev = choose_device(device)
         payload = load_checkpoint(path, map_location=dev)
@@ -90,7 +92,8 @@ class PolicyRunner:
         load_net_state(net, payload["net"], path)
         net.eval()
         ws = workspace or Workspace()
-        return cls(QdpPolicy(net, payload["action"], dev, min_move_m=min_move_m), ws, path, payload.get("counters"))
+        policy = QdpPolicy(net, payload["action"], dev, min_move_m=min_move_m, place_margin_m=place_margin_m)
+        return cls(policy, ws, path, payload.get("counters"))
 
     @property
     def spec(self) -> ActionSpec:

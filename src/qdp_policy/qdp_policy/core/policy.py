@@ -8,7 +8,8 @@ primitives), a greedy place whose planned motion would be rejected (the dynamic 
 of the reach) is replaced by the next-best place of the same Q-map, up to `MAX_PLACE_TRIES`: a rejected goal
 moves nothing, so a deterministic policy would otherwise send it again on the unchanged image.
 A deployment floor on the pick-to-place distance (`min_move_m`, 0 = none) masks the places nearer the pick
-before the place argmax; the pick and theta are unchanged by it.
+before the place argmax; a deployment margin (`place_margin_m`, 0 = none) masks the places nearer the workspace's
+edge than it. The pick is unchanged by either; theta is chosen from the unmasked Q2, as in training.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import torch
 
 from qdp_perception.core.camera import Camera
-from qdp_policy.core.actions import MAX_MIN_MOVE_M, ActionSpec
+from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M, ActionSpec
 from qdp_policy.core.nets import QdpNet
 from qdp_policy.core.observation import (Observation, RotatedView, angles_deg, correct_pick, pick_point_m,
                                          place_point_m, rotate, unrotate_pixel)
@@ -70,30 +72,57 @@ def min_place_distance_px(camera: Camera, spec: ActionSpec, min_distance_m: floa
     return int(np.ceil(floor_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3])) + 1
 
 
+def place_region(workspace_mask: np.ndarray, camera: Camera, margin_m: float) -> np.ndarray:
+    """(D, D) bool: the workspace pixels at least `margin_m` (on the table) inside its edge, by eroding the mask
+    with a disc of that radius in `camera`'s pixels; the mask itself when the margin is 0. ValueError when
+    nothing is left (a margin this camera and workspace cannot keep)."""
+    if margin_m <= 0.0:
+        return workspace_mask
+    radius = int(round(margin_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3]))
+    if radius <= 0:
+        return workspace_mask
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    region = cv2.erode(workspace_mask.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+    if not region.any():
+        raise ValueError(f"a place margin of {margin_m:g} m ({radius} px) leaves no place in the workspace's "
+                         f"{int(workspace_mask.sum())} px: use a smaller place_margin_m")
+    return region
+
+
 class QdpPolicy:
     """A QDP-Net plus its action spec, acting on observations."""
 
     def __init__(self, net: QdpNet, spec: ActionSpec, device: torch.device, min_dynamic_distance_m: float = 0.04,
-                 min_move_m: float = 0.0):
+                 min_move_m: float = 0.0, place_margin_m: float = 0.0):
         """`min_move_m`: places nearer the pick than this [m] are not considered, for every primitive (0 = the
         policy as trained). A deployment choice that training never uses; a 10 cm floor made the shipped
-        policy slightly worse (README, "A floor on the pick-to-place distance")."""
+        policy slightly worse (README, "A floor on the pick-to-place distance"). `place_margin_m`: places
+        nearer the workspace's edge than this [m] are not considered (0 = the policy as trained; also a
+        deployment choice: README, "Places off the edge")."""
         if not (isinstance(min_move_m, (int, float)) and 0.0 <= min_move_m <= MAX_MIN_MOVE_M):
             raise ValueError(f"min_move_m must be a number from 0 to {MAX_MIN_MOVE_M} m (0 = no floor), got "
                              f"{min_move_m!r}")
+        if not (isinstance(place_margin_m, (int, float)) and 0.0 <= place_margin_m <= MAX_PLACE_MARGIN_M):
+            raise ValueError(f"place_margin_m must be a number from 0 to {MAX_PLACE_MARGIN_M} m (0 = none), got "
+                             f"{place_margin_m!r}")
         self.net, self.spec, self.device = net, spec, device
         self.min_dynamic_distance_m = min_dynamic_distance_m
         self.min_move_m = float(min_move_m)
+        self.place_margin_m = float(place_margin_m)
 
     # --- greedy ------------------------------------------------------------------------------------------
     @torch.no_grad()
-    def _greedy_views(self, views: list[RotatedView], min_px: int):
+    def _greedy_views(self, views: list[RotatedView], min_px: int, camera: Camera):
         dev = self.device
         gray = to_tensor_image(np.stack([v.gray for v in views]), dev)
         pick_mask = torch.as_tensor(np.stack([v.pick_mask for v in views]), device=dev)
         ws_mask = torch.as_tensor(np.stack([v.workspace_mask for v in views]), device=dev)
+        region = None
+        if self.place_margin_m > 0.0:
+            region = torch.as_tensor(np.stack([place_region(v.workspace_mask, camera, self.place_margin_m)
+                                               for v in views]), device=dev)
         self.net.eval()
-        return greedy(self.net, gray, pick_mask, ws_mask, min_px)
+        return greedy(self.net, gray, pick_mask, ws_mask, min_px, region)
 
     def act(self, obs: Observation, rng: np.random.Generator, epsilon: float = 0.0, angle_deg: float | None = None,
             rotations: int = 1, correct: bool = False, check: GoalCheck | None = None) -> Action:
@@ -108,7 +137,7 @@ class QdpPolicy:
         if rng.random() < epsilon:
             return self._random(obs, rotate(obs, angles[0]), rng, min_px)
         views = [rotate(obs, a) for a in angles]
-        best = self._greedy_views(views, min_px)
+        best = self._greedy_views(views, min_px, obs.camera)
         k = int(best.q_pick.flatten(1).max(dim=1).values.argmax()) if len(views) > 1 else 0
         pick_rot = (int(best.pick_uv[k, 0]), int(best.pick_uv[k, 1]))
         place_rot = (int(best.place_uv[k, 0]), int(best.place_uv[k, 1]))
@@ -121,7 +150,7 @@ class QdpPolicy:
         order = np.argsort(-q_place, axis=None, kind="stable")[1 : MAX_PLACE_TRIES + 1]
         for flat in order:
             v, u = np.unravel_index(int(flat), q_place.shape)
-            if q_place[v, u] <= NEG_INF / 2:  # masked: outside the workspace or too near the pick
+            if q_place[v, u] <= NEG_INF / 2:  # masked: outside the (place) region or too near the pick
                 break
             other = self._finish(obs, views[k], pick_rot, (int(u), int(v)), theta, False, correct, q_pick, q_place,
                                  q_theta)
@@ -135,7 +164,7 @@ class QdpPolicy:
         rows, cols = np.nonzero(pick_pool)
         i = int(rng.integers(rows.size))
         pick_rot = (int(cols[i]), int(rows[i]))
-        place_pool = view.workspace_mask.copy()
+        place_pool = place_region(view.workspace_mask, obs.camera, self.place_margin_m).copy()
         if min_px > 0:
             vv, uu = np.mgrid[: place_pool.shape[0], : place_pool.shape[1]]
             place_pool &= (uu - pick_rot[0]) ** 2 + (vv - pick_rot[1]) ** 2 >= min_px**2

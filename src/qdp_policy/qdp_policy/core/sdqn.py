@@ -120,16 +120,17 @@ def _distance_mask(uv: torch.Tensor, side: int, radius_px: int) -> torch.Tensor:
 
 
 def greedy(net: QdpNet, gray: torch.Tensor, pick_mask: torch.Tensor, workspace_mask: torch.Tensor,
-           min_place_distance_px: int = 0) -> GreedyChoice:
+           min_place_distance_px: int = 0, place_region: torch.Tensor | None = None) -> GreedyChoice:
     """Sequential argmax on (B, 1, D, D) images; masks (B, D, D) bool. An empty pick mask falls back to the
-    workspace (there must be somewhere to act)."""
+    workspace (there must be somewhere to act). `place_region` (B, D, D) bool: where places may go instead of
+    the whole workspace (a deployment restriction; training never passes it)."""
     empty = ~pick_mask.flatten(1).any(dim=1)
     pick_mask = torch.where(empty[:, None, None], workspace_mask, pick_mask)
     picked = net.pick(gray)
     q1 = picked.q_pick.masked_fill(~pick_mask, NEG_INF)
     pick_uv = _argmax_uv(q1)
     w, q2_raw = net.place(gray, picked, crop_at(gray, pick_uv, net.cfg.crop_px), pick_uv)
-    place_mask = workspace_mask
+    place_mask = workspace_mask if place_region is None else place_region
     if min_place_distance_px > 0:
         place_mask = place_mask & _distance_mask(pick_uv, gray.shape[-1], min_place_distance_px)
     q2 = q2_raw.masked_fill(~place_mask, NEG_INF)

@@ -72,7 +72,8 @@ class PolicyNode(Node):
                 f"policy checkpoint {path} does not exist: train one (`qdp_train --run-dir runs/NAME`, then copy "
                 f"runs/NAME/checkpoint.pt there) or pass `-p checkpoint:=PATH`")
         try:
-            runner = PolicyRunner.from_checkpoint(path, self.cfg.device or None, min_move_m=self.cfg.min_move_m)
+            runner = PolicyRunner.from_checkpoint(path, self.cfg.device or None, min_move_m=self.cfg.min_move_m,
+                                                  place_margin_m=self.cfg.place_margin_m)
         except CheckpointError as exc:
             raise RuntimeError(f"policy checkpoint {path} cannot be used: {exc}") from exc
         runner.check_with(load_primitives_config().primitives)  # the primitives' rules: config/primitives.yaml
