@@ -1,12 +1,14 @@
-# The shipped policy's recipe (models/qdp_policy.pt, session 9): config/train.yaml rewarded on the coverage
-# change, on the coarsest physics (an 8 x 8 cloth at dt 4 ms, the longest step its stability limit allows, with
-# a 7 cm grasp radius for its 9.3 cm node spacing), 2 000 environment steps. Only those five values differ
-# from config/train.yaml; tests/test_policy_checkpoint.py checks that this file is the config the shipped
-# checkpoint records. Train it: qdp_train --config config/train_8x8.yaml --run-dir runs/qdp_pnp_g8
+# The shipped policy's recipe (models/qdp_policy.pt, since session 14): config/train.yaml rewarded on the
+# coverage change, on the coarsest physics (an 8 x 8 cloth at dt 4 ms, the longest step its stability limit
+# allows, with a 7 cm grasp radius for its 9.3 cm node spacing), 4 000 environment steps. Only those five values
+# differ from config/train.yaml. The shipped run did its first 2 000 steps in session 9 (that policy is
+# models/qdp_policy_8x8_2k.pt) and was resumed to 4 000 in session 13; epsilon reaches its end at step 1 000, so
+# the schedule is the one a straight run gets. tests/test_policy_checkpoint.py checks that this file is the config
+# the shipped checkpoint records. Train it: qdp_train --config config/train_8x8.yaml --run-dir runs/qdp_pnp_g8
 qdp_train:
   ros__parameters:
     seed: 0
-    total_env_steps: 2000
+    total_env_steps: 4000
     episode_steps: 10            # the paper: 10 interactions per episode
     workers: 2                   # environment processes (one per core)
     warmup_env_steps: 64

@@ -398,15 +398,21 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
 
 def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
     """config/train_8x8.yaml trains what models/qdp_policy.pt was trained with, every value (physics, reward,
-    budget) included; the seed-1 policy differs from it only in the seed, the 2-updates one only in that."""
+    budget) included; the 2 000-step policies differ from it in the budget, and the seed-1 one in the seed, the
+    2-updates one in that; the seed-1 run resumed to 4 000 steps only in the seed."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
     recipe = load_train_config(repo / "config" / "train_8x8.yaml")
     assert recorded_train_config(repo / "models" / "qdp_policy.pt") == recipe
-    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1.pt") == dataclasses.replace(recipe, seed=1)
+    assert recipe.total_env_steps == 4000
+    at_2k = dataclasses.replace(recipe, total_env_steps=2000)
+    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_2k.pt") == at_2k
+    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1.pt") == dataclasses.replace(at_2k, seed=1)
     assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_u2.pt")
-            == dataclasses.replace(recipe, updates_per_env_step=2.0))
+            == dataclasses.replace(at_2k, updates_per_env_step=2.0))
+    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1_4k.pt")
+            == dataclasses.replace(recipe, seed=1))
     assert (recipe.sim.grid_per_edge, recipe.sdqn.reward) == (8, "coverage_change")
     assert recipe != load_train_config()
 
