@@ -62,6 +62,18 @@ class Action:
     """(D, D) float32: the image the action was chosen on (what replay stores)."""
 
 
+def _table_px(camera: Camera, length_m: float) -> float:
+    """`length_m` on the table in `camera`'s pixels (its height above the table and focal length)."""
+    return length_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3]
+
+
+def _check_deployment_m(name: str, value, largest_m: float, off: str) -> float:
+    """`value` as a float when it is a number from 0 to `largest_m` [m], else ValueError naming `name`."""
+    if not (isinstance(value, (int, float)) and 0.0 <= value <= largest_m):
+        raise ValueError(f"{name} must be a number from 0 to {largest_m} m (0 = {off}), got {value!r}")
+    return float(value)
+
+
 def min_place_distance_px(camera: Camera, spec: ActionSpec, min_distance_m: float, min_move_m: float = 0.0) -> int:
     """Pixels of `camera`'s view the place must keep from the pick, measured on the table: the dynamic
     semicircle's minimum chord `min_distance_m` for the dynamic primitive, and for every primitive the floor
@@ -69,7 +81,7 @@ def min_place_distance_px(camera: Camera, spec: ActionSpec, min_distance_m: floa
     floor_m = max(min_distance_m if spec.primitive == "dynamic" else 0.0, min_move_m)
     if floor_m <= 0.0:
         return 0
-    return int(np.ceil(floor_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3])) + 1
+    return int(np.ceil(_table_px(camera, floor_m))) + 1
 
 
 def place_region(workspace_mask: np.ndarray, camera: Camera, margin_m: float) -> np.ndarray:
@@ -78,7 +90,7 @@ def place_region(workspace_mask: np.ndarray, camera: Camera, margin_m: float) ->
     nothing is left (a margin this camera and workspace cannot keep)."""
     if margin_m <= 0.0:
         return workspace_mask
-    radius = int(round(margin_m * camera.intrinsics.fx_px / camera.T_world_cam[2, 3]))
+    radius = int(round(_table_px(camera, margin_m)))
     if radius <= 0:
         return workspace_mask
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
@@ -99,16 +111,10 @@ class QdpPolicy:
         policy slightly worse (README, "A floor on the pick-to-place distance"). `place_margin_m`: places
         nearer the workspace's edge than this [m] are not considered (0 = the policy as trained; also a
         deployment choice: README, "Places off the edge")."""
-        if not (isinstance(min_move_m, (int, float)) and 0.0 <= min_move_m <= MAX_MIN_MOVE_M):
-            raise ValueError(f"min_move_m must be a number from 0 to {MAX_MIN_MOVE_M} m (0 = no floor), got "
-                             f"{min_move_m!r}")
-        if not (isinstance(place_margin_m, (int, float)) and 0.0 <= place_margin_m <= MAX_PLACE_MARGIN_M):
-            raise ValueError(f"place_margin_m must be a number from 0 to {MAX_PLACE_MARGIN_M} m (0 = none), got "
-                             f"{place_margin_m!r}")
+        self.min_move_m = _check_deployment_m("min_move_m", min_move_m, MAX_MIN_MOVE_M, "no floor")
+        self.place_margin_m = _check_deployment_m("place_margin_m", place_margin_m, MAX_PLACE_MARGIN_M, "none")
         self.net, self.spec, self.device = net, spec, device
         self.min_dynamic_distance_m = min_dynamic_distance_m
-        self.min_move_m = float(min_move_m)
-        self.place_margin_m = float(place_margin_m)
 
     # --- greedy ------------------------------------------------------------------------------------------
     @torch.no_grad()
