@@ -1,5 +1,5 @@
-"""The node graph's speed: the 1 kHz impedance loop closed over DDS against sim_node in lockstep, against the
-same loop in-process; image latency at 1280 x 720; one interaction broken down. Prints markdown tables;
+"""The node graph's speed: the 1 kHz impedance loop closed over DDS against sim_node in lockstep, and in one
+arm_container process, against the same loop in-process; image latency at 1280 x 720; one interaction broken down. Prints markdown tables;
 the last line is `RESULT key=value ...`.
 
     .venv/bin/python bench/graph.py [--quick]
@@ -7,7 +7,9 @@ the last line is `RESULT key=value ...`.
 Loop: the same seeded episode (sim_node's crumple, the bring-up profile: arm at 1 kHz, grid 12) and the same
 primitive, (a) in this process (`PrimitiveRun` driving `ClothWorld` directly, `run_in_world`), (b) over DDS
 with only sim_node and primitives_node running, (c) over DDS with the whole bring-up load beside it
-(camera_node rendering 1280 x 720 at 2 Hz sim time and recorder_node). Control rate in sim time = control
+(camera_node rendering 1280 x 720 at 2 Hz sim time and recorder_node), (d) both nodes in one arm_container
+process, the lockstep passed in memory (the bring-up's default), (e) that with the camera and recorder beside it
+(the main job's configuration). Control rate in sim time = control
 steps / sim time between the goal's RUNNING and final statuses; wall RTF = that sim time / wall time.
 Image latency: a publisher process sends 1280 x 720 bgra8 + 32FC1 pairs converted exactly as camera_node
 does, stamped with the wall clock after the render; this process converts them as policy_node does and
@@ -122,7 +124,10 @@ def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
             "settle_steps": run.settle_steps, "coverage": coverage}
 
 
-def over_dds(goal, with_observers: bool, tmp: Path) -> dict[str, float]:  # noqa: ANN001
+def over_dds(goal, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:  # noqa: ANN001
+    """The goal through the graph: sim_node + primitives_node as two processes (lockstep over DDS) or, composed,
+    in one arm_container (lockstep in memory); with_observers adds camera_node and recorder_node."""
+    from qdp_bringup.core.launch import arm_container_spec
     from qdp_common.ros import qos
     from qdp_common.ros.client import private_node
     from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
@@ -130,14 +135,18 @@ def over_dds(goal, with_observers: bool, tmp: Path) -> dict[str, float]:  # noqa
 
     cfg = config_dir()
     profile = cfg / "bringup.yaml"
-    specs = [NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", profile),
-                      (f"seed:={SEED}", f"physics.grid_per_edge:={GRID}")),
-             NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", profile))]
+    sim_params = (f"seed:={SEED}", f"physics.grid_per_edge:={GRID}")
+    if composed:
+        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", profile), sim_params)]
+    else:
+        specs = [NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", profile), sim_params),
+                 NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", profile))]
     if with_observers:
         specs += [NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml",)),
                   NodeSpec("recorder_node", "qdp_bringup", "recorder_node", (cfg / "recorder.yaml",),
                            (f"bag_path:={tmp / f'bag_{time.time_ns()}'}",))]
-    logs = [(tmp / f"{s.name}_{with_observers}.log").open("w") for s in specs]
+    tag = f"{'composed' if composed else 'dds'}_{with_observers}"
+    logs = [(tmp / f"{s.name}_{tag}.log").open("w") for s in specs]
     procs = [subprocess.Popen(s.command(), stdout=fh, stderr=subprocess.STDOUT) for s, fh in zip(specs, logs)]
     statuses: list[PrimitiveStatus] = []
     episode: list[EpisodeState] = []
@@ -169,7 +178,7 @@ def over_dds(goal, with_observers: bool, tmp: Path) -> dict[str, float]:  # noqa
         for fh in logs:
             fh.close()
     # primitives_node logs the run's own span: control steps, sim time and wall time from start to end.
-    text = (tmp / f"primitives_node_{with_observers}.log").read_text()
+    text = (tmp / f"{specs[0 if composed else 1].name}_{tag}.log").read_text()
     match = re.search(r"(\d+) control steps over ([\d.]+) s of sim time in ([\d.]+) s of wall time, (\d+) resyncs", text)
     if match is None:
         raise RuntimeError(f"primitives_node did not report the run:\n{text[-3000:]}")
@@ -256,10 +265,14 @@ def main() -> None:
     local = in_process(goal, cfg)
     dds = over_dds(goal, False, tmp)
     loaded = over_dds(goal, True, tmp)
+    composed = over_dds(goal, False, tmp, composed=True)
+    composed_loaded = over_dds(goal, True, tmp, composed=True)
     local_ms = 1e3 * local["wall_s"] / local["steps"]
     rows = []
     for name, r in (("in-process (run_in_world)", local), ("DDS lockstep: sim_node + primitives_node", dds),
-                    ("DDS lockstep + camera 720p 2 Hz + recorder", loaded)):
+                    ("DDS lockstep + camera 720p 2 Hz + recorder", loaded),
+                    ("arm_container: both nodes, lockstep in memory", composed),
+                    ("arm_container + camera + recorder (the main job)", composed_loaded)):
         steps = r["steps"]
         ms = 1e3 * r["wall_s"] / steps
         rate = steps / r["sim_s"] if r["sim_s"] > 0 else float("nan")
@@ -277,12 +290,12 @@ def main() -> None:
           [[f"{lat.size}/{frames}", *(f"{np.percentile(lat, q):.1f}" for q in (50, 90, 99)), f"{lat.max():.1f}"]])
 
     parts = render_and_decide(cfg)
-    exec_wall = loaded["wall_s"]
+    exec_wall = composed_loaded["wall_s"]
     settle_s = local["settle_steps"] * exec_wall / local["steps"]
     rows = [["decide (PolicyRunner.decide on the 1280 x 720 pair, " + parts["checkpoint"] + " checkpoint)",
              f"{parts['decide_s']:.2f}"],
             ["plan (validate + ruckig segments, PrimitiveRun)", f"{local['plan_s']:.4f}"],
-            ["execute (lockstep over DDS, full load; settle excluded)", f"{exec_wall - settle_s:.1f}"],
+            ["execute (arm_container, full load; settle excluded)", f"{exec_wall - settle_s:.1f}"],
             [f"settle ({local['settle_steps']} steps of hold, same rate)", f"{settle_s:.1f}"],
             ["render (mirror update + 1280 x 720 TinyRenderer, in camera_node)",
              f"{parts['mirror_s'] + parts['render_s']:.2f}"]]
@@ -290,14 +303,20 @@ def main() -> None:
 
     dds_ms = 1e3 * dds["wall_s"] / dds["steps"]
     loaded_ms = 1e3 * loaded["wall_s"] / loaded["steps"]
+    composed_ms = 1e3 * composed["wall_s"] / composed["steps"]
+    composed_loaded_ms = 1e3 * composed_loaded["wall_s"] / composed_loaded["steps"]
     overhead = (dds_ms - local_ms) / local_ms
+    composed_overhead = (composed_ms - local_ms) / local_ms
     p99 = float(np.percentile(lat, 99))
     print(f"\nRESULT primitive={goal.primitive} steps={local['steps']} inproc_ms_per_step={local_ms:.3f} "
           f"dds_ms_per_step={dds_ms:.3f} dds_loaded_ms_per_step={loaded_ms:.3f} dds_overhead={overhead:.2f} "
+          f"composed_ms_per_step={composed_ms:.3f} composed_loaded_ms_per_step={composed_loaded_ms:.3f} "
+          f"composed_overhead={composed_overhead:.2f} "
           f"control_rate_sim_hz={dds['steps'] / dds['sim_s']:.0f} wall_rtf_dds={dds['sim_s'] / dds['wall_s']:.3f} "
           f"wall_rtf_loaded={loaded['sim_s'] / loaded['wall_s']:.3f} image_p50_ms={np.percentile(lat, 50):.1f} "
           f"image_p99_ms={p99:.1f} decide_s={parts['decide_s']:.2f} render_s={parts['render_s']:.2f} "
-          f"overhead_ok={int(overhead <= TARGET_OVERHEAD)} latency_ok={int(p99 <= TARGET_LATENCY_P99_MS)}")
+          f"overhead_ok={int(overhead <= TARGET_OVERHEAD)} composed_overhead_ok={int(composed_overhead <= TARGET_OVERHEAD)} "
+          f"latency_ok={int(p99 <= TARGET_LATENCY_P99_MS)}")
 
 
 if __name__ == "__main__":

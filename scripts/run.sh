@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The main job: set up (idempotent), then the whole node graph (sim_node, primitives_node, camera_node,
-# policy_node, recorder_node as separate processes over localhost DDS, on sim time) unfolds a seeded cloth
+# The main job: set up (idempotent), then the whole node graph (sim_node and primitives_node in one
+# arm_container process, camera_node, policy_node, recorder_node, over localhost DDS, on sim time) unfolds a seeded cloth
 # for 10 interactions with the shipped policy (models/qdp_policy.pt), recording a rosbag2 bag (MCAP); coverage
 # per step is printed as the policy logs it, and the report (coverage plot, before/after images with the pick
 # and place) is written from the bag at the end.

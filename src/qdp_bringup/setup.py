@@ -21,6 +21,7 @@ setup(
         "console_scripts": [
             "qdp_bringup = qdp_bringup.core.launch:main",
             "recorder_node = qdp_bringup.ros.recorder_node:main",
+            "arm_container = qdp_bringup.ros.arm_container:main",
             "qdp_bag_repair = qdp_bringup.core.bag:main",
             "qdp_bag_report = qdp_bringup.core.report:main",
         ],

@@ -4,6 +4,8 @@ There is no `ros2 launch` here, so this is a small process supervisor: every nod
 executable (`<prefix>/lib/<package>/<executable>`, what `ros2 run` runs) with
 `--ros-args --params-file config/<node>.yaml [--params-file config/bringup.yaml] [-p ...]`, its output is
 printed line by line prefixed with the node's name, and
+- sim_node and primitives_node share one process, `arm_container` (their 1 kHz lockstep in memory), unless
+  `--separate-arm` runs them as two with the lockstep over DDS;
 - Ctrl-C or SIGTERM stops every node (SIGINT, then SIGTERM, then SIGKILL after a grace period each);
 - the node marked `ends_episode` (the policy) exiting with 0 ends the run: the others are stopped cleanly;
 - any node exiting otherwise stops the run with its exit code and its last output lines, not a hang;
@@ -44,13 +46,17 @@ class NodeSpec:
     """`key:=value` overrides."""
     ends_episode: bool = False
     """Its clean exit (0) means the run is over."""
+    options: tuple[str, ...] = ()
+    """Arguments before `--ros-args` (the executable's own options)."""
+    rename: bool = True
+    """Name the node `name` (`-r __node:=name`); False for a container of several nodes."""
 
     def command(self) -> list[str]:
         """The command line: the installed executable with its ROS arguments."""
         exe = Path(sys.prefix) / "lib" / self.package / self.executable
         if not exe.is_file():
             raise FileNotFoundError(f"{exe} not found: run scripts/setup.sh (colcon installs the nodes there)")
-        ros = ["--ros-args", "-r", f"__node:={self.name}"]
+        ros = [*self.options, "--ros-args"] + (["-r", f"__node:={self.name}"] if self.rename else [])
         for path in self.params_files:
             ros += ["--params-file", str(path)]
         for p in self.params:
@@ -156,15 +162,27 @@ class Supervisor:
                 run.reader.join(timeout=1.0)
 
 
+def arm_container_spec(params_files: tuple[Path, ...], sim_params: tuple[str, ...] = (),
+                       primitives_params: tuple[str, ...] = ()) -> NodeSpec:
+    """The process hosting sim_node and primitives_node with their lockstep in memory (qdp_bringup.ros.arm_container);
+    its params files are keyed by node name, the overrides go to one node each."""
+    options = [f"--sim-param={p}" for p in sim_params] + [f"--primitives-param={p}" for p in primitives_params]
+    return NodeSpec("arm_container", "qdp_bringup", "arm_container", params_files, options=tuple(options),
+                    rename=False)
+
+
 def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
     """The graph's processes for the command-line options."""
     cfg = config_dir()
     profile = (Path(args.profile),) if args.profile else ()
-    specs = [
-        NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), (f"seed:={args.seed}",)),
-        NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile)),
-        NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml", *profile)),
-    ]
+    if args.separate_arm:
+        specs = [
+            NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), (f"seed:={args.seed}",)),
+            NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile)),
+        ]
+    else:
+        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", *profile), (f"seed:={args.seed}",))]
+    specs.append(NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml", *profile)))
     if args.bag:
         specs.append(NodeSpec("recorder_node", "qdp_bringup", "recorder_node", (cfg / "recorder.yaml", *profile),
                               (f"bag_path:={args.bag}",)))
@@ -185,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", default=str(config_dir() / "bringup.yaml"),
                         help="extra params file applied to every node after its own (default config/bringup.yaml; '' none)")
     parser.add_argument("--no-policy", action="store_true", help="no policy_node: goals come from elsewhere")
+    parser.add_argument("--separate-arm", action="store_true",
+                        help="sim_node and primitives_node as two processes, the 1 kHz lockstep over DDS (default: "
+                             "both in arm_container, the lockstep in memory; about twice as fast)")
     parser.add_argument("--interactions", type=int, default=None, help="override policy_node's max_interactions")
     parser.add_argument("--checkpoint", default="", help="override policy_node's checkpoint")
     parser.add_argument("--timeout-s", type=float, default=None, help="stop everything after this long (exit 124)")

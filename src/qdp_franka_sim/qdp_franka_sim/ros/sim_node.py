@@ -42,9 +42,9 @@ from qdp_interfaces.srv import ResetEpisode
 class SimNode(Node):
     """Wraps SimRunner: parameters, topics, the lockstep and idle stepping."""
 
-    def __init__(self) -> None:
+    def __init__(self, **node_kwargs: object) -> None:
         # The sim is the clock: it stamps everything with its own time and does not listen to /clock.
-        super().__init__("sim_node", parameter_overrides=[Parameter("use_sim_time", value=False)])
+        super().__init__("sim_node", parameter_overrides=[Parameter("use_sim_time", value=False)], **node_kwargs)
         self.sim_config = declare_config(self, SimConfig)
         self.cfg = declare_config(self, SimNodeConfig, "node.")
         reject_unknown_parameters(self)
@@ -62,7 +62,7 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, "joint_states", qos.SENSOR)
         self.cloth_pub = self.create_publisher(PointCloud2, "cloth/points", qos.SENSOR)
         self.episode_pub = self.create_publisher(EpisodeState, "episode", qos.LATCHED)
-        self.create_subscription(JointState, "control/torque_command", self._on_command, qos.CONTROL)
+        self.command_sub = self.create_subscription(JointState, "control/torque_command", self._on_command, qos.CONTROL)
         self.create_service(SetBool, "grasp", self._on_grasp)
         self.create_service(ResetEpisode, "reset_episode", self._on_reset)
         self.create_timer(self.cfg.tick_s, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -68,8 +68,8 @@ class Active:
 class PrimitivesNode(Node):
     """Thin wrapper: parameters, topics, action; the motion is qdp_primitives.core.stepper.PrimitiveRun."""
 
-    def __init__(self) -> None:
-        super().__init__("primitives_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    def __init__(self, **node_kwargs: object) -> None:
+        super().__init__("primitives_node", parameter_overrides=[Parameter("use_sim_time", value=True)], **node_kwargs)
         self.config = declare_config(self, PrimitivesNodeConfig)
         self.workspace = declare_config(self, Workspace, "workspace.")
         self.exec = declare_config(self, ExecutionConfig, "node.")
@@ -83,7 +83,7 @@ class PrimitivesNode(Node):
         self._ids = itertools.count(1)
         self.torque_pub = self.create_publisher(JointState, "control/torque_command", qos.CONTROL)
         self.status_pub = self.create_publisher(PrimitiveStatus, "primitive_status", qos.EVENTS)
-        self.create_subscription(JointState, "control/joint_state", self._on_joint_state, qos.CONTROL)
+        self.state_sub = self.create_subscription(JointState, "control/joint_state", self._on_joint_state, qos.CONTROL)
         self.create_subscription(GoalMsg, "primitive_goal", self._on_goal_topic, qos.CONTROL)
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
         self.grasp_client = self.create_client(SetBool, "grasp")
@@ -199,7 +199,12 @@ class PrimitivesNode(Node):
     def _on_episode(self, msg: EpisodeState) -> None:
         self.coverage = (ns_from_time(msg.header.stamp), msg.coverage)
         self.episode = msg
-        if self.active is not None and self.active.end_ns is not None:
+        a = self.active
+        if a is not None and a.started and math.isnan(a.coverage_before) and self.coverage[0] <= a.start_ns:
+            # A measurement from before the motion that arrived after it began (in arm_container the goal and
+            # the first state can be handled before the episode message waiting in the executor).
+            a.coverage_before = self.coverage[1]
+        if a is not None and a.end_ns is not None:
             self._finish_when_measured()
 
     def _finish_when_measured(self) -> None:

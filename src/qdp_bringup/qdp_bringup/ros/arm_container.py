@@ -1,0 +1,132 @@
+"""arm_container: sim_node and primitives_node in one process, their 1 kHz lockstep passed in memory.
+
+Over DDS every control step is a round trip between two Python processes (`control/joint_state` out,
+`control/torque_command` back), which costs about as much as the physics step itself (README, "The node
+graph"). A real Panda's impedance controller runs in the same process as its hardware interface
+(ros2_control's controller manager); this container does the same for the simulated one. Both nodes are the
+unchanged node classes, each with its own name, parameters, topics, services and action; only the two
+lockstep topics are replaced by in-process queues (`LocalTopic`), pumped between executor turns by
+`LockstepLink`. The messages passed are the same JointState objects, so stamps, the stale-command resync, the
+timeouts and the brakes work as over DDS. Everything else (/clock, joint_states, cloth/points, episode,
+grasp, primitive_goal, execute_primitive, primitive_status) stays on DDS for the other nodes.
+
+    arm_container [--sim-param KEY:=VALUE ...] [--primitives-param KEY:=VALUE ...] [--ros-args ...]
+
+The `--ros-args` params files are keyed by node name (sim_node, primitives_node), so config/sim.yaml,
+config/primitives.yaml and config/bringup.yaml can all be given; `--sim-param` / `--primitives-param` are
+`-p` overrides for one node only (a plain `-p` would reach both, and each rejects the other's parameters).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections import deque
+from collections.abc import Callable
+
+from qdp_common.ros.runner import run_node
+
+QUEUE_DEPTH = 10
+"""Messages a LocalTopic keeps (the lockstep QoS's depth); the loop has at most one in flight."""
+
+
+class LocalTopic:
+    """Stands in for the Publisher of one lockstep topic: `publish` queues the message for the one subscriber
+    callback in this process, which `LockstepLink.pump` calls."""
+
+    def __init__(self, topic_name: str, callback: Callable[[object], None]) -> None:
+        self.topic_name = topic_name
+        self.callback = callback
+        self.queue: deque = deque(maxlen=QUEUE_DEPTH)
+        self.delivered = 0
+
+    def publish(self, msg: object) -> None:
+        self.queue.append(msg)
+
+    def get_subscription_count(self) -> int:
+        return 1
+
+
+class LockstepLink:
+    """Moves `control/joint_state` from the sim to the controller and `control/torque_command` back, in memory.
+
+    Replaces sim_node's joint-state publisher and primitives_node's torque publisher with LocalTopics and
+    removes their DDS subscriptions to those topics, so no other process can inject torques into the loop.
+    """
+
+    def __init__(self, sim: object, primitives: object) -> None:
+        state_topic = sim.control_pub.topic_name
+        command_topic = primitives.torque_pub.topic_name
+        sim.destroy_publisher(sim.control_pub)
+        sim.destroy_subscription(sim.command_sub)
+        primitives.destroy_publisher(primitives.torque_pub)
+        primitives.destroy_subscription(primitives.state_sub)
+        self.state = sim.control_pub = LocalTopic(state_topic, primitives._on_joint_state)  # noqa: SLF001
+        self.command = primitives.torque_pub = LocalTopic(command_topic, sim._on_command)  # noqa: SLF001
+        self.sim, self.primitives = sim, primitives
+
+    def pump(self, budget_s: float) -> bool:
+        """Deliver queued messages, alternately, for up to `budget_s` of wall time; True if some are left."""
+        deadline = time.perf_counter() + budget_s
+        while True:
+            moved = False
+            for topic in (self.state, self.command):
+                if topic.queue:
+                    topic.callback(topic.queue.popleft())
+                    topic.delivered += 1
+                    moved = True
+            if not moved:
+                return False
+            if time.perf_counter() >= deadline:
+                return bool(self.state.queue or self.command.queue)
+
+
+def _node_args(params: list[str]) -> list[str]:
+    args = ["--ros-args"]
+    for p in params:
+        if ":=" not in p:
+            raise SystemExit(f"arm_container: parameter override {p!r} must look like KEY:=VALUE")
+        args += ["-p", p]
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `arm_container` (`ros2 run qdp_bringup arm_container`)."""
+    from rclpy.utilities import remove_ros_args
+
+    from qdp_common.dds import ensure_localhost_dds
+
+    ensure_localhost_dds()
+    argv = list(sys.argv if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="arm_container", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE",
+                        help="a parameter override for sim_node only (repeatable)")
+    parser.add_argument("--primitives-param", action="append", default=[], metavar="KEY:=VALUE",
+                        help="a parameter override for primitives_node only (repeatable)")
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    sim_args, primitives_args = _node_args(options.sim_param), _node_args(options.primitives_param)
+    link: list[LockstepLink] = []
+
+    def arm_container() -> list:  # run_node names a failed start after this function
+        from qdp_franka_sim.ros.sim_node import SimNode
+        from qdp_primitives.ros.primitives_node import PrimitivesNode
+
+        # primitives_node first: its subscriptions (goals, episode) then match while sim_node crumples the
+        # cloth, as they do when the two start as separate processes; a goal sent once the episode is out
+        # is not lost to a subscription still being matched.
+        primitives = PrimitivesNode(cli_args=primitives_args)
+        try:
+            sim = SimNode(cli_args=sim_args)
+        except Exception:
+            primitives.destroy_node()
+            raise
+        link.append(LockstepLink(sim, primitives))
+        primitives.get_logger().info("in arm_container with sim_node: the 1 kHz lockstep runs in memory")
+        return [sim, primitives]
+
+    return run_node(arm_container, argv, pump=lambda budget_s: link[0].pump(budget_s))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
