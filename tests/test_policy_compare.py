@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.compare import load_episodes, main, moves, paired, report
+from qdp_policy.compare import load_episodes, main, moves, paired, report, stop_rule
 from qdp_policy.evaluate import EpisodeResult, summarise, write_outputs
 
 
@@ -23,7 +23,7 @@ def _write(out: Path, method: str, improvements: list[float], place_offset_m: fl
     if not with_actions:  # as an evaluation from before the actions column wrote it
         path = out / "episodes.csv"
         lines = path.read_text().splitlines()
-        path.write_text("\n".join(line.rsplit(",", 1)[0] for line in lines) + "\n")
+        path.write_text("\n".join(line.rsplit(",", 2)[0] for line in lines) + "\n")  # actions and q_values
     return out
 
 
@@ -134,3 +134,28 @@ def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -
     assert offset.std_over_picks > 1e-4
     with pytest.raises(ValueError, match="cloth mask is empty"):
         probe_place(QdpNet(cfg), gray, np.zeros_like(cloth), ws, 4, np.random.default_rng(0))
+
+
+def test_the_stop_rule_cuts_each_episode_before_its_first_low_q_move(tmp_path: Path) -> None:
+    act = (0.5, 0.0, 0.6, 0.0)
+    results = [EpisodeResult("qdp(x)", "normal", 0, [0.3, 0.5, 0.8, 0.4], [0.1] * 3, 3, 1.0, [act] * 3, [1.0, 0.6, -0.2]),
+               EpisodeResult("qdp(x)", "normal", 1, [0.2, 0.6, 0.7, 0.9], [0.1] * 3, 3, 1.0, [act] * 3, [2.0, 0.1, 0.5])]
+    write_outputs(tmp_path / "e", results, summarise(results), "# q")
+    eps = load_episodes(str(tmp_path / "e"))[1]
+    assert eps[0].q_values.tolist() == [1.0, 0.6, -0.2]
+    never = stop_rule(eps, -1.0)  # no move is below: the episodes as run
+    assert never["stopped"] == 0 and never["final_mean"] == pytest.approx(0.65) and never["final_diff_mean"] == 0
+    at_zero = stop_rule(eps, 0.0)  # cloth 0 stops before its third move (0.8 kept, not 0.4); cloth 1 runs on
+    assert at_zero["stopped"] == 1 and at_zero["moves_mean"] == pytest.approx(2.5)
+    assert at_zero["final_mean"] == pytest.approx((0.8 + 0.9) / 2) and (at_zero["better"], at_zero["worse"]) == (1, 0)
+    strict = stop_rule(eps, 0.7)  # cloth 0 stops after one move (0.5), cloth 1 after one (0.6, not 0.9)
+    assert strict["final_mean"] == pytest.approx(0.55) and strict["max_mean"] == pytest.approx(0.55)
+    assert (strict["better"], strict["worse"]) == (1, 1)
+    text = report([str(tmp_path / "e")], stop_q=[0.0, 0.7])
+    assert "| 0 | 1 of 2 | 2.5 |" in text and "| 0.7 | 2 of 2 | 1.0 |" in text
+
+
+def test_the_stop_rule_needs_the_q_values(tmp_path: Path) -> None:
+    eps = load_episodes(str(_write(tmp_path / "a", "random", [0.1])))[1]
+    with pytest.raises(ValueError, match="has no Q-values of its moves"):
+        stop_rule(eps, 0.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from qdp_policy.evaluate import EVAL_SETS, evaluate, main
@@ -31,6 +32,7 @@ def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: 
     assert all(len(a) == 4 and all(abs(v) < 2.0 for v in a) for a in actions)
     assert actions[0][:2] != actions[0][2:]
     assert episodes["a"][0]["actions"] == episodes["b"][0]["actions"]
+    assert episodes["a"][0]["q_values"] == "nan"  # random has no Q-value
 
 
 def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
@@ -110,6 +112,8 @@ def test_a_place_margin_is_named_in_the_label_and_holds_in_the_episode(tmp_path:
     assert [row["method"] for row in rows] == ["qdp(qdp, edge >= 0.08 m)"]
     moves = [tuple(map(float, a.split(","))) for a in rows[0]["actions"].split()]
     assert len(moves) == 2
+    q_values = [float(q) for q in rows[0]["q_values"].split()]  # the Q3 of each move, for the stop rule
+    assert len(q_values) == 2 and all(np.isfinite(q_values))
     ws = Workspace()
     for _px, _py, qx, qy in moves:
         assert ws.edge_distance_xy(qx, qy) >= 0.08 - 0.015

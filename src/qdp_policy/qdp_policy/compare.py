@@ -15,6 +15,10 @@ cloth-to-cloth spread, which is far larger than the gaps between methods on 10 c
 ones, how many distinct place points (1 cm grid) the policy used, how many places lay within `--edge-m` of the
 edge of the workspace (config/sim.yaml's, or `--sim-config`'s: the box cut by the reach circle) and the place
 point used most.
+
+`--stop-q T1,T2,...` cuts the base's episodes before the first move whose Q3 (recorded by qdp_evaluate in the
+`q_values` column) is below each threshold, and reports the final and max coverage against making every move:
+a stop rule read off the policy's own value, tried without a new run.
 """
 
 from __future__ import annotations
@@ -42,6 +46,8 @@ class Episode:
     coverages: np.ndarray
     actions: np.ndarray | None
     """(n, 4) pick x, pick y, place x, place y [m]; None for files written before the column existed."""
+    q_values: np.ndarray | None = None
+    """(n,) Q3 of each move made (NaN for a method without one); None for files from before the column."""
 
     @property
     def improvement(self) -> float:
@@ -88,11 +94,12 @@ def _read(path: Path, prefix: str) -> list[Episode]:
                     actions = np.array([[float(v) for v in a.split(",")] for a in row["actions"].split()])
                     if actions.shape[1] != 4:
                         raise ValueError(f"an action has {actions.shape[1]} values, not 4")
+                q_values = np.array([float(x) for x in row["q_values"].split()]) if row.get("q_values") else None
             except ValueError as exc:
                 raise ValueError(f"{path} line {line}: {exc}") from None
             if coverages.size == 0 or not np.isfinite(coverages).all():
                 raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
-            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions))
+            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values))
     return episodes
 
 
@@ -144,15 +151,42 @@ def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace |
             "busiest_count": int(counts[busiest])}
 
 
+def stop_rule(episodes: list[Episode], threshold: float) -> dict:
+    """The episodes as if the policy had stopped before its first move whose Q3 is below `threshold` (the moves
+    before it are the same, so this needs no new run): final and max coverage, moves made, and the final
+    coverage paired against running all the moves."""
+    finals, maxes, made, full, stopped = [], [], [], [], 0
+    for e in episodes:
+        if e.q_values is None or np.isnan(e.q_values).any():
+            raise ValueError(f"{e.method} cloth {e.index} has no Q-values of its moves (a method without them, or "
+                             "an evaluation from before the q_values column)")
+        n = min(len(e.q_values), len(e.coverages) - 1)
+        below = np.flatnonzero(e.q_values[:n] < threshold)
+        k = int(below[0]) if below.size else n
+        stopped += int(k < n)
+        finals.append(e.coverages[k])
+        maxes.append(e.coverages[:k + 1].max())
+        made.append(k)
+        full.append(e.coverages[n])
+    if not finals:
+        raise ValueError("no episodes for the stop rule")
+    diff = np.array(finals) - np.array(full)
+    se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("nan")
+    return {"threshold": threshold, "episodes": len(finals), "stopped": stopped, "moves_mean": float(np.mean(made)),
+            "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)), "full_final_mean": float(np.mean(full)),
+            "final_diff_mean": float(diff.mean()), "final_diff_se": se, "better": int((diff > 1e-9).sum()),
+            "worse": int((diff < -1e-9).sum())}
+
+
 def _pp(value: float) -> str:
     return "-" if np.isnan(value) else f"{value:+.2f} pp"
 
 
 def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, workspace: Workspace | None = None,
-           edge_m: float = 0.02) -> str:
+           edge_m: float = 0.02, stop_q: list[float] | None = None) -> str:
     """The Markdown tables `qdp_compare` prints."""
-    if not specs or (len(specs) < 2 and not with_moves):
-        raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves)")
+    if not specs or (len(specs) < 2 and not with_moves and not stop_q):
+        raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves or --stop-q)")
     loaded = [load_episodes(s) for s in specs]
     base_label, base = loaded[0]
     sections = []
@@ -183,6 +217,17 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, wo
                         f"{m['edge']} of {m['interactions']} ({_pp(m['edge_gain_pp'])}) | "
                         f"({m['busiest_place_m'][0]:.2f}, {m['busiest_place_m'][1]:.2f}) m, {m['busiest_count']} |")
         sections.append("\n".join(rows))
+    if stop_q:
+        rows = [f"Stopping {base_label} before its first move whose Q3 is below the threshold (the same episodes, cut)",
+                "", "| Q3 threshold | episodes stopped early | moves made, mean | max coverage | final coverage | "
+                "final - all moves, paired | better / worse on |", "|---|---|---|---|---|---|---|"]
+        for t in stop_q:
+            r = stop_rule(base, t)
+            rows.append(f"| {t:g} | {r['stopped']} of {r['episodes']} | {r['moves_mean']:.1f} | {r['max_mean']:.3f} | "
+                        f"{r['final_mean']:.3f} (all moves {r['full_final_mean']:.3f}) | "
+                        f"{r['final_diff_mean'] * 100:+.1f} ± {r['final_diff_se'] * 100:.1f} pp | "
+                        f"{r['better']} / {r['worse']} |")
+        sections.append("\n".join(rows))
     return "\n\n".join(sections) + "\n"
 
 
@@ -194,6 +239,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--short-m", type=float, default=0.10, help="a place closer than this to the pick is short")
     parser.add_argument("--edge-m", type=float, default=0.02,
                         help="a place closer than this to the workspace's edge is an edge place")
+    parser.add_argument("--stop-q", type=lambda t: [float(x) for x in t.split(",")], default=None,
+                        metavar="T1,T2,...", help="also cut the base's episodes before the first move whose Q3 is "
+                                                  "below each threshold (its episodes.csv must have q_values)")
     parser.add_argument("--sim-config", type=Path, default=None,
                         help="sim YAML whose workspace the edge is measured on (default config/sim.yaml)")
     args = parser.parse_args(argv)
@@ -207,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         from qdp_franka_sim.core.load import load_sim_config
 
         workspace = load_sim_config(args.sim_config).workspace if args.moves else None
-        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m), end="")
+        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m, args.stop_q), end="")
     except ValueError as exc:
         print(f"qdp_compare: {exc}", file=sys.stderr)
         return 2

@@ -9,7 +9,8 @@ reached within the episode (including the start) and the coverage improvement (m
 flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-180 degrees) with the depth
 correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
 next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
-episode the coverages, thetas, grasps and each interaction's pick and place xy) and `coverage.png` to --out.
+episode the coverages, thetas, grasps, each interaction's pick and place xy and the Q3 of each move, for
+`qdp` and `fixed`) and `coverage.png` to --out.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -27,10 +28,11 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -55,6 +57,9 @@ class EpisodeResult:
     wall_s: float
     actions: list[tuple[float, float, float, float]]
     """Per interaction the pick and place points in the table plane, (pick x, pick y, place x, place y) [m]."""
+    q_values: list[float] = field(default_factory=list)
+    """Per interaction the Q3 of the move made (its theta's), in the training's scaled reward units; NaN for
+    methods without one (MVP, random, scripted)."""
 
     @property
     def start(self) -> float:
@@ -90,7 +95,7 @@ def _parse_method(text: str) -> tuple[str, str, str | None, float | None]:
 
 def make_actor(kind: str, path: str | None, value: float | None, spec_default, workspace,
                min_move_m: float = 0.0, place_margin_m: float = 0.0) -> tuple[Callable, object]:
-    """Returns (act(obs, env, rng) -> (goal, theta value), spec). `min_move_m`: the floor on the
+    """Returns (act(obs, env, rng) -> (goal, theta value, Q3 of the move or NaN), spec). `min_move_m`: the floor on the
     pick-to-place distance of `qdp` and `fixed`; `place_margin_m`: their places' margin from the workspace's
     edge (QdpPolicy)."""
     import torch
@@ -119,7 +124,7 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
         mvp = MvpPolicy(net, mvp_cfg, spec, index, torch.device("cpu"))
 
         def act(obs, env, rng):
-            return mvp.act(obs, rng).goal, fixed
+            return mvp.act(obs, rng).goal, fixed, math.nan
         return act, spec
     if kind in ("qdp", "fixed"):
         runner = PolicyRunner.from_checkpoint(path, workspace=workspace, min_move_m=min_move_m,
@@ -138,7 +143,8 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
 
             a = policy.act(obs, rng, epsilon=0.0, rotations=13, correct=True, check=check)
             theta = a.theta if index is None else index
-            return spec.goal(a.pick_m, a.place_m, theta), spec.values[theta]
+            q = float(a.q_theta[theta]) if a.q_theta is not None else math.nan
+            return spec.goal(a.pick_m, a.place_m, theta), spec.values[theta], q
         return act, spec
     spec = spec_default
     if kind == "random":
@@ -148,7 +154,7 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
 
         def act(obs, env, rng):
             a = policy.act(obs, rng, epsilon=1.0)
-            return a.goal, spec.values[a.theta]
+            return a.goal, spec.values[a.theta], math.nan
         return act, spec
     from qdp_franka_sim.core.scripted import scripted_corner_action
     from qdp_policy.core.actions import median_value
@@ -160,32 +166,34 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
         pick, place = scripted_corner_action(env.world)
         place = np.array([*workspace.clip_xy(place[0], place[1]), 0.0])
         pick = np.array([pick[0], pick[1], max(float(pick[2]), 0.0)])
-        return spec.goal(pick, place, idx), mid
+        return spec.goal(pick, place, idx), mid, math.nan
     return act, spec
 
 
 def run_episode(env, act, rng_seed: int, interactions: int
-                ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]]]:
-    """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction)."""
+                ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]], list[float]]:
+    """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction, Q3 of
+    each move or NaN)."""
     from qdp_policy.core.env import EpisodeFailed
     from qdp_policy.core.mvp import NoValidAction
 
     rng = np.random.default_rng(rng_seed)
     obs = env.reset(rng)
-    coverages, thetas, grasps, actions = [env.start_coverage], [], 0, []
+    coverages, thetas, grasps, actions, q_values = [env.start_coverage], [], 0, [], []
     act_rng = np.random.default_rng(rng_seed + 1)
     for _ in range(interactions):
         try:
-            goal, theta = act(obs, env, act_rng)
+            goal, theta, q = act(obs, env, act_rng)
             obs, reward, info = env.step(goal)
         except (EpisodeFailed, NoValidAction) as exc:
             print(f"[eval] episode failed ({exc}); counting the coverage so far", flush=True)
             break
         coverages.append(reward)
         thetas.append(float(theta))
+        q_values.append(float(q))
         grasps += int(info.grasp_success)
         actions.append((float(goal.pick_m[0]), float(goal.pick_m[1]), float(goal.place_m[0]), float(goal.place_m[1])))
-    return coverages, thetas, grasps, actions
+    return coverages, thetas, grasps, actions, q_values
 
 
 def summarise(results: list[EpisodeResult]) -> list[dict]:
@@ -214,11 +222,12 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
         writer.writerows(rows)
     with (out / "episodes.csv").open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s", "actions"])
+        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s", "actions", "q_values"])
         for r in results:
             writer.writerow([r.method, r.cloth_set, r.index, " ".join(f"{c:.4f}" for c in r.coverages),
                              " ".join(f"{t:g}" for t in r.thetas), r.grasps, f"{r.wall_s:.1f}",
-                             " ".join(",".join(f"{v:.4f}" for v in a) for a in r.actions)])
+                             " ".join(",".join(f"{v:.4f}" for v in a) for a in r.actions),
+                             " ".join(f"{q:.4f}" for q in r.q_values)])
     lines = [header, "", "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
              "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -280,9 +289,9 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
                     label = f"{label[:-1]}, edge >= {place_margin_m:g} m)"
                 for i in range(first_index, first_index + count):
                     t0 = time.perf_counter()
-                    covs, thetas, grasps, actions = run_episode(env, act, seed * 1000 + i, interactions)
+                    covs, thetas, grasps, actions, qs = run_episode(env, act, seed * 1000 + i, interactions)
                     results.append(EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
-                                                 actions))
+                                                 actions, qs))
                     print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
                           f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s", flush=True)
     rows = summarise(results)
