@@ -39,7 +39,6 @@ class LocalTopic:
         self.topic_name = topic_name
         self.callback = callback
         self.queue: deque = deque(maxlen=QUEUE_DEPTH)
-        self.delivered = 0
 
     def publish(self, msg: object) -> None:
         self.queue.append(msg)
@@ -64,7 +63,6 @@ class LockstepLink:
         primitives.destroy_subscription(primitives.state_sub)
         self.state = sim.control_pub = LocalTopic(state_topic, primitives._on_joint_state)  # noqa: SLF001
         self.command = primitives.torque_pub = LocalTopic(command_topic, sim._on_command)  # noqa: SLF001
-        self.sim, self.primitives = sim, primitives
 
     def pump(self, budget_s: float) -> bool:
         """Deliver queued messages, alternately, for up to `budget_s` of wall time; True if some are left."""
@@ -74,7 +72,6 @@ class LockstepLink:
             for topic in (self.state, self.command):
                 if topic.queue:
                     topic.callback(topic.queue.popleft())
-                    topic.delivered += 1
                     moved = True
             if not moved:
                 return False
