@@ -63,6 +63,11 @@ class LockstepLink:
         primitives.destroy_subscription(primitives.state_sub)
         self.state = sim.control_pub = LocalTopic(state_topic, primitives._on_joint_state)  # noqa: SLF001
         self.command = primitives.torque_pub = LocalTopic(command_topic, sim._on_command)  # noqa: SLF001
+        # The state sim_node offered when its episode started went to the DDS publisher just removed: offer it
+        # again and hand it over now, so that primitives_node knows the arm before its first goal can arrive.
+        if sim.runner.episode is not None:
+            sim._publish_control_state()  # noqa: SLF001
+            self.pump(0.0)
 
     def pump(self, budget_s: float) -> bool:
         """Deliver queued messages, alternately, for up to `budget_s` of wall time; True if some are left."""
