@@ -2,9 +2,10 @@
 arm_container process, against the same loop in-process; image latency at 1280 x 720; one interaction broken down. Prints markdown tables;
 the last line is `RESULT key=value ...`.
 
-    .venv/bin/python bench/graph.py [--quick]
+    .venv/bin/python bench/graph.py [--quick] [--grid N --grasp-radius-m R]
 
-Loop: the same seeded episode (sim_node's crumple, the bring-up profile: arm at 1 kHz, grid 12) and the same
+Loop: the same seeded episode (sim_node's crumple, the bring-up profile: arm at 1 kHz, its cloth grid and grasp
+radius unless `--grid` / `--grasp-radius-m` say otherwise; sessions 10-15 measured grid 12, radius 3 cm) and the same
 primitive, (a) in this process (`PrimitiveRun` driving `ClothWorld` directly, `run_in_world`), (b) over DDS
 with only sim_node and primitives_node running, (c) over DDS with the whole bring-up load beside it
 (camera_node rendering 1280 x 720 at 2 Hz sim time and recorder_node), (d) both nodes in one arm_container
@@ -43,7 +44,6 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 160)))
 os.environ["PYTHONUNBUFFERED"] = "1"
 
 SEED = 3
-GRID = 12
 TARGET_OVERHEAD = 0.25
 TARGET_LATENCY_P99_MS = 20.0
 
@@ -75,12 +75,15 @@ time.sleep(1.0)
 """
 
 
-def graph_config():  # -> SimConfig of the bring-up profile
-    from qdp_franka_sim.core.load import load_sim_config
+def graph_config(grid: int | None, grasp_radius_m: float | None):  # -> SimConfig
+    """sim_node's config under the bring-up profile (config/sim.yaml + config/bringup.yaml), with the cloth grid
+    and grasp radius overridden where given."""
+    from qdp_franka_sim.core.load import load_profiled_sim_config
 
-    cfg = load_sim_config()
-    physics = dataclasses.replace(cfg.physics, time_step_s=0.001, grid_per_edge=GRID)
-    return dataclasses.replace(cfg, with_arm=True, physics=physics)
+    cfg = load_profiled_sim_config()
+    physics = dataclasses.replace(cfg.physics, grid_per_edge=grid or cfg.physics.grid_per_edge)
+    gripper = dataclasses.replace(cfg.gripper, grasp_radius_m=grasp_radius_m or cfg.gripper.grasp_radius_m)
+    return dataclasses.replace(cfg, physics=physics, gripper=gripper)
 
 
 def make_goal(runner, quick: bool):  # noqa: ANN001 - SimRunner -> PrimitiveGoal
@@ -124,7 +127,7 @@ def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
             "settle_steps": run.settle_steps, "coverage": coverage}
 
 
-def over_dds(goal, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:  # noqa: ANN001
+def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:  # noqa: ANN001
     """The goal through the graph: sim_node + primitives_node as two processes (lockstep over DDS) or, composed,
     in one arm_container (lockstep in memory); with_observers adds camera_node and recorder_node."""
     from qdp_bringup.core.launch import arm_container_spec
@@ -135,7 +138,8 @@ def over_dds(goal, with_observers: bool, tmp: Path, composed: bool = False) -> d
 
     cfg = config_dir()
     profile = cfg / "bringup.yaml"
-    sim_params = (f"seed:={SEED}", f"physics.grid_per_edge:={GRID}")
+    sim_params = (f"seed:={SEED}", f"physics.grid_per_edge:={sim_cfg.physics.grid_per_edge}",
+                  f"gripper.grasp_radius_m:={sim_cfg.gripper.grasp_radius_m}")
     if composed:
         specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", profile), sim_params)]
     else:
@@ -248,10 +252,14 @@ def render_and_decide(cfg) -> dict[str, float]:  # noqa: ANN001
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a short dynamic primitive, fewer frames")
+    parser.add_argument("--grid", type=int, default=None, help="cloth vertices per edge (default: the bring-up profile's)")
+    parser.add_argument("--grasp-radius-m", type=float, default=None,
+                        help="grasp radius [m] (default: the bring-up profile's; 0.03 with --grid 12, as sessions 10-15)")
     args = parser.parse_args()
     tmp = Path("/tmp") / f"bench_graph_{os.getpid()}"
     tmp.mkdir(parents=True, exist_ok=True)
-    cfg = graph_config()
+    cfg = graph_config(args.grid, args.grasp_radius_m)
+    grid = cfg.physics.grid_per_edge
 
     from qdp_franka_sim.core.runner import SimRunner
 
@@ -263,10 +271,10 @@ def main() -> None:
           flush=True)
 
     local = in_process(goal, cfg)
-    dds = over_dds(goal, False, tmp)
-    loaded = over_dds(goal, True, tmp)
-    composed = over_dds(goal, False, tmp, composed=True)
-    composed_loaded = over_dds(goal, True, tmp, composed=True)
+    dds = over_dds(goal, cfg, False, tmp)
+    loaded = over_dds(goal, cfg, True, tmp)
+    composed = over_dds(goal, cfg, False, tmp, composed=True)
+    composed_loaded = over_dds(goal, cfg, True, tmp, composed=True)
     local_ms = 1e3 * local["wall_s"] / local["steps"]
     rows = []
     for name, r in (("in-process (run_in_world)", local), ("DDS lockstep: sim_node + primitives_node", dds),
@@ -279,7 +287,8 @@ def main() -> None:
         rows.append([name, f"{steps}", f"{r['sim_s']:.2f}", f"{r['wall_s']:.1f}", f"{ms:.3f}", f"{rate:.0f}",
                      f"{r['sim_s'] / r['wall_s']:.3f}", f"{100 * (ms - local_ms) / local_ms:+.0f} %",
                      f"{r['resyncs']}", f"{r['coverage']:.3f}"])
-    table(f"Impedance loop at 1 kHz, {goal.primitive}, grid {GRID}x{GRID} (same episode, same goal)",
+    table(f"Impedance loop at 1 kHz, {goal.primitive}, grid {grid}x{grid}, grasp radius "
+          f"{100 * cfg.gripper.grasp_radius_m:g} cm (same episode, same goal)",
           ["loop", "control steps", "sim [s]", "wall [s]", "wall ms/step", "control rate [Hz sim]", "wall RTF",
            "vs in-process", "resyncs", "coverage after"], rows)
 
@@ -308,7 +317,7 @@ def main() -> None:
     overhead = (dds_ms - local_ms) / local_ms
     composed_overhead = (composed_ms - local_ms) / local_ms
     p99 = float(np.percentile(lat, 99))
-    print(f"\nRESULT primitive={goal.primitive} steps={local['steps']} inproc_ms_per_step={local_ms:.3f} "
+    print(f"\nRESULT primitive={goal.primitive} grid={grid} steps={local['steps']} inproc_ms_per_step={local_ms:.3f} "
           f"dds_ms_per_step={dds_ms:.3f} dds_loaded_ms_per_step={loaded_ms:.3f} dds_overhead={overhead:.2f} "
           f"composed_ms_per_step={composed_ms:.3f} composed_loaded_ms_per_step={composed_loaded_ms:.3f} "
           f"composed_overhead={composed_overhead:.2f} "

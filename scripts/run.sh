@@ -4,7 +4,9 @@
 # for 10 interactions with the shipped policy (models/qdp_policy.pt), recording a rosbag2 bag (MCAP); coverage
 # per step is printed as the policy logs it, and the report (coverage plot, before/after images with the pick
 # and place) is written from the bag at the end.
-#   bash scripts/run.sh [--seed N] [--interactions N] [--out DIR] [--checkpoint PATH]
+#   bash scripts/run.sh [--seed N] [--interactions N] [--out DIR] [--checkpoint PATH] [--sim-param KEY:=VALUE ...]
+# --sim-param overrides one of sim_node's parameters after config/bringup.yaml (repeatable), e.g. the shipped
+# policy's 8 x 8 training cloth: --sim-param physics.grid_per_edge:=8 --sim-param gripper.grasp_radius_m:=0.07
 # The scripted fast-gripper demo of the simulator alone stays available: .venv/bin/qdp_sim_demo --help
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
@@ -13,13 +15,15 @@ seed=0
 interactions=10
 out=outputs/run
 checkpoint=models/qdp_policy.pt
+sim_params=()
 while (($#)); do
   case "$1" in
     --seed) seed="$2"; shift 2 ;;
     --interactions) interactions="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --checkpoint) checkpoint="$2"; shift 2 ;;
-    *) echo "[run] unknown argument $1 (use --seed, --interactions, --out, --checkpoint)" >&2; exit 2 ;;
+    --sim-param) sim_params+=(--sim-param "$2"); shift 2 ;;
+    *) echo "[run] unknown argument $1 (use --seed, --interactions, --out, --checkpoint, --sim-param)" >&2; exit 2 ;;
   esac
 done
 mkdir -p "$out"
@@ -32,7 +36,7 @@ bag="$out/bag_seed${seed}_$(date +%Y%m%d_%H%M%S)"
 start=$(date +%s)
 rc=0
 .venv/bin/qdp_bringup --seed "$seed" --interactions "$interactions" --checkpoint "$checkpoint" --bag "$bag" \
-  --timeout-s 3600 || rc=$?
+  --timeout-s 3600 "${sim_params[@]}" || rc=$?
 echo "[run] graph stopped after $(( $(date +%s) - start )) s (exit code $rc); bag: $bag"
 .venv/bin/qdp_bag_report "$bag" --out "$out/report.png"
 exit "$rc"

@@ -20,6 +20,7 @@ from qdp_franka_sim.core.config import (
     PhysicsConfig,
     SimConfig,
 )
+from qdp_franka_sim.core.load import load_sim_config
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -253,3 +254,20 @@ def test_sim_yaml_holds_the_defaults() -> None:
     cfg = load_config(SimConfig, REPO / "config" / "sim.yaml", "sim_node")
     for f in dataclasses.fields(SimConfig):
         assert getattr(cfg, f.name) == getattr(SimConfig(), f.name), f.name
+
+
+def test_a_profile_overrides_only_the_leaves_it_names(tmp_path: Path) -> None:
+    """load_profiled_sim_config lays a profile over sim.yaml key by key, as a second --params-file does; the
+    profile's node.* settings are sim_node's, not the simulator's."""
+    from qdp_franka_sim.core.load import load_profiled_sim_config
+
+    profile = tmp_path / "profile.yaml"
+    profile.write_text("sim_node:\n  ros__parameters:\n    physics:\n      grid_per_edge: 10\n"
+                       "    node:\n      lockstep: true\n")
+    base = load_sim_config()
+    cfg = load_profiled_sim_config(profile)
+    assert cfg.physics == dataclasses.replace(base.physics, grid_per_edge=10)
+    assert (cfg.cloth, cfg.gripper, cfg.with_arm) == (base.cloth, base.gripper, base.with_arm)
+    profile.write_text("sim_node:\n  ros__parameters:\n    physics:\n      grid_per_edge: 3\n")
+    with pytest.raises(ConfigError, match=r"profile\.yaml \[sim_node\].*grid_per_edge = 3 must be in \[4, 64\]"):
+        load_profiled_sim_config(profile)

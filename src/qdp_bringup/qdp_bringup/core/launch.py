@@ -175,13 +175,14 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
     """The graph's processes for the command-line options."""
     cfg = config_dir()
     profile = (Path(args.profile),) if args.profile else ()
+    sim_params = (f"seed:={args.seed}", *args.sim_param)
     if args.separate_arm:
         specs = [
-            NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), (f"seed:={args.seed}",)),
+            NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), sim_params),
             NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile)),
         ]
     else:
-        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", *profile), (f"seed:={args.seed}",))]
+        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", *profile), sim_params)]
     specs.append(NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml", *profile)))
     if args.bag:
         specs.append(NodeSpec("recorder_node", "qdp_bringup", "recorder_node", (cfg / "recorder.yaml", *profile),
@@ -195,13 +196,24 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
     return specs
 
 
-def main(argv: list[str] | None = None) -> int:
-    """`qdp_bringup`: the whole graph until the policy ends the episode (or Ctrl-C)."""
+def _param(text: str) -> str:
+    """argparse type of `--sim-param`: `key:=value` with a non-empty key (the value is sim_node's to check)."""
+    key, sep, _value = text.partition(":=")
+    if not sep or not key.strip() or " " in key:
+        raise argparse.ArgumentTypeError(f"{text!r} is not KEY:=VALUE (e.g. physics.grid_per_edge:=12)")
+    return text
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """qdp_bringup's options (a usage error exits with code 2, naming what was wrong)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0, help="episode seed (sim_node's `seed`)")
     parser.add_argument("--bag", default="", help="record into this new bag directory (default: no recording)")
     parser.add_argument("--profile", default=str(config_dir() / "bringup.yaml"),
                         help="extra params file applied to every node after its own (default config/bringup.yaml; '' none)")
+    parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
+                        help="override one of sim_node's parameters after the profile, e.g. "
+                             "physics.grid_per_edge:=12 (repeatable; checked by sim_node like its YAML)")
     parser.add_argument("--no-policy", action="store_true", help="no policy_node: goals come from elsewhere")
     parser.add_argument("--separate-arm", action="store_true",
                         help="sim_node and primitives_node as two processes, the 1 kHz lockstep over DDS (default: "
@@ -209,7 +221,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--interactions", type=int, default=None, help="override policy_node's max_interactions")
     parser.add_argument("--checkpoint", default="", help="override policy_node's checkpoint")
     parser.add_argument("--timeout-s", type=float, default=None, help="stop everything after this long (exit 124)")
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`qdp_bringup`: the whole graph until the policy ends the episode (or Ctrl-C)."""
+    args = parse_args(argv)
     supervisor = Supervisor(graph_specs(args))
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda s, _f: supervisor.request_stop(f"{signal.Signals(s).name} received"))
