@@ -119,3 +119,26 @@ def test_a_place_margin_is_named_in_the_label_and_holds_in_the_episode(tmp_path:
         assert ws.edge_distance_xy(qx, qy) >= 0.08 - 0.015
     assert main(["--methods", f"qdp={ckpt}", "--sets", "towel", "--count", "1", "--interactions", "1",
                  "--place-margin-m", "0.2", "--out", str(tmp_path / "f")]) == 2
+
+
+def test_the_arm_evaluation_starts_from_the_fast_evaluations_cloth(tmp_path: Path) -> None:
+    """--with-arm executes with the Panda under impedance control at 1 kHz from the same start as the fast
+    gripper's evaluation (crumpled in the fast physics, laid into the arm's world), so the two pair cloth by
+    cloth: the same start coverage and, for the scripted corner rule, the same action."""
+    small = ("sim.grid_per_edge=6", "sim.grasp_radius_m=0.08")
+    fast = evaluate(["scripted"], ["towel"], count=1, interactions=1, out=tmp_path / "fast", overrides=small)
+    arm = evaluate(["scripted"], ["towel"], count=1, interactions=1, out=tmp_path / "arm", overrides=small,
+                   with_arm=True)
+    episodes = {}
+    for run in ("fast", "arm"):
+        with open(tmp_path / run / "episodes.csv") as f:
+            episodes[run] = list(csv.DictReader(f))[0]
+    start = {run: float(e["coverages"].split()[0]) for run, e in episodes.items()}
+    after = {run: float(e["coverages"].split()[1]) for run, e in episodes.items()}
+    assert start["arm"] == pytest.approx(start["fast"], abs=1e-6)
+    assert episodes["arm"]["actions"] == episodes["fast"]["actions"]
+    assert episodes["arm"]["grasps"] == "1"  # the arm's gripper closed on the cloth
+    assert np.isfinite(after["arm"]) and after["arm"] != after["fast"]  # a different execution, not a copy
+    assert "the arm (impedance control" in (tmp_path / "arm" / "results.md").read_text()
+    assert "fast gripper" in (tmp_path / "fast" / "results.md").read_text()
+    assert arm[0]["episodes"] == fast[0]["episodes"] == 1

@@ -43,8 +43,16 @@ class StepInfo:
 class ClothEnv:
     """One ClothWorld plus an executor; `reset` then `step` up to `episode_steps` times."""
 
-    def __init__(self, sim: SimConfig, primitives: PrimitiveConfig, side_px: int, episode_steps: int = 10) -> None:
+    def __init__(self, sim: SimConfig, primitives: PrimitiveConfig, side_px: int, episode_steps: int = 10,
+                 crumple_sim: SimConfig | None = None) -> None:
+        """`crumple_sim`: where fresh cloths are drawn and crumpled, when not in `sim` itself (e.g. the fast
+        gripper's physics for an arm-mode `sim`: the same seed then gives the same start as the fast evaluation,
+        laid into the arm's world as sim_node does)."""
         self.sim, self.primitives, self.side_px, self.episode_steps = sim, primitives, side_px, episode_steps
+        if crumple_sim is not None and crumple_sim.with_arm:
+            raise ValueError("crumple_sim must be a fast-gripper config (with_arm: false): cloths are crumpled "
+                             "by the kinematic gripper")
+        self.crumple_world = ClothWorld(crumple_sim) if crumple_sim is not None else None
         self.world = ClothWorld(sim)
         self.camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
         self.executor: FastExecutor | ArmExecutor | None = None
@@ -53,6 +61,8 @@ class ClothEnv:
 
     def close(self) -> None:
         self.world.close()
+        if self.crumple_world is not None:
+            self.crumple_world.close()
 
     def __enter__(self) -> ClothEnv:
         return self
@@ -69,16 +79,20 @@ class ClothEnv:
         if task is not None:
             restore(self.world, task)
         else:
+            world = self.crumple_world or self.world
             for _ in range(MAX_CRUMPLE_REDRAWS):
-                self.world.reset(self.sim.cloth.sample(rng))
+                cloth = world.config.cloth.sample(rng)
+                world.reset(cloth)
                 try:
-                    crumple(self.world, FastGripper(self.world, np.array([*self.sim.workspace.centre_xy_m, 0.3])), rng)
+                    crumple(world, FastGripper(world, np.array([*world.config.workspace.centre_xy_m, 0.3])), rng)
                 except ClothExplodedError:
                     continue
-                if out_of_reach(self.world) is None:
+                if out_of_reach(world) is None:
                     break
             else:
                 raise EpisodeFailed(f"{MAX_CRUMPLE_REDRAWS} cloths in a row failed to crumple within reach")
+            if world is not self.world:
+                self.world.reset(cloth, world.vertices())
         self._make_executor()
         self.steps = 0
         self.start_coverage = self.world.coverage()
