@@ -399,7 +399,8 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
 def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
     """config/train_8x8.yaml trains what models/qdp_policy.pt was trained with, every value (physics, reward,
     budget) included; the 2 000-step policies differ from it in the budget, and the seed-1 one in the seed, the
-    2-updates one in that; the seed-1 run resumed to 4 000 steps only in the seed."""
+    2-updates one in that; the seed-1 run resumed to 4 000 steps only in the seed, the shipped run resumed to
+    6 000 (models/qdp_policy_8x8_6k.pt) only in the budget."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -413,6 +414,8 @@ def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
             == dataclasses.replace(at_2k, updates_per_env_step=2.0))
     assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1_4k.pt")
             == dataclasses.replace(recipe, seed=1))
+    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_6k.pt")
+            == dataclasses.replace(recipe, total_env_steps=6000))
     assert (recipe.sim.grid_per_edge, recipe.sdqn.reward) == (8, "coverage_change")
     assert recipe != load_train_config()
 
