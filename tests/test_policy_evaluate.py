@@ -142,3 +142,26 @@ def test_the_arm_evaluation_starts_from_the_fast_evaluations_cloth(tmp_path: Pat
     assert "the arm (impedance control" in (tmp_path / "arm" / "results.md").read_text()
     assert "fast gripper" in (tmp_path / "fast" / "results.md").read_text()
     assert arm[0]["episodes"] == fast[0]["episodes"] == 1
+
+
+def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
+    """In arm mode ClothEnv.step ends as primitives_node's goals do, with the arm at its ready posture: left at
+    the place it stood over the cloth in the next image, where the policy picked on it (session 16)."""
+    import dataclasses
+
+    from qdp_franka_sim.core.config import PhysicsConfig, SimConfig
+    from qdp_policy.core.env import ClothEnv
+    from qdp_primitives.core.executor import ARM_TIME_STEP_S, HOME_TCP_M
+    from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
+
+    fast = SimConfig(physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.0025))
+    arm = dataclasses.replace(fast, with_arm=True, physics=PhysicsConfig(grid_per_edge=6, time_step_s=ARM_TIME_STEP_S))
+    with ClothEnv(arm, PrimitiveConfig(), 64, 1, crumple_sim=fast) as env:
+        env.reset(np.random.default_rng(3))
+        v = env.world.vertices()
+        pick = v[np.argmax(v[:, 0])].copy()
+        pick[2] = 0.0
+        place = pick + np.array([-0.1, 0.0, 0.0])
+        _obs, _reward, info = env.step(PrimitiveGoal("pick_and_place", pick, place, lift_height_m=0.1, duration_s=10.0))
+        assert info.rejected is None
+        assert np.linalg.norm(env.executor.tcp_position() - np.array(HOME_TCP_M)) < 0.01

@@ -127,6 +127,13 @@ class ClothEnv:
             return self.observe(), cov, StepInfo(cov, cov, False, rejected=str(exc))
         except ClothExplodedError as exc:
             raise EpisodeFailed(str(exc)) from exc
+        if isinstance(self.executor, ArmExecutor):
+            # as primitives_node does after every goal: otherwise the arm stays over the cloth at the place, in the
+            # next image (the policy would pick on it) and high enough that the next lift may leave the workspace
+            try:
+                self.executor.go_home()
+            except ClothExplodedError as exc:
+                raise EpisodeFailed(str(exc)) from exc
         t1 = time.perf_counter()
         obs = self.observe()
         phases = {**result.phase_wall_s, "render": time.perf_counter() - t1}

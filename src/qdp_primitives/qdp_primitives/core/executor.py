@@ -240,6 +240,13 @@ class ArmExecutor(PrimitiveExecutor):
     def _make_gripper(self) -> Gripper:
         return ArmGripper(self.world)
 
+    def go_home(self) -> str | None:
+        """Move the arm to the ready posture in joint space (as primitives_node ends every goal), out of the
+        camera's way over the cloth; None, or why the move stopped (the arm then holds still)."""
+        panda = self.world.panda
+        assert panda is not None
+        return self._play_joint(joint_move_home("home", panda.joint_state().q_rad))
+
     def _recovery_move(self) -> JointMove | None:
         panda = self.world.panda
         assert panda is not None
