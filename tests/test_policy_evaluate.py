@@ -142,6 +142,20 @@ def test_the_arm_evaluation_starts_from_the_fast_evaluations_cloth(tmp_path: Pat
     assert "the arm (impedance control" in (tmp_path / "arm" / "results.md").read_text()
     assert "fast gripper" in (tmp_path / "fast" / "results.md").read_text()
     assert arm[0]["episodes"] == fast[0]["episodes"] == 1
+    # moves.csv: per interaction what each executor saw; the fast gripper is exactly where it was sent, the
+    # arm tracks under impedance control, a little off but within the grasp radius
+    moves = {}
+    for run in ("fast", "arm"):
+        with open(tmp_path / run / "moves.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert len(rows) == 1 and rows[0]["step"] == "1"
+        moves[run] = rows[0]
+    assert float(moves["fast"]["grasp_tcp_error_m"]) == 0.0 and float(moves["fast"]["tracking_rms_m"]) == 0.0
+    assert 0.0 <= float(moves["arm"]["grasp_tcp_error_m"]) < 0.02
+    assert 0.0 < float(moves["arm"]["tracking_rms_m"]) <= float(moves["arm"]["tracking_max_m"])
+    assert moves["arm"]["grasp"] == "1" and float(moves["arm"]["grasp_distance_m"]) <= 0.08
+    assert float(moves["arm"]["coverage_after"]) == pytest.approx(after["arm"], abs=1e-4)
+    assert moves["arm"]["failure"] == moves["arm"]["home_failure"] == moves["arm"]["rejected"] == ""
 
 
 def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
@@ -163,5 +177,8 @@ def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
         pick[2] = 0.0
         place = pick + np.array([-0.1, 0.0, 0.0])
         _obs, _reward, info = env.step(PrimitiveGoal("pick_and_place", pick, place, lift_height_m=0.1, duration_s=10.0))
-        assert info.rejected is None
+        assert info.rejected is None and info.failure is None and info.home_failure is None
+        assert info.grasp_success and info.grasp_distance_m <= env.sim.gripper.grasp_radius_m
+        assert np.isfinite(info.release_error_m) and info.tracking_max_m > 0.0
+        assert info.coverage_after == pytest.approx(env.coverage())  # s' is after the move home
         assert np.linalg.norm(env.executor.tcp_position() - np.array(HOME_TCP_M)) < 0.01

@@ -10,7 +10,8 @@ flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-18
 correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
 next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
 episode the coverages, thetas, grasps, each interaction's pick and place xy and the Q3 of each move, for
-`qdp` and `fixed`) and `coverage.png` to --out.
+`qdp` and `fixed`), `moves.csv` (per interaction what the executor saw: grasp distance, TCP error at the
+grasp, release error, tracking error, aborts) and `coverage.png` to --out.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -60,6 +61,9 @@ class EpisodeResult:
     q_values: list[float] = field(default_factory=list)
     """Per interaction the Q3 of the move made (its theta's), in the training's scaled reward units; NaN for
     methods without one (MVP, random, scripted)."""
+    moves: list[dict] = field(default_factory=list)
+    """Per interaction what the executor saw (MOVE_COLUMNS): the grasp's distances, the release's error, the
+    tracking error and any abort; written to moves.csv."""
 
     @property
     def start(self) -> float:
@@ -170,16 +174,33 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
     return act, spec
 
 
+MOVE_COLUMNS = ("step", "theta", "pick_z_m", "coverage_before", "coverage_after", "grasp", "grasp_distance_m",
+                "grasp_tcp_error_m", "release_error_m", "tracking_rms_m", "tracking_max_m", "failure", "home_failure",
+                "rejected")
+"""moves.csv's columns after method, set and index: one row per interaction (StepInfo's diagnostics)."""
+
+
+def move_record(step: int, theta: float, goal, info) -> dict:
+    """One interaction's row of moves.csv (MOVE_COLUMNS) from its goal and StepInfo."""
+    return {"step": step, "theta": float(theta), "pick_z_m": float(goal.pick_m[2]),
+            "coverage_before": info.coverage_before, "coverage_after": info.coverage_after,
+            "grasp": int(info.grasp_success), "grasp_distance_m": info.grasp_distance_m,
+            "grasp_tcp_error_m": info.grasp_tcp_error_m, "release_error_m": info.release_error_m,
+            "tracking_rms_m": info.tracking_rms_m, "tracking_max_m": info.tracking_max_m,
+            "failure": info.failure or "", "home_failure": info.home_failure or "", "rejected": info.rejected or ""}
+
+
 def run_episode(env, act, rng_seed: int, interactions: int
-                ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]], list[float]]:
+                ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]], list[float],
+                           list[dict]]:
     """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction, Q3 of
-    each move or NaN)."""
+    each move or NaN, each interaction's move_record)."""
     from qdp_policy.core.env import EpisodeFailed
     from qdp_policy.core.mvp import NoValidAction
 
     rng = np.random.default_rng(rng_seed)
     obs = env.reset(rng)
-    coverages, thetas, grasps, actions, q_values = [env.start_coverage], [], 0, [], []
+    coverages, thetas, grasps, actions, q_values, moves = [env.start_coverage], [], 0, [], [], []
     act_rng = np.random.default_rng(rng_seed + 1)
     for _ in range(interactions):
         try:
@@ -193,7 +214,16 @@ def run_episode(env, act, rng_seed: int, interactions: int
         q_values.append(float(q))
         grasps += int(info.grasp_success)
         actions.append((float(goal.pick_m[0]), float(goal.pick_m[1]), float(goal.place_m[0]), float(goal.place_m[1])))
-    return coverages, thetas, grasps, actions, q_values
+        moves.append(move_record(len(moves) + 1, theta, goal, info))
+    return coverages, thetas, grasps, actions, q_values, moves
+
+
+def _moves_summary(moves: list[dict]) -> str:
+    """'grasps 8/10, grasp distance median 1.2 cm, 1 aborted, 0 rejected' for the log line."""
+    dist = [m["grasp_distance_m"] for m in moves if not math.isnan(m["grasp_distance_m"])]
+    median = f"{100 * float(np.median(dist)):.1f} cm" if dist else "-"
+    return (f"grasps {sum(m['grasp'] for m in moves)}/{len(moves)}, grasp distance median {median}, "
+            f"{sum(bool(m['failure']) for m in moves)} aborted, {sum(bool(m['rejected']) for m in moves)} rejected")
 
 
 def summarise(results: list[EpisodeResult]) -> list[dict]:
@@ -228,6 +258,13 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
                              " ".join(f"{t:g}" for t in r.thetas), r.grasps, f"{r.wall_s:.1f}",
                              " ".join(",".join(f"{v:.4f}" for v in a) for a in r.actions),
                              " ".join(f"{q:.4f}" for q in r.q_values)])
+    with (out / "moves.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["method", "set", "index", *MOVE_COLUMNS])
+        for r in results:
+            for m in r.moves:
+                writer.writerow([r.method, r.cloth_set, r.index,
+                                 *(f"{m[k]:.6f}" if isinstance(m[k], float) else m[k] for k in MOVE_COLUMNS)])
     lines = [header, "", "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
              "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -297,11 +334,12 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
                     label = f"{label[:-1]}, edge >= {place_margin_m:g} m)"
                 for i in range(first_index, first_index + count):
                     t0 = time.perf_counter()
-                    covs, thetas, grasps, actions, qs = run_episode(env, act, seed * 1000 + i, interactions)
+                    covs, thetas, grasps, actions, qs, moves = run_episode(env, act, seed * 1000 + i, interactions)
                     results.append(EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
-                                                 actions, qs))
+                                                 actions, qs, moves))
                     print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
-                          f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s", flush=True)
+                          f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s; {_moves_summary(moves)}",
+                          flush=True)
     rows = summarise(results)
     header = (f"Evaluation: {interactions} interactions, {count} cloths per set (seeds {first_index}..."
               f"{first_index + count - 1}), physics grid {sim_base.physics.grid_per_edge}, dt "

@@ -38,6 +38,19 @@ class StepInfo:
     sim_s: float = 0.0
     wall_s: float = 0.0
     phase_wall_s: dict[str, float] = field(default_factory=dict)
+    grasp_distance_m: float = float("nan")
+    """TCP to the nearest cloth vertex when the gripper closed [m] (NaN: it never closed)."""
+    grasp_tcp_error_m: float = float("nan")
+    """TCP to the planned grasp point when the gripper closed [m] (0 with the fast gripper)."""
+    release_error_m: float = float("nan")
+    """Held vertex to the planned release point in the table plane when let go [m] (NaN: nothing held)."""
+    tracking_rms_m: float = 0.0
+    """RMS TCP tracking error over the primitive (arm mode; 0 with the fast gripper) [m]."""
+    tracking_max_m: float = 0.0
+    failure: str | None = None
+    """Why the primitive was aborted part-way (arm mode: tracking error, joint limit), None if it ran through."""
+    home_failure: str | None = None
+    """Why the move home after the primitive stopped (arm mode), None if it got there (or had none)."""
 
 
 class ClothEnv:
@@ -127,16 +140,20 @@ class ClothEnv:
             return self.observe(), cov, StepInfo(cov, cov, False, rejected=str(exc))
         except ClothExplodedError as exc:
             raise EpisodeFailed(str(exc)) from exc
+        home_failure = None
         if isinstance(self.executor, ArmExecutor):
             # as primitives_node does after every goal: otherwise the arm stays over the cloth at the place, in the
             # next image (the policy would pick on it) and high enough that the next lift may leave the workspace
             try:
-                self.executor.go_home()
+                home_failure = self.executor.go_home()
             except ClothExplodedError as exc:
                 raise EpisodeFailed(str(exc)) from exc
+        # s' is the state after the move home (the arm's links may touch the cloth on the way)
+        coverage_after = self.world.coverage() if isinstance(self.executor, ArmExecutor) else result.coverage_after
         t1 = time.perf_counter()
         obs = self.observe()
         phases = {**result.phase_wall_s, "render": time.perf_counter() - t1}
-        return obs, result.coverage_after, StepInfo(result.coverage_before, result.coverage_after,
-                                                    result.grasp_success, None, result.sim_duration_s,
-                                                    time.perf_counter() - t0, phases)
+        return obs, coverage_after, StepInfo(
+            result.coverage_before, coverage_after, result.grasp_success, None, result.sim_duration_s,
+            time.perf_counter() - t0, phases, result.grasp_distance_m, result.grasp_tcp_error_m,
+            result.release_error_m, result.tracking_rms_m, result.tracking_max_m, result.failure, home_failure)

@@ -93,6 +93,13 @@ class ExecutionResult:
     released_at_m: tuple[float, float, float] | None = None
     """Where the held vertex was when it was let go [m] (None if nothing was held)."""
     phase_wall_s: dict[str, float] = field(default_factory=dict)
+    grasp_distance_m: float = float("nan")
+    """Distance from the TCP to the nearest cloth vertex when the gripper closed [m] (NaN: it never closed)."""
+    grasp_tcp_error_m: float = float("nan")
+    """Distance from the TCP to the planned grasp point when the gripper closed [m] (NaN: it never closed)."""
+    release_error_m: float = float("nan")
+    """Distance in the table plane from the held vertex to the planned release point when it was let go [m]
+    (NaN: nothing was held)."""
 
 
 class PrimitiveExecutor:
@@ -121,6 +128,7 @@ class PrimitiveExecutor:
         grasp = None
         failure = None
         released_at = None
+        grasp_tcp_error = release_error = float("nan")
         played: list[Segment] = []
         phases: dict[str, float] = {}
         if recovery is not None:
@@ -142,9 +150,14 @@ class PrimitiveExecutor:
             if failure is not None:
                 break
             if segment.event_at_end is Event.GRASP:
+                planned = segment.sample(segment.duration_s)[0]
+                grasp_tcp_error = float(np.linalg.norm(self.tcp_position() - planned))
                 grasp = self.gripper.grasp()
             elif segment.event_at_end is Event.RELEASE:
                 released_at = self._held_vertex_position()
+                if released_at is not None:
+                    planned = segment.sample(segment.duration_s)[0]
+                    release_error = float(np.linalg.norm(np.asarray(released_at[:2]) - planned[:2]))
                 self.gripper.release()
         self.gripper.release()
         t0 = time.perf_counter()
@@ -157,7 +170,8 @@ class PrimitiveExecutor:
             sim_duration_s=self.world.time_s - start_sim, wall_s=time.perf_counter() - start_wall,
             tracking_rms_m=float(np.sqrt(np.mean(errors**2))) if errors.size else 0.0,
             tracking_max_m=float(errors.max()) if errors.size else 0.0, failure=failure, phase_wall_s=phases,
-            released_at_m=released_at,
+            released_at_m=released_at, grasp_distance_m=grasp.distance_m if grasp else float("nan"),
+            grasp_tcp_error_m=grasp_tcp_error, release_error_m=release_error,
         )
 
     def _held_vertex_position(self) -> tuple[float, float, float] | None:
