@@ -303,10 +303,12 @@ def plot_curves(path: Path, results: list[EpisodeResult]) -> None:
 
 def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
              train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
-             min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False) -> list[dict]:
+             min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
+             self_filter: bool = True) -> list[dict]:
     """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
     at 1 ms) instead of the fast gripper, on the same starts (crumpled with the fast gripper's physics and laid
-    into the arm's world, as sim_node does), so each cloth pairs with the fast evaluation's."""
+    into the arm's world, as sim_node does), so each cloth pairs with the fast evaluation's. `self_filter`
+    (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training."""
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.train_config import load_train_config
     from qdp_primitives.core.executor import ARM_TIME_STEP_S
@@ -324,7 +326,7 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
         if with_arm:
             sim, crumple_sim = dataclasses.replace(sim, with_arm=True, physics=dataclasses.replace(
                 sim.physics, time_step_s=ARM_TIME_STEP_S)), sim
-        with ClothEnv(sim, prims, cfg.net.image_side_px, interactions, crumple_sim) as env:
+        with ClothEnv(sim, prims, cfg.net.image_side_px, interactions, crumple_sim, self_filter) as env:
             for text in methods:
                 label, kind, path, value = _parse_method(text)
                 act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, min_move_m, place_margin_m)
@@ -344,7 +346,9 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
     header = (f"Evaluation: {interactions} interactions, {count} cloths per set (seeds {first_index}..."
               f"{first_index + count - 1}), physics grid {sim_base.physics.grid_per_edge}, dt "
               f"{sim_base.physics.time_step_s} s, "
-              + (f"the arm (impedance control, physics at {ARM_TIME_STEP_S} s)" if with_arm else "fast gripper"))
+              + (f"the arm (impedance control, physics at {ARM_TIME_STEP_S} s, "
+                 f"{'arm filtered out of the images' if self_filter else 'arm in view'})" if with_arm
+                 else "fast gripper"))
     write_outputs(out, results, rows, header)
     return rows
 
@@ -368,6 +372,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--with-arm", action="store_true",
                         help="execute with the Panda under impedance control at 1 kHz (about 10x slower), from the "
                              "same starts as the fast gripper's evaluation")
+    parser.add_argument("--no-self-filter", action="store_true",
+                        help="with --with-arm: leave the arm in the policies' images (by default its pixels are shown "
+                             "as bare table, from its joint positions, as in training)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
     from qdp_policy.core.checkpoint import CheckpointError
@@ -375,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
                         args.first_index, tuple(args.overrides), args.min_move_m, args.place_margin_m,
-                        args.with_arm)
+                        args.with_arm, not args.no_self_filter)
     except (CheckpointError, ValueError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2

@@ -43,6 +43,22 @@ class RenderResult:
     cloth_mask: np.ndarray
 
 
+def render_tiny(client: int, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Render a PyBullet client from `camera` with the CPU renderer: (H, W, 4) uint8 RGBA, (H, W) float32
+    depth [m] (optical z), (H, W) int segmentation (body id, -1 for none)."""
+    k = camera.intrinsics
+    # TinyRenderer samples pixel (i, j) at image point (i, j + 1), not at its centre (i + 0.5, j + 0.5):
+    # shift the principal point half a pixel so the image lines up with the camera model.
+    gl = camera.with_intrinsics(replace(k, cx_px=k.cx_px - 0.5, cy_px=k.cy_px + 0.5))
+    _, _, rgba, zbuf, seg = pb.getCameraImage(
+        k.width_px, k.height_px, viewMatrix=gl.view_matrix_gl(), projectionMatrix=gl.projection_matrix_gl(),
+        renderer=pb.ER_TINY_RENDERER, shadow=0, physicsClientId=client,
+    )
+    rgba = np.asarray(rgba, dtype=np.uint8).reshape(k.height_px, k.width_px, 4)
+    depth = camera.depth_from_buffer(np.asarray(zbuf).reshape(k.height_px, k.width_px))
+    return rgba, depth, np.asarray(seg).reshape(k.height_px, k.width_px)
+
+
 class ClothWorld:
     """Owns a PyBullet client. `reset` builds table, cloth and arm anew: same inputs, same episode."""
 
@@ -238,15 +254,5 @@ class ClothWorld:
     # --- rendering -------------------------------------------------------------------------------------
     def render(self, camera: Camera) -> RenderResult:
         """Render RGB, metric depth and the cloth mask with PyBullet's CPU renderer."""
-        k = camera.intrinsics
-        # TinyRenderer samples pixel (i, j) at image point (i, j + 1), not at its centre (i + 0.5, j + 0.5):
-        # shift the principal point half a pixel so the image lines up with the camera model.
-        gl = camera.with_intrinsics(replace(k, cx_px=k.cx_px - 0.5, cy_px=k.cy_px + 0.5))
-        _, _, rgba, zbuf, seg = pb.getCameraImage(
-            k.width_px, k.height_px, viewMatrix=gl.view_matrix_gl(), projectionMatrix=gl.projection_matrix_gl(),
-            renderer=pb.ER_TINY_RENDERER, shadow=0, physicsClientId=self.client,
-        )
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(k.height_px, k.width_px, 4)
-        depth = camera.depth_from_buffer(np.asarray(zbuf).reshape(k.height_px, k.width_px))
-        mask = np.asarray(seg).reshape(k.height_px, k.width_px) == self.cloth_id
-        return RenderResult(rgb=np.ascontiguousarray(rgba[..., :3]), depth_m=depth, cloth_mask=mask)
+        rgba, depth, seg = render_tiny(self.client, camera)
+        return RenderResult(rgb=np.ascontiguousarray(rgba[..., :3]), depth_m=depth, cloth_mask=seg == self.cloth_id)

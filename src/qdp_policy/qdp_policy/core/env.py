@@ -17,7 +17,8 @@ from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.tasks import Task, out_of_reach, restore
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
-from qdp_policy.core.observation import Observation, policy_view
+from qdp_perception.core.self_filter import RobotSelfFilter
+from qdp_policy.core.observation import Observation, mask_robot, policy_view
 from qdp_primitives.core.executor import ArmExecutor, ExecutionResult, FastExecutor
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal, goal_problem
 
@@ -57,10 +58,12 @@ class ClothEnv:
     """One ClothWorld plus an executor; `reset` then `step` up to `episode_steps` times."""
 
     def __init__(self, sim: SimConfig, primitives: PrimitiveConfig, side_px: int, episode_steps: int = 10,
-                 crumple_sim: SimConfig | None = None) -> None:
+                 crumple_sim: SimConfig | None = None, self_filter: bool = True) -> None:
         """`crumple_sim`: where fresh cloths are drawn and crumpled, when not in `sim` itself (e.g. the fast
         gripper's physics for an arm-mode `sim`: the same seed then gives the same start as the fast evaluation,
-        laid into the arm's world as sim_node does)."""
+        laid into the arm's world as sim_node does). `self_filter` (arm mode): show the arm's pixels as bare
+        table in the observations (RobotSelfFilter at the arm's joint positions), as the policy saw the
+        fast gripper's world in training; False keeps the arm in view."""
         self.sim, self.primitives, self.side_px, self.episode_steps = sim, primitives, side_px, episode_steps
         if crumple_sim is not None and crumple_sim.with_arm:
             raise ValueError("crumple_sim must be a fast-gripper config (with_arm: false): cloths are crumpled "
@@ -68,12 +71,15 @@ class ClothEnv:
         self.crumple_world = ClothWorld(crumple_sim) if crumple_sim is not None else None
         self.world = ClothWorld(sim)
         self.camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
+        self.self_filter = RobotSelfFilter() if sim.with_arm and self_filter else None
         self.executor: FastExecutor | ArmExecutor | None = None
         self.steps = 0
         self.start_coverage = 0.0
 
     def close(self) -> None:
         self.world.close()
+        if self.self_filter is not None:
+            self.self_filter.close()
         if self.crumple_world is not None:
             self.crumple_world.close()
 
@@ -113,7 +119,10 @@ class ClothEnv:
 
     def observe(self) -> Observation:
         view = self.world.render(self.camera)
-        return policy_view(view.rgb, view.depth_m, self.camera, self.side_px, self.sim.workspace)
+        obs = policy_view(view.rgb, view.depth_m, self.camera, self.side_px, self.sim.workspace)
+        if self.self_filter is not None and self.world.panda is not None:
+            obs = mask_robot(obs, self.self_filter.mask(self.world.panda.joint_state().q_rad, obs.camera))
+        return obs
 
     def coverage(self) -> float:
         return self.world.coverage()

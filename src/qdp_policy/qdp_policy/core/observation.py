@@ -8,6 +8,8 @@
   the workspace), plus the camera of the view.
 - `rotate` turns an observation about the image centre by an angle; `unrotate_pixel` maps a pixel chosen
   in the rotated image back to the original one. Pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+- `mask_robot` shows the pixels a robot self-filter found as bare table (the policy never saw the arm in
+  training).
 - `correct_pick` moves a pick that misses the cloth onto the nearest cloth pixel within a radius (the
   paper's evaluation protocol).
 """
@@ -97,6 +99,24 @@ def policy_view(rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, side_px: i
         depth = cv2.resize(depth, (side_px, side_px), interpolation=cv2.INTER_NEAREST_EXACT)
     return Observation(gray=gray, depth_m=depth, cloth_mask=cloth_mask_from_depth(depth, view_cam),
                        workspace_mask=workspace_mask(view_cam, workspace), camera=view_cam)
+
+
+def mask_robot(obs: Observation, robot_mask: np.ndarray) -> Observation:
+    """`obs` with the pixels of `robot_mask` ((D, D) bool, from qdp_perception.core.self_filter) shown as bare
+    table: the depth of the table plane and the median gray of the other pixels that see neither cloth nor
+    robot. The policy was trained on images without the arm; the depth-based cloth mask would take the arm for
+    cloth. Cloth hidden under the arm stays hidden."""
+    robot = np.asarray(robot_mask, dtype=bool)
+    if robot.shape != obs.gray.shape:
+        raise ValueError(f"robot mask {robot.shape} does not match the observation's {obs.gray.shape}")
+    if not robot.any():
+        return obs
+    table = ~robot & ~obs.cloth_mask
+    gray, depth = obs.gray.copy(), obs.depth_m.copy()
+    gray[robot] = float(np.median(obs.gray[table])) if table.any() else 0.0
+    depth[robot] = obs.camera.T_world_cam[2, 3]  # straight down: the table plane's depth is the camera's height
+    return Observation(gray=gray, depth_m=depth, cloth_mask=cloth_mask_from_depth(depth, obs.camera),
+                       workspace_mask=obs.workspace_mask, camera=obs.camera)
 
 
 # --- rotation --------------------------------------------------------------------------------------------
