@@ -9,3 +9,4 @@ policy_node:
     exit_when_done: true               # exit 0 at the end of the episode (ends a bring-up run)
     min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none (README, Results)
     place_margin_m: 0.0                # places keep this far inside the workspace's edge [m], 0 = none (README)
+    self_filter: true                  # show the arm (from joint_states) as bare table in the policy's view

@@ -74,3 +74,5 @@ def test_restarted_policy_node_resumes_the_episode(graph: dict) -> None:
     assert accepted == [f"{episode}/000", f"{episode}/001"], f"goals sent: {accepted}"
     assert f"episode {episode}: resuming after 1 interactions, next goal {episode}/001" in log
     assert f"episode {episode} done: 2 interactions" in log
+    # the decisions were made with the arm filtered out of the image, from the sim's joint_states
+    assert "decided in" in log and "arm not filtered out" not in log, log[-3000:]

@@ -40,6 +40,9 @@ class PolicyNodeConfig:
     qdp_policy.core.policy.QdpPolicy)."""
     place_margin_m: float = bounded(0.0, 0.0, MAX_PLACE_MARGIN_M)
     """Places nearer the workspace's edge than this are not considered [m] (0 = the policy as trained)."""
+    self_filter: bool = True
+    """Show the arm's pixels as bare table, from its `joint_states` and the robot model (RobotSelfFilter): the
+    policy was trained on images without the arm, and the depth-based cloth mask takes the arm for cloth."""
 
     def __post_init__(self) -> None:
         check_bounds(self)

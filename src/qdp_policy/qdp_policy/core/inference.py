@@ -20,7 +20,7 @@ from qdp_perception.core.camera import Camera
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state, save_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet
-from qdp_policy.core.observation import centre_square_slices, policy_view
+from qdp_policy.core.observation import centre_square_slices, mask_robot, policy_view
 from qdp_policy.core.policy import GoalCheck, QdpPolicy
 from qdp_policy.core.sdqn import choose_device
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, goal_problem
@@ -71,6 +71,8 @@ class PolicyRunner:
         self.check: GoalCheck | None = None
         """Why a goal would be rejected, or None: with it a greedy place the primitives would refuse gives
         way to the next-best valid one (see qdp_policy.core.policy)."""
+        self.self_filter = None
+        """The RobotSelfFilter, made at the first decision given the arm's joint positions."""
 
     def check_with(self, primitives: PrimitiveConfig) -> PolicyRunner:
         """Check goals against `primitives` and this runner's workspace before deciding (approach from above
@@ -99,10 +101,19 @@ class PolicyRunner:
     def spec(self) -> ActionSpec:
         return self.policy.spec
 
-    def decide(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera) -> Decision:
-        """The greedy action (13-rotation search, depth-corrected pick) for one camera image."""
+    def decide(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
+               ) -> Decision:
+        """The greedy action (13-rotation search, depth-corrected pick) for one camera image. `arm_q_rad`: the
+        arm's (7,) joint positions when the image was taken [rad]; its pixels are then shown as bare table
+        (RobotSelfFilter, mask_robot), as the policy saw its training images. None: the image is used as is."""
         side = self.policy.net.cfg.image_side_px
         obs = policy_view(rgb, depth_m, camera, side, self.workspace)
+        if arm_q_rad is not None:
+            if self.self_filter is None:
+                from qdp_perception.core.self_filter import RobotSelfFilter
+
+                self.self_filter = RobotSelfFilter()
+            obs = mask_robot(obs, self.self_filter.mask(arm_q_rad, obs.camera))
         action = self.policy.act(obs, np.random.default_rng(0), epsilon=0.0, rotations=EVAL_ROTATIONS, correct=True,
                                  check=self.check)
         rows, cols = centre_square_slices(camera.intrinsics.height_px, camera.intrinsics.width_px)

@@ -4,7 +4,9 @@ Loop: wait for an idle robot (no goal of this episode in flight) and a fresh ima
 the same stamp, taken after the last goal ended), decide (`PolicyRunner.decide`, 0.2-1 s of CPU: the node's
 only thread waits for it, there is nothing else to do meanwhile), publish the goal on `primitive_goal`, the
 Q-maps on `policy/q_pick` / `policy/q_place` (32FC1 in the policy's view, masked pixels NaN) and the pick
-and place on `policy/decision` (PoseArray in the world); then wait for the goal's final status. The episode
+and place on `policy/decision` (PoseArray in the world); then wait for the goal's final status. The arm's
+pixels are shown as bare table before deciding (`self_filter`, from the newest `joint_states`: the policy
+was trained on images without the arm; qdp_perception.core.self_filter). The episode
 ends after `max_interactions` goals or at `target_coverage`; with `exit_when_done` the node exits 0.
 The episode ends once an image taken after the last goal has arrived (so a recording holds the final state).
 A restarted node resumes the episode from the status history (see qdp_policy.deploy).
@@ -19,12 +21,14 @@ import numpy as np
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import CameraInfo, Image
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from qdp_common.ros import qos
 from qdp_common.ros.convert import ns_from_time, time_from_ns
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
+from qdp_franka_sim.ros.convert import MessageError, joint_state_arrays
 from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import camera_from_msgs, depth_array, depth_msg, rgb_array
 from qdp_policy.deploy import EpisodeProgress, PolicyNodeConfig
@@ -60,6 +64,9 @@ class PolicyNode(Node):
         self.create_subscription(PoseStamped, "camera_pose", self._on_pose, qos.LATCHED)
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
         self.status_sub = self.create_subscription(PrimitiveStatus, "primitive_status", self._on_status, qos.EVENTS)
+        self.q_arm: np.ndarray | None = None
+        self.joints_sub = self.create_subscription(JointState, "joint_states", self._on_joints,
+                                                   QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._pending_statuses: list[PrimitiveStatus] = []
 
     def _load(self):  # -> PolicyRunner
@@ -110,6 +117,12 @@ class PolicyNode(Node):
                 f"{msg.coverage_before:.3f} -> {msg.coverage_after:.3f}{' (' + msg.reason + ')' if msg.reason else ''}")
             self._maybe_stop()
 
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            self.q_arm = joint_state_arrays(msg)[1]
+        except MessageError as exc:
+            self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=1.0)
+
     def _on_image(self, kind: str, msg: Image) -> None:
         self.images[kind] = msg
         self._maybe_decide()
@@ -138,9 +151,14 @@ class PolicyNode(Node):
         stamp = ns_from_time(rgb.header.stamp)
         if stamp != ns_from_time(depth.header.stamp) or stamp <= self.progress.last_final_ns:
             return
+        arm_q = None
+        if self.cfg.self_filter:
+            if self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
+                return  # the arm's posture is on its way: without it the arm would be taken for cloth
+            arm_q = self.q_arm
         camera = camera_from_msgs(self.info, self.pose)
         t0 = time.perf_counter()
-        decision = self.runner.decide(rgb_array(rgb), depth_array(depth), camera)
+        decision = self.runner.decide(rgb_array(rgb), depth_array(depth), camera, arm_q)
         self.decisions.append(time.perf_counter() - t0)
         goal_id = self.progress.next_goal_id()
         self.progress.in_flight = goal_id
@@ -150,7 +168,8 @@ class PolicyNode(Node):
         self.get_logger().info(
             f"{goal_id}: {decision.primitive} pick {np.round(decision.pick_m, 3).tolist()} -> place "
             f"{np.round(decision.place_m, 3).tolist()} (h {decision.lift_height_m}, t {decision.duration_s}, "
-            f"v {decision.mid_speed_mps}); decided in {self.decisions[-1]:.2f} s on the image of t = {stamp / 1e9:.2f} s")
+            f"v {decision.mid_speed_mps}); decided in {self.decisions[-1]:.2f} s on the image of t = {stamp / 1e9:.2f} s"
+            f"{'' if arm_q is not None else ' (arm not filtered out: ' + ('off' if not self.cfg.self_filter else 'no joint_states') + ')'}")
 
     def _publish_views(self, decision, stamp: int) -> None:  # noqa: ANN001 - Decision
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):
