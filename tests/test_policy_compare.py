@@ -159,3 +159,46 @@ def test_the_stop_rule_needs_the_q_values(tmp_path: Path) -> None:
     eps = load_episodes(str(_write(tmp_path / "a", "random", [0.1])))[1]
     with pytest.raises(ValueError, match="has no Q-values of its moves"):
         stop_rule(eps, 0.0)
+
+
+def _with_moves(out: Path, method: str, first_gain: float, first_place_x: float, grasp_cm: float,
+                failure: str | None = None) -> Path:
+    """Two cloths, two interactions each, with moves.csv rows made by move_record from StepInfos."""
+    from qdp_policy.core.env import StepInfo
+    from qdp_policy.evaluate import move_record
+    from qdp_primitives.core.primitives import PrimitiveGoal
+
+    results = []
+    for i in range(2):
+        goal = PrimitiveGoal("pick_and_place", np.array([0.5, 0.0, 0.01]), np.array([first_place_x, 0.0, 0.0]),
+                             lift_height_m=0.1, duration_s=10.0)
+        moves_ = [move_record(k + 1, 0.1, goal, StepInfo(0.3, 0.3 + first_gain, True, grasp_distance_m=grasp_cm / 100,
+                                                         grasp_tcp_error_m=0.002, release_error_m=0.03,
+                                                         tracking_rms_m=0.004, tracking_max_m=0.01 * (k + 1),
+                                                         failure=failure if k == 1 else None))
+                  for k in range(2)]
+        results.append(EpisodeResult(method, "normal", i, [0.3, 0.3 + first_gain, 0.3 + first_gain], [0.1, 0.1], 2,
+                                     1.0, [(0.5, 0.0, first_place_x, 0.0), (0.5, 0.1, 0.5, 0.4)], [1.0, 1.0], moves_))
+    write_outputs(out, results, summarise(results), f"# {method}")
+    return out
+
+
+def test_executor_describes_the_moves_and_pairs_the_first_moves_that_are_the_same(tmp_path: Path) -> None:
+    from qdp_policy.compare import executor_summary, first_moves, load_moves
+
+    fast = _with_moves(tmp_path / "fast", "qdp(p)", 0.20, 0.6, 0.5)
+    arm = _with_moves(tmp_path / "arm", "qdp(p)", 0.15, 0.6, 1.5, failure="lift: tracking error 0.06 m")
+    other = _with_moves(tmp_path / "other", "qdp(p)", 0.10, 0.7, 1.5)  # a different first move
+    x = executor_summary(load_moves(str(arm)))
+    assert x["moves"] == 4 and x["grasps"] == 4 and x["aborted"] == 2 and x["home_failed"] == x["rejected"] == 0
+    assert x["grasp_median_m"] == pytest.approx(0.015) and x["tracking_max_m"] == pytest.approx(0.02)
+    base = load_episodes(str(fast))[1]
+    same = first_moves(base, load_episodes(str(arm))[1])
+    assert same["same"] == same["cloths"] == 2 and same["diff_mean"] == pytest.approx(0.05)
+    assert first_moves(base, load_episodes(str(other))[1])["same"] == 0
+    text = report([str(fast), str(arm), str(other)], with_executor=True)
+    assert "| 4 of 4 | 1.5 cm / 1.5 cm |" in text and "| 2 of 2 | +5.0 ± 0.0 pp | 2 of 2 |" in text
+    assert "| 0 of 2 | - |" in text
+    (tmp_path / "fast" / "moves.csv").unlink()  # an evaluation from before moves.csv
+    with pytest.raises(ValueError, match="re-run it for --executor"):
+        report([str(fast), str(arm)], with_executor=True)

@@ -16,6 +16,14 @@ ones, how many distinct place points (1 cm grid) the policy used, how many place
 edge of the workspace (config/sim.yaml's, or `--sim-config`'s: the box cut by the reach circle) and the place
 point used most.
 
+`--executor` adds, per input, what the executor saw (from the `moves.csv` beside each episodes.csv, written since
+session 17): grasps, the median and 90th percentile of the grasp distance (TCP to the nearest cloth node when
+the gripper closed), the TCP's error at the grasp, the release error, the tracking error, aborted primitives,
+failed moves home and rejected goals; and, against the base, the first moves: where an input's first move is
+the base's (same cloth start, same pick, place and parameter), the gain of that one move, paired. With the same
+policy in two executors (the fast gripper and `--with-arm`) that is the execution's own gap, before the
+episodes' paths part.
+
 `--stop-q T1,T2,...` cuts the base's episodes before the first move whose Q3 (recorded by qdp_evaluate in the
 `q_values` column) is below each threshold, and reports the final and max coverage against making every move:
 a stop rule read off the policy's own value, tried without a new run.
@@ -183,15 +191,81 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
             "worse": int((diff < -1e-9).sum())}
 
 
+def load_moves(spec: str) -> list[dict]:
+    """The rows of the moves.csv beside each part of `PATH[+PATH...][@PREFIX]` whose method starts with PREFIX;
+    ValueError naming the file when one is missing (an evaluation from before session 17)."""
+    paths_text, _, prefix = spec.partition("@")
+    rows: list[dict] = []
+    for path_text in paths_text.split("+"):
+        path = Path(path_text)
+        path = (path if path.is_dir() else path.parent) / "moves.csv"
+        if not path.is_file():
+            raise ValueError(f"{path} does not exist: an evaluation from before moves.csv (session 17); re-run it "
+                             f"for --executor")
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if not {"method", "grasp_distance_m", "failure"} <= set(reader.fieldnames or []):
+                raise ValueError(f"{path} is not a qdp_evaluate moves.csv")
+            rows += [r for r in reader if r["method"].startswith(prefix)]
+    return rows
+
+
+def executor_summary(rows: list[dict]) -> dict:
+    """Grasps, grasp distance (median, p90), TCP error at the grasp, release error, tracking RMS (median) and max,
+    aborted primitives, failed moves home and rejected goals over moves.csv rows."""
+    if not rows:
+        raise ValueError("no moves to describe")
+
+    def values(key: str) -> np.ndarray:
+        v = np.array([float(r[key]) for r in rows])
+        return v[np.isfinite(v)]
+
+    def stat(key: str, fn, q: float | None = None) -> float:
+        v = values(key)
+        return float("nan") if v.size == 0 else float(fn(v) if q is None else fn(v, q))
+
+    return {"moves": len(rows), "grasps": sum(int(r["grasp"]) for r in rows),
+            "grasp_median_m": stat("grasp_distance_m", np.median),
+            "grasp_p90_m": stat("grasp_distance_m", np.percentile, 90),
+            "tcp_error_median_m": stat("grasp_tcp_error_m", np.median),
+            "release_median_m": stat("release_error_m", np.median),
+            "tracking_rms_median_m": stat("tracking_rms_m", np.median), "tracking_max_m": stat("tracking_max_m", np.max),
+            "aborted": sum(bool(r["failure"]) for r in rows), "home_failed": sum(bool(r["home_failure"]) for r in rows),
+            "rejected": sum(bool(r["rejected"]) for r in rows)}
+
+
+def first_moves(base: list[Episode], other: list[Episode], tolerance_m: float = 1e-3) -> dict:
+    """Over the cloths where `other`'s first move is `base`'s (pick and place within `tolerance_m`; the parameter
+    is not in episodes' actions, so the same policy is assumed), base - other in that move's coverage gain."""
+    b = {(e.cloth_set, e.index): e for e in base}
+    same, diffs = 0, []
+    paired_keys = [(e.cloth_set, e.index) for e in other if (e.cloth_set, e.index) in b]
+    for e in other:
+        be = b.get((e.cloth_set, e.index))
+        if be is None or be.actions is None or e.actions is None or not len(be.actions) or not len(e.actions):
+            continue
+        if np.abs(be.actions[0] - e.actions[0]).max() <= tolerance_m:
+            same += 1
+            diffs.append((be.coverages[1] - be.coverages[0]) - (e.coverages[1] - e.coverages[0]))
+    d = np.array(diffs)
+    return {"cloths": len(paired_keys), "same": same, "diff_mean": float(d.mean()) if d.size else float("nan"),
+            "diff_se": _standard_error(d) if d.size else float("nan"), "base_better": int((d > 0).sum())}
+
+
+def _cm(value: float) -> str:
+    return "-" if np.isnan(value) else f"{value * 100:.1f} cm"
+
+
 def _pp(value: float) -> str:
     return "-" if np.isnan(value) else f"{value:+.2f} pp"
 
 
 def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, workspace: Workspace | None = None,
-           edge_m: float = 0.02, stop_q: list[float] | None = None) -> str:
+           edge_m: float = 0.02, stop_q: list[float] | None = None, with_executor: bool = False) -> str:
     """The Markdown tables `qdp_compare` prints."""
-    if not specs or (len(specs) < 2 and not with_moves and not stop_q):
-        raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves or --stop-q)")
+    if not specs or (len(specs) < 2 and not with_moves and not stop_q and not with_executor):
+        raise ValueError("give a base and at least one evaluation to compare with it (or one with --moves, "
+                         "--executor or --stop-q)")
     loaded = [load_episodes(s) for s in specs]
     base_label, base = loaded[0]
     sections = []
@@ -222,6 +296,24 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, wo
                         f"{m['edge']} of {m['interactions']} ({_pp(m['edge_gain_pp'])}) | "
                         f"({m['busiest_place_m'][0]:.2f}, {m['busiest_place_m'][1]:.2f}) m, {m['busiest_count']} |")
         sections.append("\n".join(rows))
+    if with_executor:
+        rows = ["What the executor saw", "", "| evaluation | grasps | grasp distance, median / p90 | TCP error at the "
+                "grasp, median | release error, median | tracking RMS, median / max | aborted | failed home | "
+                "rejected |", "|---|---|---|---|---|---|---|---|---|"]
+        for spec, (label, _eps) in zip(specs, loaded):
+            x = executor_summary(load_moves(spec))
+            rows.append(f"| {label} | {x['grasps']} of {x['moves']} | {_cm(x['grasp_median_m'])} / "
+                        f"{_cm(x['grasp_p90_m'])} | {_cm(x['tcp_error_median_m'])} | {_cm(x['release_median_m'])} | "
+                        f"{_cm(x['tracking_rms_median_m'])} / {_cm(x['tracking_max_m'])} | {x['aborted']} | "
+                        f"{x['home_failed']} | {x['rejected']} |")
+        if len(loaded) > 1:
+            rows += ["", "First moves, where they are the base's: the gain of that move, base - it", "",
+                     "| evaluation | same first move | base - it, paired | base better on |", "|---|---|---|---|"]
+            for label, eps in loaded[1:]:
+                f = first_moves(base, eps)
+                gap = "-" if np.isnan(f["diff_mean"]) else f"{f['diff_mean'] * 100:+.1f} ± {f['diff_se'] * 100:.1f} pp"
+                rows.append(f"| {label} | {f['same']} of {f['cloths']} | {gap} | {f['base_better']} of {f['same']} |")
+        sections.append("\n".join(rows))
     if stop_q:
         rows = [f"Stopping {base_label} before its first move whose Q3 is below the threshold (the same episodes, cut)",
                 "", "| Q3 threshold | episodes stopped early | moves made, mean | max coverage | final coverage | "
@@ -247,6 +339,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stop-q", type=lambda t: [float(x) for x in t.split(",")], default=None,
                         metavar="T1,T2,...", help="also cut the base's episodes before the first move whose Q3 is "
                                                   "below each threshold (its episodes.csv must have q_values)")
+    parser.add_argument("--executor", action="store_true",
+                        help="also describe what the executor saw (moves.csv: grasp distance, tracking, aborts) and "
+                             "pair the first moves that are the base's")
     parser.add_argument("--sim-config", type=Path, default=None,
                         help="sim YAML whose workspace the edge is measured on (default config/sim.yaml)")
     args = parser.parse_args(argv)
@@ -260,7 +355,8 @@ def main(argv: list[str] | None = None) -> int:
         from qdp_franka_sim.core.load import load_sim_config
 
         workspace = load_sim_config(args.sim_config).workspace if args.moves else None
-        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m, args.stop_q), end="")
+        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m, args.stop_q, args.executor),
+              end="")
     except ValueError as exc:
         print(f"qdp_compare: {exc}", file=sys.stderr)
         return 2
