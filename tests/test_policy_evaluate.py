@@ -170,7 +170,7 @@ def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
 
     fast = SimConfig(physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.0025))
     arm = dataclasses.replace(fast, with_arm=True, physics=PhysicsConfig(grid_per_edge=6, time_step_s=ARM_TIME_STEP_S))
-    with ClothEnv(arm, PrimitiveConfig(), 64, 1, crumple_sim=fast) as env:
+    with ClothEnv(arm, PrimitiveConfig(), 64, 1, crumple_time_step_s=fast.physics.time_step_s) as env:
         env.reset(np.random.default_rng(3))
         v = env.world.vertices()
         pick = v[np.argmax(v[:, 0])].copy()

@@ -306,8 +306,8 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
              min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
              self_filter: bool = True) -> list[dict]:
     """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
-    at 1 ms) instead of the fast gripper, on the same starts (crumpled with the fast gripper's physics and laid
-    into the arm's world, as sim_node does), so each cloth pairs with the fast evaluation's. `self_filter`
+    at 1 ms) instead of the fast gripper, on the same starts (crumpled in the arm's world before the arm is
+    added, with the fast gripper's physics step), so each cloth pairs with the fast evaluation's. `self_filter`
     (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training."""
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.train_config import load_train_config
@@ -322,11 +322,11 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
             raise ValueError(f"unknown evaluation set {cloth_set!r}; allowed: {sorted(EVAL_SETS)}")
         preset, seed = EVAL_SETS[cloth_set]
         sim = dataclasses.replace(sim_base, cloth=dataclasses.replace(sim_base.cloth, size_preset=preset))
-        crumple_sim = None
-        if with_arm:
-            sim, crumple_sim = dataclasses.replace(sim, with_arm=True, physics=dataclasses.replace(
-                sim.physics, time_step_s=ARM_TIME_STEP_S)), sim
-        with ClothEnv(sim, prims, cfg.net.image_side_px, interactions, crumple_sim, self_filter) as env:
+        crumple_dt = None
+        if with_arm:  # crumpled in the arm's world before the arm is added, with the fast gripper's physics step
+            sim, crumple_dt = dataclasses.replace(sim, with_arm=True, physics=dataclasses.replace(
+                sim.physics, time_step_s=ARM_TIME_STEP_S)), sim.physics.time_step_s
+        with ClothEnv(sim, prims, cfg.net.image_side_px, interactions, crumple_dt, self_filter) as env:
             for text in methods:
                 label, kind, path, value = _parse_method(text)
                 act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, min_move_m, place_margin_m)

@@ -3,9 +3,11 @@
 ROS-free; `qdp_franka_sim.ros.sim_node` wraps it. Sim time is an integer count of nanoseconds
 (`time_ns`), so the lockstep protocol can compare stamps exactly.
 
-Episode: the cloth is drawn and crumpled with the episode's seed in a world without the arm (as the task
-files are made, `tasks.generate`, redrawing cloths that leave the table or the robot's reach), then laid
-into the arm world with the Panda at its ready posture, braked.
+Episode: the cloth is drawn and crumpled with the episode's seed in the arm world before the arm is added
+(`tasks.crumple_fresh`, as training's and the task files' cloths are, redrawing cloths that leave the table
+or the robot's reach), then the Panda is added at its ready posture, braked. Until session 17 the cloth was
+crumpled in a second world and laid in by its vertex positions, which PyBullet takes as the springs' rest
+shape: the cloth kept its folds (ClothWorld.set_vertices).
 
 Each step either applies a torque command (the brakes are released) or, with none, holds the arm with its
 brakes (position motors at the posture where the commands stopped): the arm never runs on stale torques.
@@ -24,7 +26,7 @@ from qdp_common.fields import bounded, check_bounds
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.gripper import ArmGripper, GraspResult
 from qdp_franka_sim.core.panda import ARM_JOINTS
-from qdp_franka_sim.core.tasks import generate
+from qdp_franka_sim.core.tasks import crumple_fresh
 from qdp_franka_sim.core.world import ClothWorld
 
 
@@ -90,17 +92,16 @@ class SimRunner:
 
     # --- episode ---------------------------------------------------------------------------------------
     def start_episode(self, seed: int) -> EpisodeInfo:
-        """Draw and crumple a cloth with `seed`, lay it in the arm world, arm at home and braked."""
-        flat = dataclasses.replace(self.config, with_arm=False)
-        task = generate(flat, "episode", self.config.cloth.size_preset, 1, seed).tasks[0]
+        """Draw and crumple a cloth with `seed` in the arm world (before the arm is added), arm at home, braked."""
+        ranges = dataclasses.replace(self.config.cloth, width_m=None, length_m=None)
         self._base_ns = self.time_ns  # sim time never runs backwards, across episodes too
-        self.world.reset(task.cloth, task.vertices_m)
+        cloth, _steps = crumple_fresh(self.world, np.random.default_rng(seed), ranges)
         assert self.world.panda is not None
         self.world.panda.brake()
         self.gripper = ArmGripper(self.world)
         self.last_torque_nm = np.zeros(7)
-        self.episode = EpisodeInfo(f"s{seed}-{uuid.uuid4().hex[:6]}", seed, self.world.coverage(), task.cloth.width_m,
-                                   task.cloth.length_m, task.cloth.rgba)
+        self.episode = EpisodeInfo(f"s{seed}-{uuid.uuid4().hex[:6]}", seed, self.world.coverage(), cloth.width_m,
+                                   cloth.length_m, cloth.rgba)
         return self.episode
 
     # --- stepping ---------------------------------------------------------------------------------------

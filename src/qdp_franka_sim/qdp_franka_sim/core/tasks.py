@@ -7,9 +7,11 @@ A task file is a NumPy `.npz` archive holding
 
 Restoring a state sets the vertex positions with PyBullet's `resetMeshData`. Caveat (measured, see
 README): PyBullet then takes the restored positions as the springs' rest lengths, so a restored cloth's
-springs rest at their crumpled lengths. Structural springs barely change length when cloth crumples
-(it bends rather than stretches); the bending springs remember the folds slightly. The evaluation is
-the same for every method because every method starts from the same file.
+springs rest at their crumpled lengths: the bending springs remember the folds, and a restored cloth unfolds
+markedly less than the cloth it was saved from (session 17: the policy's first move on evaluation cloth 1
+gained +0.061 restored against +0.228 fresh). A task set is a fair comparison between methods, which all start
+from the same file, but not a sample of the training distribution. Episodes that should start like training's
+crumple the cloth in place with `crumple_fresh` (training, evaluation, sim_node), also in a world with the arm.
 
 `python -m qdp_franka_sim.core.tasks --help` generates the train, normal-eval and large-eval sets.
 """
@@ -22,12 +24,13 @@ import json
 import sys
 import time
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from qdp_franka_sim.core.config import ClothParams, SimConfig
+from qdp_franka_sim.core.config import ClothParams, ClothRanges, SimConfig
 from qdp_franka_sim.core.crumple import CrumpleStep, crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
@@ -137,6 +140,39 @@ def _from_parts(path: Path, vertices: np.ndarray, meta: dict, expect_n: int | No
         raise TaskFileError(f"task file {path} has malformed metadata: {exc!r}") from exc
 
 
+class CrumpleFailed(RuntimeError):
+    """Every cloth drawn in a row fell off the table, exploded or ended out of reach while being crumpled."""
+
+
+def crumple_fresh(world: ClothWorld, rng: np.random.Generator, ranges: ClothRanges | None = None,
+                  max_redraws: int = MAX_REDRAWS, time_step_s: float | None = None,
+                  on_redraw: Callable[[str], None] | None = None) -> tuple[ClothParams, list[CrumpleStep]]:
+    """Draw a cloth from `ranges` (default: the world's) with `rng`, build it flat in `world` and crumple it
+    there (`ClothWorld.reset(prepare=...)`: before the arm is added, at the physics step `time_step_s`,
+    default the world's own), so the cloth keeps its flat rest shape. A cloth that explodes, falls off the
+    table or ends out of reach is replaced by the next draw (`on_redraw(why)`), up to `max_redraws` times.
+    Returns the cloth and the crumple steps. The same seed and physics step give the same cloth with or
+    without the arm in the world."""
+    ranges = ranges if ranges is not None else world.config.cloth
+    steps: list[CrumpleStep] = []
+
+    def prepare(w: ClothWorld) -> None:
+        steps[:] = crumple(w, FastGripper(w, np.array([*w.config.workspace.centre_xy_m, 0.3])), rng)
+
+    for _attempt in range(max_redraws + 1):
+        cloth = ranges.sample(rng)
+        try:
+            world.reset(cloth, prepare=prepare, prepare_time_step_s=time_step_s)
+            problem = out_of_reach(world)
+        except ClothExplodedError as exc:  # fell off the table, or unstable: draw another cloth
+            problem = str(exc)
+        if problem is None:
+            return cloth, steps
+        if on_redraw is not None:
+            on_redraw(problem)
+    raise CrumpleFailed(f"{max_redraws + 1} cloths in a row failed to crumple within reach; check the cloth ranges")
+
+
 def generate(config: SimConfig, name: str, size_preset: str, count: int, seed: int,
              progress: bool = False) -> TaskSet:
     """Sample `count` cloths of `size_preset` and crumple each, seeded by `seed`."""
@@ -147,21 +183,11 @@ def generate(config: SimConfig, name: str, size_preset: str, count: int, seed: i
     start = time.perf_counter()
     with ClothWorld(cfg) as world:
         for i in range(count):
-            for _attempt in range(MAX_REDRAWS + 1):
-                cloth = ranges.sample(rng)
-                world.reset(cloth)
-                gripper = FastGripper(world, np.array([*cfg.workspace.centre_xy_m, 0.3]))
-                try:
-                    steps = crumple(world, gripper, rng)
-                    problem = out_of_reach(world)
-                except ClothExplodedError as exc:  # fell off the table, or unstable: draw another cloth
-                    problem = str(exc)
-                if problem is None:
-                    break
+            def redraw(problem: str, i: int = i) -> None:
                 if progress:
                     print(f"[tasks] {name}: redrawing cloth {i}: {problem}", flush=True)
-            else:
-                raise RuntimeError(f"{MAX_REDRAWS + 1} cloths in a row failed to crumple; check the cloth ranges")
+
+            cloth, steps = crumple_fresh(world, rng, ranges, MAX_REDRAWS, on_redraw=redraw)
             tasks.append(Task(cloth, world.vertices(), tuple(steps), world.coverage()))
             if progress:
                 rate = (time.perf_counter() - start) / (i + 1)

@@ -8,6 +8,7 @@ the plane z = 0, built with maximal coordinates (cheaper cloth contacts than a m
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from collections.abc import Callable
@@ -89,8 +90,15 @@ class ClothWorld:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def reset(self, cloth: ClothParams, vertices_m: np.ndarray | None = None) -> None:
-        """Rebuild the world with `cloth` laid flat at the workspace centre, or at `vertices_m` (V, 3)."""
+    def reset(self, cloth: ClothParams, vertices_m: np.ndarray | None = None,
+              prepare: Callable[[ClothWorld], None] | None = None, prepare_time_step_s: float | None = None) -> None:
+        """Rebuild the world with `cloth` laid flat at the workspace centre, or at `vertices_m` (V, 3).
+
+        `prepare(world)` runs once the cloth is built and before the arm is added (e.g. crumpling it), with the
+        physics step `prepare_time_step_s` (default: the world's own), so a world with the arm can start from
+        the same crumpled cloth as one without. Prefer it to `vertices_m` for a crumpled start: a cloth laid in
+        at given positions takes them as its springs' rest shape (see `set_vertices`); a prepared cloth keeps
+        its flat rest shape. Sim time (`time_s`) starts after the preparation."""
         phys = self.config.physics
         pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.client)
         pb.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=self.client)
@@ -109,7 +117,10 @@ class ClothWorld:
                                  self.config.aero)
         # PyBullet's renderer draws a soft body from its node positions only after a step. The arm comes
         # after that step, so it starts at rest rather than with the velocity of one unpowered step.
-        self.step(1)
+        if prepare is None:
+            self.step(1)
+        else:
+            self._prepare(prepare, prepare_time_step_s)  # that first step too, at the preparation's time step
         self.panda = PandaBody(self.client) if self.config.with_arm else None
         if self.panda is not None:
             # The grasp is an anchor at the TCP, between the fingertips: the hand's collision shapes would
@@ -122,6 +133,21 @@ class ClothWorld:
             # hand above them still meets the table.
             for link in self.panda.finger_joints:  # a finger joint's index is its link's
                 pb.setCollisionFilterGroupMask(self.panda.body, link, 0, 0, physicsClientId=self.client)
+
+    def _prepare(self, prepare: Callable[[ClothWorld], None], time_step_s: float | None) -> None:
+        own, steps = self.config, self.step_count
+        if time_step_s is not None and time_step_s != own.physics.time_step_s:
+            if not (math.isfinite(time_step_s) and 0.0 < time_step_s <= 0.01):
+                raise ValueError(f"preparation time step {time_step_s!r} s must be in (0, 0.01]")
+            self.config = replace(own, physics=replace(own.physics, time_step_s=time_step_s))
+            pb.setTimeStep(time_step_s, physicsClientId=self.client)
+        try:
+            self.step(1)
+            prepare(self)
+        finally:
+            self.config = own
+            pb.setTimeStep(own.physics.time_step_s, physicsClientId=self.client)
+            self.step_count = steps + 1
 
     def _build_table(self) -> None:
         hx, hy, hz = TABLE_HALF_EXTENTS_M
@@ -178,7 +204,13 @@ class ClothWorld:
         return np.asarray(data[1], dtype=np.float64)
 
     def set_vertices(self, vertices_m: np.ndarray) -> None:
-        """Place the cloth's vertices at (V, 3) positions [m] (zero velocity), e.g. from a task file."""
+        """Place the cloth's vertices at (V, 3) positions [m] (zero velocity), e.g. from a task file.
+
+        PyBullet's `resetMeshData` also makes these positions the springs' rest shape (measured: a cloth laid in
+        squeezed to 70 % or stretched to 120 % stays so). A crumpled state laid in this way keeps its folds as
+        its rest shape and unfolds less than the cloth it was taken from: the policy's first move gained
+        +0.061 instead of +0.228 on evaluation cloth 1 (session 17). For a crumpled start crumple the cloth in
+        place (`reset(..., prepare=...)`, `qdp_franka_sim.core.tasks.crumple_fresh`)."""
         v = np.asarray(vertices_m, dtype=np.float64)
         expected = (self.config.physics.grid_per_edge**2, 3)
         if v.shape != expected:

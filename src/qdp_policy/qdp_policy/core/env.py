@@ -13,9 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qdp_franka_sim.core.config import SimConfig
-from qdp_franka_sim.core.crumple import crumple
-from qdp_franka_sim.core.gripper import FastGripper
-from qdp_franka_sim.core.tasks import Task, out_of_reach, restore
+from qdp_franka_sim.core.tasks import CrumpleFailed, Task, crumple_fresh, restore
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_perception.core.self_filter import RobotSelfFilter
 from qdp_policy.core.observation import Observation, mask_robot, policy_view
@@ -58,17 +56,15 @@ class ClothEnv:
     """One ClothWorld plus an executor; `reset` then `step` up to `episode_steps` times."""
 
     def __init__(self, sim: SimConfig, primitives: PrimitiveConfig, side_px: int, episode_steps: int = 10,
-                 crumple_sim: SimConfig | None = None, self_filter: bool = True) -> None:
-        """`crumple_sim`: where fresh cloths are drawn and crumpled, when not in `sim` itself (e.g. the fast
-        gripper's physics for an arm-mode `sim`: the same seed then gives the same start as the fast evaluation,
-        laid into the arm's world as sim_node does). `self_filter` (arm mode): show the arm's pixels as bare
-        table in the observations (RobotSelfFilter at the arm's joint positions), as the policy saw the
+                 crumple_time_step_s: float | None = None, self_filter: bool = True) -> None:
+        """`crumple_time_step_s`: the physics step fresh cloths are crumpled with, in this world before the arm
+        is added (default: `sim`'s own). With the fast gripper's step an arm-mode world starts from the same
+        cloth as the fast evaluation, and the cloth keeps its flat rest shape (a crumpled state laid in from
+        another world would not: ClothWorld.set_vertices). `self_filter` (arm mode): show the arm's pixels as
+        bare table in the observations (RobotSelfFilter at the arm's joint positions), as the policy saw the
         fast gripper's world in training; False keeps the arm in view."""
         self.sim, self.primitives, self.side_px, self.episode_steps = sim, primitives, side_px, episode_steps
-        if crumple_sim is not None and crumple_sim.with_arm:
-            raise ValueError("crumple_sim must be a fast-gripper config (with_arm: false): cloths are crumpled "
-                             "by the kinematic gripper")
-        self.crumple_world = ClothWorld(crumple_sim) if crumple_sim is not None else None
+        self.crumple_time_step_s = crumple_time_step_s
         self.world = ClothWorld(sim)
         self.camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
         self.self_filter = RobotSelfFilter() if sim.with_arm and self_filter else None
@@ -80,8 +76,6 @@ class ClothEnv:
         self.world.close()
         if self.self_filter is not None:
             self.self_filter.close()
-        if self.crumple_world is not None:
-            self.crumple_world.close()
 
     def __enter__(self) -> ClothEnv:
         return self
@@ -98,20 +92,13 @@ class ClothEnv:
         if task is not None:
             restore(self.world, task)
         else:
-            world = self.crumple_world or self.world
-            for _ in range(MAX_CRUMPLE_REDRAWS):
-                cloth = world.config.cloth.sample(rng)
-                world.reset(cloth)
-                try:
-                    crumple(world, FastGripper(world, np.array([*world.config.workspace.centre_xy_m, 0.3])), rng)
-                except ClothExplodedError:
-                    continue
-                if out_of_reach(world) is None:
-                    break
-            else:
-                raise EpisodeFailed(f"{MAX_CRUMPLE_REDRAWS} cloths in a row failed to crumple within reach")
-            if world is not self.world:
-                self.world.reset(cloth, world.vertices())
+            try:
+                crumple_fresh(self.world, rng, max_redraws=MAX_CRUMPLE_REDRAWS - 1,
+                              time_step_s=self.crumple_time_step_s)
+            except CrumpleFailed as exc:
+                raise EpisodeFailed(str(exc)) from exc
+        if self.world.panda is not None:
+            self.world.panda.brake()  # as sim_node starts an episode; the first torque command releases it
         self._make_executor()
         self.steps = 0
         self.start_coverage = self.world.coverage()
