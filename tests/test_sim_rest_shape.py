@@ -100,3 +100,17 @@ def test_a_cloth_that_cannot_be_crumpled_within_reach_is_an_error(monkeypatch: p
     with ClothWorld(cfg) as world, pytest.raises(CrumpleFailed, match="2 cloths in a row"):
         crumple_fresh(world, np.random.default_rng(0), max_redraws=1, on_redraw=redraws.append)
     assert len(redraws) == 2 and "out of the robot's reach" in redraws[0]
+
+
+def test_a_torn_cloth_is_an_explosion() -> None:
+    """One node 40 cm from its neighbours (session 17's arm episode left one so, coverage 1.168, no error) ends
+    the episode with an error that says the cloth tore; a crumpled cloth and its stretched edges do not."""
+    from qdp_franka_sim.core.world import GUARD_MAX_STRETCH, ClothExplodedError
+
+    with ClothWorld(FAST) as world:
+        cloth, _ = crumple_fresh(world, np.random.default_rng(4))
+        world.run_for(0.1)  # the guard checks a crumpled cloth every 10 steps: nothing to report
+        torn = world.vertices()
+        torn[0, :2] += 0.40
+        with pytest.raises(ClothExplodedError, match=f"times its rest length.*GUARD_MAX_STRETCH = {GUARD_MAX_STRETCH}"):
+            world.reset(cloth, torn)

@@ -29,6 +29,10 @@ GRAVITY_MPS2 = 9.81
 TABLE_HALF_EXTENTS_M = (0.8, 0.9, 0.025)
 TABLE_CENTRE_XY_M = (0.6, 0.0)
 TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
+GUARD_MAX_STRETCH = 5.0
+"""A structural edge (grid neighbours) longer than this many times the flat grid spacing means the cloth tore:
+measured in session 17, an arm episode carried one grasped node 40 cm away while the rest stayed, one edge at
+43 cm of 4 (10.6x) for the rest of the episode and the coverage at 1.168, with no error."""
 
 
 class ClothExplodedError(RuntimeError):
@@ -229,7 +233,8 @@ class ClothWorld:
     def step(self, n_steps: int = 1, before_step: Callable[[int], None] | None = None) -> None:
         """Advance `n_steps` physics steps; `before_step(i)` runs before each (to command grippers, torques).
 
-        Raises ClothExplodedError when the cloth turns non-finite, runs away, or a step takes too long.
+        Raises ClothExplodedError when the cloth turns non-finite, runs away, tears (an edge beyond
+        GUARD_MAX_STRETCH times its rest length), or a step takes too long.
         """
         phys = self.config.physics
         for i in range(n_steps):
@@ -271,6 +276,15 @@ class ClothWorld:
                 f"a cloth vertex reached {worst:.2f} m from the origin ({when}), beyond physics.guard_max_abs_m = "
                 f"{limit} m: the cloth exploded"
             )
+        if self.grid is not None and len(v) == self.grid.n ** 2:
+            g = v.reshape(self.grid.n, self.grid.n, 3)  # (row = y, col = x)
+            along_x = np.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1).max() / (self.grid.width_m / (self.grid.n - 1))
+            along_y = np.linalg.norm(g[1:] - g[:-1], axis=-1).max() / (self.grid.length_m / (self.grid.n - 1))
+            stretch = float(max(along_x, along_y))
+            if stretch > GUARD_MAX_STRETCH:
+                raise ClothExplodedError(
+                    f"a cloth edge is {stretch:.1f} times its rest length ({when}), beyond GUARD_MAX_STRETCH = "
+                    f"{GUARD_MAX_STRETCH}: the cloth tore")
         lowest = int(np.argmin(v[:, 2]))
         x, y, z = v[lowest]
         if z < -2 * TABLE_HALF_EXTENTS_M[2]:
