@@ -47,6 +47,9 @@ def test_crumpling_in_place_gives_the_same_cloth_with_or_without_the_arm() -> No
         assert fast.coverage() < 0.9  # crumpled
         assert arm.panda is not None and arm.config.physics.time_step_s == 0.001
         assert arm.time_s == pytest.approx(0.001)  # sim time starts after the crumpling, at the arm's step
+        seen: list = []
+        arm.reset(a, prepare=lambda w: seen.append(w.panda))
+        assert seen == [None] and arm.panda is not None  # the preparation never sees the last episode's arm
         with pytest.raises(ValueError, match="preparation time step"):
             arm.reset(a, prepare=lambda w: None, prepare_time_step_s=0.5)
 

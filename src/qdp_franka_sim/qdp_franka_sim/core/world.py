@@ -105,6 +105,7 @@ class ClothWorld:
         its flat rest shape. Sim time (`time_s`) starts after the preparation."""
         phys = self.config.physics
         pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.client)
+        self.panda = None  # the last episode's arm is gone with the rest; `prepare` runs without one
         pb.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=self.client)
         pb.setTimeStep(phys.time_step_s, physicsClientId=self.client)
         self.step_count = 0
