@@ -238,17 +238,17 @@ def first_moves(base: list[Episode], other: list[Episode], tolerance_m: float = 
     """Over the cloths where `other`'s first move is `base`'s (pick and place within `tolerance_m`; the parameter
     is not in episodes' actions, so the same policy is assumed), base - other in that move's coverage gain."""
     b = {(e.cloth_set, e.index): e for e in base}
-    same, diffs = 0, []
-    paired_keys = [(e.cloth_set, e.index) for e in other if (e.cloth_set, e.index) in b]
+    cloths, diffs = 0, []
     for e in other:
         be = b.get((e.cloth_set, e.index))
-        if be is None or be.actions is None or e.actions is None or not len(be.actions) or not len(e.actions):
+        if be is None:
             continue
-        if np.abs(be.actions[0] - e.actions[0]).max() <= tolerance_m:
-            same += 1
+        cloths += 1
+        if (be.actions is not None and e.actions is not None and len(be.actions) and len(e.actions)
+                and np.abs(be.actions[0] - e.actions[0]).max() <= tolerance_m):
             diffs.append((be.coverages[1] - be.coverages[0]) - (e.coverages[1] - e.coverages[0]))
     d = np.array(diffs)
-    return {"cloths": len(paired_keys), "same": same, "diff_mean": float(d.mean()) if d.size else float("nan"),
+    return {"cloths": cloths, "same": len(diffs), "diff_mean": float(d.mean()) if d.size else float("nan"),
             "diff_se": _standard_error(d) if d.size else float("nan"), "base_better": int((d > 0).sum())}
 
 

@@ -150,6 +150,8 @@ class ClothEnv:
         obs = self.observe()
         phases = {**result.phase_wall_s, "render": time.perf_counter() - t1}
         return obs, coverage_after, StepInfo(
-            result.coverage_before, coverage_after, result.grasp_success, None, result.sim_duration_s,
-            time.perf_counter() - t0, phases, result.grasp_distance_m, result.grasp_tcp_error_m,
-            result.release_error_m, result.tracking_rms_m, result.tracking_max_m, result.failure, home_failure)
+            result.coverage_before, coverage_after, result.grasp_success, sim_s=result.sim_duration_s,
+            wall_s=time.perf_counter() - t0, phase_wall_s=phases, grasp_distance_m=result.grasp_distance_m,
+            grasp_tcp_error_m=result.grasp_tcp_error_m, release_error_m=result.release_error_m,
+            tracking_rms_m=result.tracking_rms_m, tracking_max_m=result.tracking_max_m, failure=result.failure,
+            home_failure=home_failure)
