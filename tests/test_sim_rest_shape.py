@@ -1,5 +1,6 @@
 """The cloth's rest shape: a state laid in by vertex positions becomes the springs' rest shape (PyBullet's
-resetMeshData), so crumpled starts are crumpled in place (`crumple_fresh`), also in a world with the arm.
+resetMeshData), so crumpled starts are crumpled in place (`crumple_fresh`), also in a world with the arm. And a
+cloth at rest does not fall asleep (Bullet's soft-body deactivation), so a grasp lifts the cloth, not one node.
 
 Session 17: the arm evaluation and sim_node laid a cloth crumpled in another world into theirs; the cloth
 kept its folds as its rest shape and the policy's first move gained +0.061 instead of +0.228 on one cloth.
@@ -10,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pybullet as pb
 import pytest
 
 from qdp_franka_sim.core.config import CrumpleConfig, PhysicsConfig, SimConfig
@@ -117,3 +119,45 @@ def test_a_torn_cloth_is_an_explosion() -> None:
         torn[0, :2] += 0.40
         with pytest.raises(ClothExplodedError, match=f"times its rest length.*GUARD_MAX_STRETCH = {GUARD_MAX_STRETCH}"):
             world.reset(cloth, torn)
+
+
+def _rest_then_lift(allow_sleeping: bool) -> tuple[float | None, float, int]:
+    """A crumpled cloth in the arm's world at its 1 ms step, at rest for 3 s with the arm braked, then its highest
+    node lifted 15 cm: (when it fell asleep or None, the largest edge stretch after the lift, how many other nodes
+    moved more than 1 cm)."""
+    with ClothWorld(ARM) as world:
+        crumple_fresh(world, np.random.default_rng(1), time_step_s=FAST.physics.time_step_s)
+        if allow_sleeping:  # as PyBullet loads a soft body
+            pb.changeDynamics(world.cloth_id, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                              physicsClientId=world.client)
+        assert world.panda is not None
+        world.panda.brake()
+        asleep, previous = None, world.vertices()
+        for _ in range(3000):
+            world.step(1)
+            now = world.vertices()
+            if asleep is None and np.array_equal(now, previous):  # a sleeping cloth's velocities are zeroed
+                asleep = world.time_s
+            previous = now
+        vid = int(np.argmax(previous[:, 2]))
+        gripper = FastGripper(world, previous[vid])
+        gripper.attach(vid)
+        gripper.travel(previous[vid] + np.array([0.0, 0.0, 0.15]), 0.15)
+        after = world.vertices()
+        n, grid = ARM.physics.grid_per_edge, world.grid
+        g = after.reshape(n, n, 3)
+        stretch = max(np.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1).max() / (grid.width_m / (n - 1)),
+                      np.linalg.norm(g[1:] - g[:-1], axis=-1).max() / (grid.length_m / (n - 1)))
+        moved = int((np.delete(np.linalg.norm(after - previous, axis=1), vid) > 0.01).sum())
+        return asleep, float(stretch), moved
+
+
+def test_a_resting_cloth_does_not_fall_asleep_and_a_grasp_lifts_all_of_it() -> None:
+    """Session 18: with the arm, evaluation cloth 13 lay still for more than 2 s before move 5, Bullet put it to
+    sleep, and the grasp carried one node 40 cm out of a cloth that did not move (an edge at 11x its length)."""
+    asleep, stretch, moved = _rest_then_lift(allow_sleeping=False)
+    assert asleep is None and stretch < 1.5 and moved > 30, (asleep, stretch, moved)
+    # the PyBullet behaviour that ClothWorld turns off: the same cloth, allowed to sleep, is asleep after about 2 s
+    # (measured 2.0 s) and the lift pulls its node out of it
+    asleep, stretch, moved = _rest_then_lift(allow_sleeping=True)
+    assert asleep is not None and asleep < 2.9 and stretch > 2.0 and moved == 0, (asleep, stretch, moved)

@@ -32,7 +32,8 @@ TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
 GUARD_MAX_STRETCH = 5.0
 """A structural edge (grid neighbours) longer than this many times the flat grid spacing means the cloth tore:
 measured in session 17, an arm episode carried one grasped node 40 cm away while the rest stayed, one edge at
-43 cm of 4 (10.6x) for the rest of the episode and the coverage at 1.168, with no error."""
+43 cm of 4 (10.6x) for the rest of the episode and the coverage at 1.168, with no error. The cause (session 18) was
+Bullet's soft-body sleeping, now disabled in `_load_cloth`; the check stays for whatever else could tear it."""
 
 
 class ClothExplodedError(RuntimeError):
@@ -182,6 +183,13 @@ class ClothWorld:
         )
         if body < 0:
             raise RuntimeError(f"PyBullet could not load the cloth mesh {obj}")
+        # Bullet puts a soft body to sleep once all its nodes have been slower than 4 cm/s for 2 s, and from then
+        # on zeroes their velocities every step; nothing the arm does wakes it again, and an anchored node is
+        # still moved by its anchor. A grasp then pulls one node out of a cloth that stays where it lay
+        # (session 18: evaluation cloth 13 with the arm, an edge stretched 11x). At the arm's 1 ms step a
+        # resting cloth falls asleep within seconds (its per-step gravity increment, g dt = 1 cm/s, is under
+        # the threshold); at 2.5 ms and more it rarely did. The cloth we manipulate must never sleep.
+        pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=self.client)
         # Crumpled cloth lies partly upside down and TinyRenderer culls back faces: draw both sides.
         pb.changeVisualShape(body, -1, rgbaColor=list(cloth.rgba), flags=pb.VISUAL_SHAPE_DOUBLE_SIDED,
                              physicsClientId=self.client)
