@@ -44,8 +44,9 @@ class ExecutionConfig:
     """Wall time without a joint state during a primitive after which the goal fails (robot or sim gone) [s]."""
     gripper_timeout_s: float = bounded(2.0, 0.05, 60.0)
     """Wall time to wait for the gripper service before the goal fails [s]."""
-    coverage_wait_s: float = bounded(2.0, 0.0, 30.0)
-    """Wall time to wait, after a primitive, for a coverage measured after it ended [s]."""
+    coverage_wait_s: float = bounded(5.0, 0.0, 30.0)
+    """Wall time to wait, after a primitive, for a coverage measured after it ended [s] (the sim measures it every
+    `episode_period_s` of sim time, 0.5 s by default: 1.7 s of wall time at a real-time factor of 0.3)."""
     status_period_s: float = bounded(0.5, 0.01, 10.0)
     """Sim time between RUNNING statuses (and action feedback) during a primitive [s]."""
 
