@@ -3,7 +3,9 @@
 What is learnt with the fast gripper (training: kinematic TCP, physics at the training time step) must hold
 for the arm (full system: Cartesian impedance control at 1 kHz, the cloth anchored to the hand, the hand
 colliding with the cloth). For each seeded crumpled cloth and primitive, the scripted corner rule picks the
-action; both modes execute it from the same restored state. Prints per-primitive coverage after the
+action; both modes execute it from the same start, crumpled in place in each world with the fast gripper's
+physics step (`tasks.crumple_fresh`: bit for bit the same cloth, with its flat rest shape; until session 18 the
+start was restored from a task file, whose folds became the cloth's rest shape). Prints per-primitive coverage after the
 action in both modes and their difference; last line `RESULT key=value ...` (target: |mean gap| <= 5 pp).
 
     .venv/bin/python bench/mode_gap.py [--quick] [--cloths N]
@@ -19,7 +21,7 @@ import numpy as np
 
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.scripted import scripted_corner_action
-from qdp_franka_sim.core.tasks import generate
+from qdp_franka_sim.core.tasks import crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor, FastExecutor
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
@@ -44,19 +46,20 @@ def main() -> None:
                                   physics=dataclasses.replace(fast_cfg.physics, time_step_s=ARM_TIME_STEP_S))
     prim = PrimitiveConfig()
     start = time.perf_counter()
-    tasks = generate(fast_cfg, "mode_gap", "normal", count, seed=5151).tasks
+    ranges = dataclasses.replace(fast_cfg.cloth, size_preset="normal")
+    crumple_dt = fast_cfg.physics.time_step_s
     print(f"mode_gap: {count} crumpled cloths; fast gripper at dt {fast_cfg.physics.time_step_s * 1e3:.0f} ms vs "
           f"arm at {ARM_TIME_STEP_S * 1e3:.0f} ms (grid {fast_cfg.physics.grid_per_edge}^2)", flush=True)
     rows = []
     gaps: dict[str, list[float]] = {p: [] for p in primitives}
     walls = {"fast": 0.0, "arm": 0.0}
     with ClothWorld(fast_cfg) as fast_world, ClothWorld(arm_cfg) as arm_world:
-        for i, task in enumerate(tasks):
+        for i in range(count):
             for primitive in primitives:
                 outcome = {}
                 try:
                     for mode, world in (("fast", fast_world), ("arm", arm_world)):
-                        world.reset(task.cloth, task.vertices_m)
+                        crumple_fresh(world, np.random.default_rng([5151, i]), ranges, time_step_s=crumple_dt)
                         pick, place = scripted_corner_action(world)
                         executor = (FastExecutor if mode == "fast" else ArmExecutor)(world, prim, fast_cfg.workspace)
                         result = executor.run(PrimitiveGoal(primitive, pick, place, **ACTIONS[primitive]))
@@ -66,6 +69,9 @@ def main() -> None:
                     print(f"  cloth {i} {primitive}: skipped: {exc}")
                     continue
                 fast, arm = outcome["fast"], outcome["arm"]
+                if fast.coverage_before != arm.coverage_before:  # crumple_fresh promises the same cloth
+                    raise RuntimeError(f"cloth {i}: the two worlds start apart (coverage {fast.coverage_before} "
+                                       f"against {arm.coverage_before})")
                 gap = 100.0 * (arm.coverage_after - fast.coverage_after)
                 gaps[primitive].append(gap)
                 rows.append([str(i), primitive, f"{fast.coverage_before:.3f}", f"{fast.coverage_after:.3f}",
