@@ -18,7 +18,7 @@ from qdp_franka_sim.core.config import CrumpleConfig, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.runner import SimRunner
 from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
-from qdp_franka_sim.core.world import ClothWorld
+from qdp_franka_sim.core.world import ClothWorld, max_edge_stretch
 
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=8, time_step_s=0.0025))
 ARM = dataclasses.replace(FAST, with_arm=True, physics=PhysicsConfig(grid_per_edge=8, time_step_s=0.001))
@@ -144,12 +144,9 @@ def _rest_then_lift(allow_sleeping: bool) -> tuple[float | None, float, int]:
         gripper.attach(vid)
         gripper.travel(previous[vid] + np.array([0.0, 0.0, 0.15]), 0.15)
         after = world.vertices()
-        n, grid = ARM.physics.grid_per_edge, world.grid
-        g = after.reshape(n, n, 3)
-        stretch = max(np.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1).max() / (grid.width_m / (n - 1)),
-                      np.linalg.norm(g[1:] - g[:-1], axis=-1).max() / (grid.length_m / (n - 1)))
+        assert world.grid is not None
         moved = int((np.delete(np.linalg.norm(after - previous, axis=1), vid) > 0.01).sum())
-        return asleep, float(stretch), moved
+        return asleep, max_edge_stretch(after, world.grid), moved
 
 
 def test_a_resting_cloth_does_not_fall_asleep_and_a_grasp_lifts_all_of_it() -> None:

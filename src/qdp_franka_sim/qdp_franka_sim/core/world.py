@@ -36,6 +36,14 @@ measured in session 17, an arm episode carried one grasped node 40 cm away while
 Bullet's soft-body sleeping, now disabled in `_load_cloth`; the check stays for whatever else could tear it."""
 
 
+def max_edge_stretch(vertices_m: np.ndarray, grid: ClothGrid) -> float:
+    """The longest structural edge (grid neighbours) of (V, 3) cloth vertices over the flat grid spacing."""
+    g = np.asarray(vertices_m).reshape(grid.n, grid.n, 3)  # (row = y, col = x)
+    along_x = np.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1).max() / (grid.width_m / (grid.n - 1))
+    along_y = np.linalg.norm(g[1:] - g[:-1], axis=-1).max() / (grid.length_m / (grid.n - 1))
+    return float(max(along_x, along_y))
+
+
 class ClothExplodedError(RuntimeError):
     """The cloth simulation became unstable; the episode must end (the message says how)."""
 
@@ -188,7 +196,7 @@ class ClothWorld:
         # still moved by its anchor. A grasp then pulls one node out of a cloth that stays where it lay
         # (session 18: evaluation cloth 13 with the arm, an edge stretched 11x). At the arm's 1 ms step a
         # resting cloth falls asleep within seconds (its per-step gravity increment, g dt = 1 cm/s, is under
-        # the threshold); at 2.5 ms and more it rarely did. The cloth we manipulate must never sleep.
+        # the threshold); at 2.5 ms and 4 ms it did not in the cases tried. The cloth we manipulate never sleeps.
         pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=self.client)
         # Crumpled cloth lies partly upside down and TinyRenderer culls back faces: draw both sides.
         pb.changeVisualShape(body, -1, rgbaColor=list(cloth.rgba), flags=pb.VISUAL_SHAPE_DOUBLE_SIDED,
@@ -286,10 +294,7 @@ class ClothWorld:
                 f"{limit} m: the cloth exploded"
             )
         if self.grid is not None and len(v) == self.grid.n ** 2:
-            g = v.reshape(self.grid.n, self.grid.n, 3)  # (row = y, col = x)
-            along_x = np.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1).max() / (self.grid.width_m / (self.grid.n - 1))
-            along_y = np.linalg.norm(g[1:] - g[:-1], axis=-1).max() / (self.grid.length_m / (self.grid.n - 1))
-            stretch = float(max(along_x, along_y))
+            stretch = max_edge_stretch(v, self.grid)
             if stretch > GUARD_MAX_STRETCH:
                 raise ClothExplodedError(
                     f"a cloth edge is {stretch:.1f} times its rest length ({when}), beyond GUARD_MAX_STRETCH = "
