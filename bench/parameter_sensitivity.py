@@ -3,12 +3,17 @@
 On seeded crumpled cloths (the `normal` preset), one fixed pick-and-place rule (the
 scripted corner rule: take the corner farthest from where it lies on a flat cloth at the workspace centre,
 put it there) is executed with the fast gripper, sweeping each parameter over its set while the others
-stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same restored state.
-Prints the mean coverage improvement per value; last line `RESULT key=value ...`.
+stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same cloth, crumpled in
+place anew (`tasks.crumple_fresh`, seeded per cloth, so bit for bit the same start for every value, which the
+bench checks, with the cloth's flat rest shape; until session 19 the start was restored from a task set, whose
+folds became the rest shape and which unfolds less). Prints the mean coverage improvement per value; last line
+`RESULT key=value ...`.
 
-`--media vacuum carriers air` runs every sweep in each medium on the same start states: PyBullet's vacuum,
-the drag's carrier bodies anchored to the nodes with the drag coefficients at zero (the baseline for the
-drag: the carriers alone perturb the run), and the air drag of qdp_franka_sim.core.aero. `--physics training` uses the
+`--media vacuum carriers air` runs every sweep in each medium: PyBullet's vacuum, the drag's carrier bodies
+anchored to the nodes with the drag coefficients at zero (the baseline for the drag: the carriers alone perturb
+the run), and the air drag of qdp_franka_sim.core.aero. The cloth is crumpled in each medium's own world, so the
+starts are the same for every value within a medium but not across media (the carriers and the air take part in
+the crumpling); each medium's mean start coverage is printed. `--physics training` uses the
 training physics of config/train.yaml (12 x 12 cloth, dt 2.5 ms, grasp radius 4.5 cm) instead of sim.yaml's.
 
     .venv/bin/python bench/parameter_sensitivity.py [--quick] [--cloths N] [--media vacuum carriers air]
@@ -26,7 +31,7 @@ import numpy as np
 from qdp_franka_sim.core.config import AeroConfig, SimConfig
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
-from qdp_franka_sim.core.tasks import generate
+from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import FastExecutor
 from qdp_primitives.core.load import load_primitives_config
@@ -112,9 +117,8 @@ def main() -> None:
     if args.speeds:
         prim = dataclasses.replace(prim, mid_speeds_mps=tuple(args.speeds))
     start = time.perf_counter()
-    tasks = generate(sim, "sensitivity", "normal", count, seed=4242).tasks
-    print(f"parameter_sensitivity: {count} crumpled cloths (mean coverage "
-          f"{np.mean([t.coverage for t in tasks]):.3f}) made in {time.perf_counter() - start:.0f} s; "
+    ranges = dataclasses.replace(sim.cloth, size_preset="normal", width_m=None, length_m=None)
+    print(f"parameter_sensitivity: {count} cloths crumpled in place anew for every run; "
           f"mass {sim.cloth.mass_kg[0]:.3g}-{sim.cloth.mass_kg[1]:.3g} kg, grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.2g} ms, fast gripper", flush=True)
     spreads: dict[str, float] = {}
     failures = 0
@@ -123,10 +127,23 @@ def main() -> None:
         for medium in args.media:
             label = f"{primitive} [{medium}]" if len(args.media) > 1 else primitive
             per_value: dict[float, list[float]] = {v: [] for v in values}
+            starts: list[float] = []
             with ClothWorld(dataclasses.replace(sim, aero=MEDIA[medium])) as world:
-                for i, task in enumerate(tasks):
+                for i in range(count):
+                    start_coverage = None
                     for value in values:
-                        world.reset(task.cloth, task.vertices_m)
+                        try:  # the same seed gives the same cloth in the same world, bit for bit
+                            crumple_fresh(world, np.random.default_rng([4242, i]), ranges)
+                        except CrumpleFailed as exc:
+                            failures += 1
+                            print(f"  cloth {i} {label}: skipped: {exc}")
+                            break
+                        if start_coverage is None:
+                            start_coverage = world.coverage()
+                            starts.append(start_coverage)
+                        elif world.coverage() != start_coverage:
+                            raise RuntimeError(f"cloth {i} {label}: crumpled anew it starts at coverage "
+                                               f"{world.coverage()}, not {start_coverage}")
                         pick, place = scripted_corner_action(world)
                         goal = make_goal(primitive, name, value, pick, place)
                         try:
@@ -138,10 +155,12 @@ def main() -> None:
                         per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
                     print(f"  {label} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)",
                           flush=True)
+            print(f"{label}: mean start coverage {np.mean(starts):.3f} over {len(starts)} cloths", flush=True)
             key = f"{primitive}.{name}" + (f"_{medium}" if len(args.media) > 1 else "")
             spreads[key] = print_sweep(label, name, per_value)  # as soon as it is done
 
-    print(f"\nwall time {time.perf_counter() - start:.0f} s; runs skipped (explosion or rejected goal) {failures}")
+    print(f"\nwall time {time.perf_counter() - start:.0f} s; runs or cloths skipped (explosion, rejected goal, "
+          f"failed crumple) {failures}")
     print("RESULT " + " ".join(f"spread_pp_{k.replace('.', '_')}={v:.1f}" for k, v in spreads.items())
           + f" target_pp={TARGET_PP} cloths={count}")
 
