@@ -64,16 +64,27 @@ def make_goal(primitive: str, name: str, value: float, pick: np.ndarray, place: 
     return PrimitiveGoal(primitive, pick, place, **params)
 
 
-def print_sweep(primitive: str, name: str, per_value: dict[float, list[float]]) -> float:
-    """Print one sweep's table; return best minus worst mean improvement [pp]."""
-    means = [np.mean(d) for d in per_value.values() if d]
-    spread = float(max(means) - min(means)) if means else float("nan")
+def print_sweep(primitive: str, name: str, per_value: dict[float, dict[int, float]]) -> float:
+    """Print one sweep's table (`per_value`: value -> cloth -> improvement [pp]); return best minus worst mean
+    improvement [pp]. Also the best value against the worst one paired on the cloths both ran, with its
+    standard error: the cloths differ by far more than the values do."""
+    means = {v: float(np.mean(list(d.values()))) for v, d in per_value.items() if d}
+    spread = float(max(means.values()) - min(means.values())) if means else float("nan")
     print(f"\n{primitive}, sweeping {name} (others at the MVP values t = 10 s, h = 0.2 m, v = 0.1 m/s)")
     print("| value | mean improvement [pp] | std [pp] | runs |")
     print("|-------|-----------------------|----------|------|")
     for v, d in per_value.items():
-        print(f"| {v:g} | {np.mean(d):+.1f} | {np.std(d):.1f} | {len(d)} |" if d else f"| {v:g} | - | - | 0 |")
-    print(f"best - worst: {spread:.1f} pp", flush=True)
+        vals = list(d.values())
+        print(f"| {v:g} | {np.mean(vals):+.1f} | {np.std(vals):.1f} | {len(vals)} |" if vals else f"| {v:g} | - | - | 0 |")
+    print(f"best - worst: {spread:.1f} pp", end="")
+    if len(means) >= 2:
+        best, worst = max(means, key=means.get), min(means, key=means.get)
+        both = sorted(set(per_value[best]) & set(per_value[worst]))
+        diff = np.array([per_value[best][c] - per_value[worst][c] for c in both])
+        se = float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else float("nan")
+        print(f"; paired, {best:g} - {worst:g}: {diff.mean():+.1f} ± {se:.1f} pp (SE), better on "
+              f"{int((diff > 0).sum())} of {diff.size} cloths", end="")
+    print("", flush=True)
     return spread
 
 
@@ -126,7 +137,7 @@ def main() -> None:
     for primitive, name, values in chosen:
         for medium in args.media:
             label = f"{primitive} [{medium}]" if len(args.media) > 1 else primitive
-            per_value: dict[float, list[float]] = {v: [] for v in values}
+            per_value: dict[float, dict[int, float]] = {v: {} for v in values}
             starts: list[float] = []
             with ClothWorld(dataclasses.replace(sim, aero=MEDIA[medium])) as world:
                 for i in range(count):
@@ -152,7 +163,7 @@ def main() -> None:
                             failures += 1
                             print(f"  cloth {i} {label} {name}={value}: skipped: {exc}")
                             continue
-                        per_value[value].append(100.0 * (result.coverage_after - result.coverage_before))
+                        per_value[value][i] = 100.0 * (result.coverage_after - result.coverage_before)
                     print(f"  {label} {name}: cloth {i + 1}/{count} done ({time.perf_counter() - start:.0f} s)",
                           flush=True)
             print(f"{label}: mean start coverage {np.mean(starts):.3f} over {len(starts)} cloths", flush=True)
