@@ -420,6 +420,23 @@ def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
     assert recipe != load_train_config()
 
 
+def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
+    """models/qdp_drag_delta.pt and models/mvp_drag_delta.pt (session 19) were trained with the README's recipe:
+    config/train.yaml (MVP: config/train_mvp.yaml with t fixed at 11 s) with the drag choosing its duration,
+    rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block."""
+    from qdp_policy.core.train_config import load_train_config, recorded_train_config
+
+    repo = Path(__file__).resolve().parents[1]
+    drag = ["action.primitive=drag", "action.parameter=duration_s", "epsilon_decay_env_steps=600",
+            "sdqn.reward=coverage_change", "total_env_steps=500", "workers=1"]
+    qdp = recorded_train_config(repo / "models" / "qdp_drag_delta.pt")
+    mvp = recorded_train_config(repo / "models" / "mvp_drag_delta.pt")
+    assert qdp == load_train_config(None, drag)
+    assert mvp == load_train_config(repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11"])
+    assert (qdp.method, mvp.method, mvp.mvp.theta_value) == ("qdp", "mvp", 11.0)
+    assert dataclasses.replace(mvp, method=qdp.method, mvp=qdp.mvp) == qdp
+
+
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
     """`updates_per_env_step` is what the learner owes; with too little CPU it does fewer, and the run says so."""
     from qdp_policy.core.train_config import load_train_config
