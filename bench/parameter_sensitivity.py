@@ -33,6 +33,7 @@ from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
+from qdp_policy.compare import standard_error
 from qdp_primitives.core.executor import FastExecutor
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
@@ -81,8 +82,7 @@ def print_sweep(primitive: str, name: str, per_value: dict[float, dict[int, floa
         best, worst = max(means, key=means.get), min(means, key=means.get)
         both = sorted(set(per_value[best]) & set(per_value[worst]))
         diff = np.array([per_value[best][c] - per_value[worst][c] for c in both])
-        se = float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else float("nan")
-        print(f"; paired, {best:g} - {worst:g}: {diff.mean():+.1f} ± {se:.1f} pp (SE), better on "
+        print(f"; paired, {best:g} - {worst:g}: {diff.mean():+.1f} ± {standard_error(diff):.1f} pp (SE), better on "
               f"{int((diff > 0).sum())} of {diff.size} cloths", end="")
     print("", flush=True)
     return spread

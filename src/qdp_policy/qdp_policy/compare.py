@@ -111,7 +111,7 @@ def _read(path: Path, prefix: str) -> list[Episode]:
     return episodes
 
 
-def _standard_error(diff: np.ndarray) -> float:
+def standard_error(diff: np.ndarray) -> float:
     """Standard error of the mean of paired differences (NaN for fewer than two)."""
     return float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("nan")
 
@@ -124,7 +124,7 @@ def paired(base: list[Episode], other: list[Episode]) -> dict:
     if not keys:
         raise ValueError("the two evaluations share no cloth (set and index): nothing to pair")
     diff = np.array([b[k] - o[k] for k in keys])
-    se = _standard_error(diff)
+    se = standard_error(diff)
     return {"cloths": len(keys), "other_mean": float(np.mean([o[k] for k in keys])),
             "other_std": float(np.std([o[k] for k in keys])), "diff_mean": float(diff.mean()), "diff_se": se,
             "base_better": int((diff > 0).sum())}
@@ -184,7 +184,7 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
     if not finals:
         raise ValueError("no episodes for the stop rule")
     diff = np.array(finals) - np.array(full)
-    se = _standard_error(diff)
+    se = standard_error(diff)
     return {"threshold": threshold, "episodes": len(finals), "stopped": stopped, "moves_mean": float(np.mean(made)),
             "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)), "full_final_mean": float(np.mean(full)),
             "final_diff_mean": float(diff.mean()), "final_diff_se": se, "better": int((diff > 1e-9).sum()),
@@ -249,7 +249,7 @@ def first_moves(base: list[Episode], other: list[Episode], tolerance_m: float = 
             diffs.append((be.coverages[1] - be.coverages[0]) - (e.coverages[1] - e.coverages[0]))
     d = np.array(diffs)
     return {"cloths": cloths, "same": len(diffs), "diff_mean": float(d.mean()) if d.size else float("nan"),
-            "diff_se": _standard_error(d) if d.size else float("nan"), "base_better": int((d > 0).sum())}
+            "diff_se": standard_error(d) if d.size else float("nan"), "base_better": int((d > 0).sum())}
 
 
 def _cm(value: float) -> str:
