@@ -423,7 +423,8 @@ def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
 def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     """models/qdp_drag_delta.pt and models/mvp_drag_delta.pt (session 19) were trained with the README's recipe:
     config/train.yaml (MVP: config/train_mvp.yaml with t fixed at 11 s) with the drag choosing its duration,
-    rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block."""
+    rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
+    models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -435,6 +436,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     assert mvp == load_train_config(repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11"])
     assert (qdp.method, mvp.method, mvp.mvp.theta_value) == ("qdp", "mvp", 11.0)
     assert dataclasses.replace(mvp, method=qdp.method, mvp=qdp.mvp) == qdp
+    # models/qdp_drag_delta_s1.pt (session 20): the same recipe, the second training seed
+    assert recorded_train_config(repo / "models" / "qdp_drag_delta_s1.pt") == load_train_config(None, [*drag, "seed=1"])
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
