@@ -424,7 +424,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     """models/qdp_drag_delta.pt and models/mvp_drag_delta.pt (session 19) were trained with the README's recipe:
     config/train.yaml (MVP: config/train_mvp.yaml with t fixed at 11 s) with the drag choosing its duration,
     rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
-    models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`."""
+    models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
+    models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -438,6 +439,10 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     assert dataclasses.replace(mvp, method=qdp.method, mvp=qdp.mvp) == qdp
     # models/qdp_drag_delta_s1.pt (session 20): the same recipe, the second training seed
     assert recorded_train_config(repo / "models" / "qdp_drag_delta_s1.pt") == load_train_config(None, [*drag, "seed=1"])
+    # models/qdp_drag_delta_s2.pt and models/mvp_drag_delta_s1.pt (session 21): more seeds of each method
+    assert recorded_train_config(repo / "models" / "qdp_drag_delta_s2.pt") == load_train_config(None, [*drag, "seed=2"])
+    assert recorded_train_config(repo / "models" / "mvp_drag_delta_s1.pt") == load_train_config(
+        repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11", "seed=1"])
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
