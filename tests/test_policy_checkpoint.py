@@ -432,17 +432,17 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     drag = ["action.primitive=drag", "action.parameter=duration_s", "epsilon_decay_env_steps=600",
             "sdqn.reward=coverage_change", "total_env_steps=500", "workers=1"]
     qdp = recorded_train_config(repo / "models" / "qdp_drag_delta.pt")
+    mvp_yaml, mvp_drag = repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11"]
     mvp = recorded_train_config(repo / "models" / "mvp_drag_delta.pt")
     assert qdp == load_train_config(None, drag)
-    assert mvp == load_train_config(repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11"])
+    assert mvp == load_train_config(mvp_yaml, mvp_drag)
     assert (qdp.method, mvp.method, mvp.mvp.theta_value) == ("qdp", "mvp", 11.0)
     assert dataclasses.replace(mvp, method=qdp.method, mvp=qdp.mvp) == qdp
     # models/qdp_drag_delta_s1.pt (session 20): the same recipe, the second training seed
     assert recorded_train_config(repo / "models" / "qdp_drag_delta_s1.pt") == load_train_config(None, [*drag, "seed=1"])
     # models/qdp_drag_delta_s2.pt and models/mvp_drag_delta_s1.pt (session 21): more seeds of each method
     assert recorded_train_config(repo / "models" / "qdp_drag_delta_s2.pt") == load_train_config(None, [*drag, "seed=2"])
-    assert recorded_train_config(repo / "models" / "mvp_drag_delta_s1.pt") == load_train_config(
-        repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11", "seed=1"])
+    assert recorded_train_config(repo / "models" / "mvp_drag_delta_s1.pt") == load_train_config(mvp_yaml, [*mvp_drag, "seed=1"])
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
