@@ -94,7 +94,6 @@ def physics_layers(interactions: int) -> dict[str, dict]:
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.inference import PolicyRunner
     from qdp_policy.core.observation import angles_deg, rotate
-    from qdp_policy.core.sdqn import greedy, to_tensor_image
     from qdp_policy.core.train_config import load_train_config
     from qdp_policy.evaluate import EVAL_SETS, make_actor, run_episode
 
@@ -115,10 +114,7 @@ def physics_layers(interactions: int) -> dict[str, dict]:
         grays = np.stack([v.gray for v in views])
         out["rotate"] = layer(digest(grays, np.stack([v.pick_mask for v in views])), grays.sum(axis=(1, 2)), "sum")
         runner = PolicyRunner.from_checkpoint(CHECKPOINT, device="cpu", workspace=sim.workspace)
-        with torch.no_grad():
-            best = greedy(runner.policy.net, to_tensor_image(grays, torch.device("cpu")),
-                          torch.as_tensor(np.stack([v.pick_mask for v in views])),
-                          torch.as_tensor(np.stack([v.workspace_mask for v in views])))
+        best = runner.policy._greedy_views(views, 0, obs.camera)  # the policy's own batched greedy pass
         q_pick = best.q_pick.numpy()
         out["q-maps"] = layer(digest(q_pick, best.q_place.numpy(), best.q_theta.numpy()),
                               np.concatenate([q_pick.reshape(13, -1).max(axis=1), best.q_theta.numpy().ravel()]),
