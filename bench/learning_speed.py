@@ -195,8 +195,9 @@ def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats (about 21 minutes on session 26's machine: the four training-"
-                             "loop rows need a 32-step warm-up each)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer steps and repeats (about 21 minutes on session 26's machine: the four "
+                             "training-loop rows need a 32-step warm-up each)")
     parser.add_argument("--physics", nargs="+", choices=list(PHYSICS), default=list(PHYSICS),
                         help="only these physics in the environment and training-loop tables (default: all)")
     parser.add_argument("--loop-steps", type=int, default=None,
