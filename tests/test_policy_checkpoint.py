@@ -249,6 +249,37 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
         trainer.writer.close()
 
 
+DRAG = ("action.primitive=drag", "action.parameter=duration_s", "sdqn.reward=coverage_change")
+
+
+def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_not_mix(tmp_path) -> None:
+    """`qdp_train --config config/train_mvp.yaml --init-from models/mvp_drag_delta.pt` (session 27's continued
+    drag run; it used to fail on the MVP learner): both MVP networks get its weights. A QDP run refuses the MVP
+    checkpoint, and an MVP run refuses one whose copies were rotated otherwise, each saying why."""
+    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.train import Trainer
+
+    models = Path(__file__).resolve().parents[1] / "models"
+    mvp_yaml = Path(__file__).resolve().parents[1] / "config" / "train_mvp.yaml"
+    shipped = models / "mvp_drag_delta.pt"
+    payload = torch.load(shipped, weights_only=True)
+    cfg = load_train_config(mvp_yaml, DRAG + ("mvp.theta_value=15",))
+    trainer = Trainer(cfg, tmp_path / "mvp", None, resume=False, init_from=shipped)
+    try:
+        for name, tensor in payload["net"].items():
+            assert torch.equal(trainer.learner.net.state_dict()[name], tensor)
+            assert torch.equal(trainer.learner.target.state_dict()[name], tensor)
+        assert trainer.counters["env_steps"] == payload["counters"]["env_steps"] == 500
+        assert len(trainer.buffer) == 0
+    finally:
+        trainer.writer.close()
+    with pytest.raises(CheckpointError, match=r"holds a 'mvp' network, this run trains 'qdp'"):
+        Trainer(load_train_config(None, DRAG), tmp_path / "qdp", None, resume=False, init_from=shipped)
+    with pytest.raises(CheckpointError, match=r"mvp.rotations = 12, this run's config has 8"):
+        Trainer(load_train_config(mvp_yaml, DRAG + ("mvp.rotations=8",)), tmp_path / "rot", None, resume=False,
+                init_from=shipped)
+
+
 def test_a_refused_greedy_place_gives_way_to_the_next_best_valid_one(scene: tuple) -> None:
     """With a goal check, the greedy place the primitives would reject is replaced by the best place the check
     accepts (a deterministic policy would otherwise send the rejected goal again on the unchanged image)."""

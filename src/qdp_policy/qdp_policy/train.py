@@ -193,6 +193,7 @@ class Trainer:
         if payload["net_config"] != self.cfg.net or payload["action"] != self.spec:
             raise CheckpointError(f"{self.checkpoint_path} was trained with another network or action config; "
                                   f"use a new --run-dir or the config it records")
+        self._check_method(payload, self.checkpoint_path)
         stored = recorded_reward(payload.get("train_config"))
         if stored != self.cfg.sdqn.reward:
             raise CheckpointError(f"{self.checkpoint_path}'s replay holds {stored!r} rewards, the config asks for "
@@ -220,6 +221,7 @@ class Trainer:
         if payload["net_config"] != self.cfg.net or payload["action"] != self.spec:
             raise CheckpointError(f"{path} was trained with another network or action config than "
                                   f"{self.config_path or 'config/train.yaml'}")
+        self._check_method(payload, path)
         load_net_state(self.learner.net, payload["net"], path)
         self.learner.sync_target()
         for key in ("env_steps", "updates", "episodes"):
@@ -231,6 +233,31 @@ class Trainer:
         self.learner.updates = self.counters["updates"]
         self.history = list(payload.get("history", []))
         print(f"[train] initialised from {path}: {self.counters['env_steps']} env steps seen before", flush=True)
+
+    # The MVP fields that give its value map its meaning (the copies' rotations and scales, the place offset, the
+    # image); theta_value, max_candidates and target_transforms are run-time choices a continued run may change.
+    _MVP_MAP_FIELDS = ("image_side_px", "rotations", "scales", "place_offset_px", "channels")
+
+    def _check_method(self, payload: dict, path: Path) -> None:
+        """A checkpoint continues only a run of its own method (QDP's SDQN or the MVP baseline; both record the
+        same `net` section) and, for MVP, the same rotated and scaled copies."""
+        from qdp_policy.core.checkpoint import CheckpointError
+
+        recorded = payload.get("train_config") or {}
+        method = str(recorded.get("method", "qdp"))
+        if method != self.cfg.method:
+            raise CheckpointError(f"{path} holds a {method!r} network, this run trains {self.cfg.method!r} "
+                                  f"(method; MVP runs use --config config/train_mvp.yaml)")
+        if method != "mvp":
+            return
+        mvp = recorded.get("mvp") or {}
+        for key in self._MVP_MAP_FIELDS:
+            want = getattr(self.cfg.mvp, key)
+            have = mvp.get(key, want)
+            if (list(have) if isinstance(have, (list, tuple)) else have) != (
+                    list(want) if isinstance(want, (list, tuple)) else want):
+                raise CheckpointError(f"{path} was trained with mvp.{key} = {have}, this run's config has {want}; "
+                                      f"use the config it records")
 
     def epsilon(self) -> float:
         from qdp_policy.core.sdqn import epsilon_at

@@ -198,6 +198,10 @@ class MvpLearner:
         self.updates = 0
         self.rng = np.random.default_rng(seed)
 
+    def sync_target(self) -> None:
+        """The target network := the online one (after loading weights into the online network)."""
+        self.target.load_state_dict(self.net.state_dict())
+
     def update(self, warped: np.ndarray, pick_uv: np.ndarray, reward: np.ndarray, next_gray: np.ndarray,
                next_pick_mask: np.ndarray, done: np.ndarray) -> float:
         """One step on a batch: warped (B, d, d), pick_uv (B, 2) in the warped image, next images (B, d, d)."""
@@ -226,5 +230,5 @@ class MvpLearner:
         self.optimizer.step()
         self.updates += 1
         if self.updates % self.target_update_every == 0:
-            self.target.load_state_dict(self.net.state_dict())
+            self.sync_target()
         return loss.item()
