@@ -4,7 +4,9 @@ markdown tables; the last line is `RESULT key=value ...`.
 
     .venv/bin/python bench/learning_speed.py [--quick] [--physics NAME ...] [--loop-steps N] [--skip-networks]
 
-`--physics coarsest --skip-networks --loop-steps 136` is the same-machine A/B of the shipped recipe's loop at 4
+`--quick` (a few minutes) measures fewer steps and repeats, the environment at the training and coarsest physics
+only, one training-loop row (the coarsest physics at the updates asked, the shipped recipe's) and the paper-sized
+update once; the full run measures every row. `--physics coarsest --skip-networks --loop-steps 136` is the same-machine A/B of the shipped recipe's loop at 4
 updates per step asked against 2, 104 steps measured each (about 12 minutes in session 12).
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
@@ -47,6 +49,35 @@ COARSEST = (8, 0.004, 0.07)  # 9.3 cm between vertices; 4 ms is the stability li
 PHYSICS = {"training": None, "coarse": COARSE, "coarsest": COARSEST, "default": "sim.yaml"}
 LEARNER_BOUND_UPDATES = 2.0
 """Updates per env step the learner sustained beside two workers at the coarsest physics (session 9: 2.3 of 4 asked)."""
+QUICK_PHYSICS = ("training", "coarsest")
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What one run measures: the physics of the environment table, the (physics, updates asked) training-loop
+    rows, environment steps per worker, timing repeats (the paper-sized network's apart: 31.6 s an update on
+    session 26's machine) and environment steps per training-loop row."""
+
+    physics: tuple[str, ...]
+    loops: tuple[tuple[str, float], ...]
+    env_steps: int
+    repeats: int
+    paper_repeats: int
+    loop_steps: int
+
+
+def plan(quick: bool, physics: list[str] | None, loop_steps: int | None, asked: float) -> Plan:
+    """The full run: every physics given (default all), four loop rows (training, coarse and coarsest physics at
+    `asked` updates per step, the coarsest also at LEARNER_BOUND_UPDATES). `quick`: the training and coarsest
+    physics unless others are given, and one loop row, the coarsest physics given at `asked`."""
+    chosen = tuple(physics) if physics else (QUICK_PHYSICS if quick else tuple(PHYSICS))
+    loops = [(name, asked) for name in ("training", "coarse", "coarsest")] + [("coarsest", LEARNER_BOUND_UPDATES)]
+    loops = [(name, ratio) for name, ratio in loops if name in chosen]
+    if quick:
+        loops = [max((row for row in loops if row[1] == asked), key=lambda row: list(PHYSICS).index(row[0]))] \
+            if loops else []
+    return Plan(chosen, tuple(loops), 4 if quick else 20, 2 if quick else 5, 1 if quick else 5,
+                loop_steps if loop_steps is not None else (48 if quick else 96))
 
 
 def physics_variant(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -196,26 +227,27 @@ def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true",
-                        help="fewer steps and repeats (about 21 minutes on session 26's machine: the four "
-                             "training-loop rows need a 32-step warm-up each)")
-    parser.add_argument("--physics", nargs="+", choices=list(PHYSICS), default=list(PHYSICS),
-                        help="only these physics in the environment and training-loop tables (default: all)")
+                        help="a few minutes: fewer steps and repeats, the training and coarsest physics, one "
+                             "training-loop row (the full run: about 21 minutes on session 26's machine)")
+    parser.add_argument("--physics", nargs="+", choices=list(PHYSICS), default=None,
+                        help="only these physics in the environment and training-loop tables (default: all; "
+                             f"with --quick {' and '.join(QUICK_PHYSICS)})")
     parser.add_argument("--loop-steps", type=int, default=None,
                         help="environment steps per training-loop row (default 48 with --quick, else 96); the "
                              "first batch-size steps are the warm-up, not measured")
     parser.add_argument("--skip-networks", action="store_true", help="leave out the network-cost tables")
     args = parser.parse_args()
     cfg = load_train_config()
-    steps = 4 if args.quick else 20
-    repeats = 2 if args.quick else 5
-    loop_steps = args.loop_steps if args.loop_steps is not None else (48 if args.quick else 96)
+    asked = cfg.updates_per_env_step
+    run = plan(args.quick, args.physics, args.loop_steps, asked)
+    steps, loop_steps = run.env_steps, run.loop_steps
     if loop_steps < cfg.sdqn.batch_size + 8:
         parser.error(f"--loop-steps must be at least {cfg.sdqn.batch_size + 8} (a {cfg.sdqn.batch_size}-step "
                      f"warm-up, then steps to measure), got {loop_steps}")
-    results, mvp_ms = ({}, {}) if args.skip_networks else network_tables(cfg, repeats)
+    results, mvp_ms = ({}, {}) if args.skip_networks else network_tables(cfg, run.repeats, run.paper_repeats)
 
     env_rows, rates = [], {}
-    for name in args.physics:
+    for name in run.physics:
         variant = physics_variant(cfg, name)
         grid, dt = variant.sim.grid_per_edge, variant.sim.time_step_s
         for workers in (1, 2):
@@ -227,10 +259,8 @@ def main() -> None:
           ["physics", "grid", "dt [ms]", "workers", "sim s / step", "steps / h", "steps / h / worker"], env_rows)
 
     loop_rows = []
-    asked = cfg.updates_per_env_step
-    loops = [(name, asked) for name in ("training", "coarse", "coarsest")] + [("coarsest", LEARNER_BOUND_UPDATES)]
     measured = 0
-    for name, ratio in [(name, ratio) for name, ratio in loops if name in args.physics]:
+    for name, ratio in run.loops:
         variant = dataclasses.replace(physics_variant(cfg, name), updates_per_env_step=ratio)
         rate, ups, measured = training_loop_rate(variant, 2, loop_steps)
         rates[(name, "loop", ratio)] = rate
@@ -245,8 +275,9 @@ def main() -> None:
     print("RESULT " + " ".join(f"{k}={v}" for k, v in result_fields(rates, results, mvp_ms, asked).items()))
 
 
-def network_tables(cfg: TrainConfig, repeats: int) -> tuple[dict, dict]:
-    """Print the SDQN and MVP network-cost tables; ({label: (update ms, inference ms)}, {channels_last: MVP ms})."""
+def network_tables(cfg: TrainConfig, repeats: int, paper_repeats: int) -> tuple[dict, dict]:
+    """Print the SDQN and MVP network-cost tables; ({label: (update ms, inference ms)}, {channels_last: MVP ms}).
+    The paper-sized network is timed over `paper_repeats` calls, every other one over `repeats`."""
     from qdp_policy.core.nets import NetConfig
 
     net_rows, results = [], {}
@@ -254,7 +285,8 @@ def network_tables(cfg: TrainConfig, repeats: int) -> tuple[dict, dict]:
                                          ("default (CPU), baseline: full-size maps", cfg.net, True, False),
                                          ("default (CPU), baseline: contiguous", cfg.net, False, True),
                                          ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True, True)):
-        update_ms, infer_ms, params = network_costs(net_cfg, repeats, channels_last=layout, stem_maps=stem)
+        reps = paper_repeats if label == "paper/ASR-sized" else repeats
+        update_ms, infer_ms, params = network_costs(net_cfg, reps, channels_last=layout, stem_maps=stem)
         results[label] = (update_ms, infer_ms)
         net_rows.append([label, f"{net_cfg.channels}", str(net_cfg.stem_stride), f"{params / 1e6:.2f} M",
                          "channels-last" if layout else "contiguous", "stem" if stem else "up-sampled",

@@ -1,0 +1,48 @@
+"""bench/learning_speed.py: what the full run and `--quick` measure (the plan; the measuring itself is the bench's)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH_DIR = Path(__file__).resolve().parent.parent / "bench"
+
+
+@pytest.fixture(scope="module")
+def speed():
+    sys.path.insert(0, str(BENCH_DIR))  # the bench imports its sibling `report`
+    try:
+        spec = importlib.util.spec_from_file_location("bench_learning_speed", BENCH_DIR / "learning_speed.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # its dataclass looks its module up there
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(BENCH_DIR))
+    return module
+
+
+def test_the_full_run_measures_every_physics_and_four_loop_rows(speed) -> None:
+    run = speed.plan(quick=False, physics=None, loop_steps=None, asked=4.0)
+    assert run.physics == ("training", "coarse", "coarsest", "default")
+    assert run.loops == (("training", 4.0), ("coarse", 4.0), ("coarsest", 4.0),
+                         ("coarsest", speed.LEARNER_BOUND_UPDATES))
+    assert (run.env_steps, run.repeats, run.paper_repeats, run.loop_steps) == (20, 5, 5, 96)
+
+
+def test_quick_measures_two_physics_one_loop_row_and_the_paper_network_once(speed) -> None:
+    run = speed.plan(quick=True, physics=None, loop_steps=None, asked=4.0)
+    assert run.physics == ("training", "coarsest")
+    assert run.loops == (("coarsest", 4.0),)
+    assert (run.env_steps, run.repeats, run.paper_repeats, run.loop_steps) == (4, 2, 1, 48)
+
+
+def test_physics_given_choose_the_rows_quick_or_not(speed) -> None:
+    assert speed.plan(True, ["training", "default"], None, 4.0).loops == (("training", 4.0),)
+    assert speed.plan(True, ["default"], 40, 4.0).loops == ()
+    assert speed.plan(True, ["default"], 40, 4.0).loop_steps == 40
+    full = speed.plan(False, ["coarsest"], 136, 4.0)
+    assert full.loops == (("coarsest", 4.0), ("coarsest", speed.LEARNER_BOUND_UPDATES))
+    assert full.physics == ("coarsest",) and full.loop_steps == 136
