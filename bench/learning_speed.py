@@ -6,8 +6,9 @@ markdown tables; the last line is `RESULT key=value ...`.
 
 `--quick` (a few minutes) measures fewer steps and repeats, the environment at the training and coarsest physics
 only, one training-loop row (the coarsest physics at the updates asked, the shipped recipe's) and the paper-sized
-update once; the full run measures every row. `--physics coarsest --skip-networks --loop-steps 136` is the same-machine A/B of the shipped recipe's loop at 4
-updates per step asked against 2, 104 steps measured each (about 12 minutes in session 12).
+update once; the full run measures every row. `--physics coarsest --skip-networks --loop-steps 136` is the
+same-machine A/B of the shipped recipe's loop at 4 updates per step asked against 2, 104 steps measured each
+(about 12 minutes in session 12).
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,

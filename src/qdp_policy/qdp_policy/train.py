@@ -254,8 +254,7 @@ class Trainer:
         for key in self._MVP_MAP_FIELDS:
             want = getattr(self.cfg.mvp, key)
             have = mvp.get(key, want)
-            if (list(have) if isinstance(have, (list, tuple)) else have) != (
-                    list(want) if isinstance(want, (list, tuple)) else want):
+            if (list(have) if isinstance(have, tuple) else have) != (list(want) if isinstance(want, tuple) else want):
                 raise CheckpointError(f"{path} was trained with mvp.{key} = {have}, this run's config has {want}; "
                                       f"use the config it records")
 
