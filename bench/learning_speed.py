@@ -2,7 +2,8 @@
 its learner), one SDQN update and the 13-rotation inference, each against a baseline in the same run. Prints
 markdown tables; the last line is `RESULT key=value ...`.
 
-    .venv/bin/python bench/learning_speed.py [--quick] [--physics NAME ...] [--loop-steps N] [--skip-networks]
+    .venv/bin/python bench/learning_speed.py [--quick] [--physics NAME ...] [--loop-steps N]
+                                             [--skip-networks | --networks-only]
 
 `--quick` (a few minutes) measures fewer steps and repeats, the environment at the training and coarsest physics
 only, one training-loop row (the coarsest physics at the updates asked, the shipped recipe's) and the paper-sized
@@ -25,7 +26,7 @@ same-machine A/B of the shipped recipe's loop at 4 updates per step asked agains
   greedy decision on one core (torch threads = 1), for the CPU-sized default network and the paper/ASR-sized
   one (32-512 channels at full resolution) as the baseline; the default network's learner also in the
   default (contiguous) memory layout, the baseline for the channels-last layout the learners train in; and
-  one MVP update in both layouts.
+  one MVP update in both layouts; and the learners in bfloat16 (`sdqn.precision` bf16) against float32.
 Targets: >= 1800 env steps per hour per core; update <= 250 ms; 13-rotation inference <= 100 ms.
 """
 
@@ -51,6 +52,7 @@ PHYSICS = {"training": None, "coarse": COARSE, "coarsest": COARSEST, "default": 
 LEARNER_BOUND_UPDATES = 2.0
 """Updates per env step the learner sustained beside two workers at the coarsest physics (session 9: 2.3 of 4 asked)."""
 QUICK_PHYSICS = ("training", "coarsest")
+BF16 = "default (CPU), sdqn.precision bf16"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,16 +185,17 @@ def _ms_per_call(call, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats * 1000
 
 
-def network_costs(cfg, repeats: int, channels_last: bool = True, stem_maps: bool = True) -> tuple[float, float, int]:
-    """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout given and
-    reading its Q-values off the stem maps or the up-sampled ones, the inference on a copy in the default layout,
-    as the policy runs it."""
+def network_costs(cfg, repeats: int, channels_last: bool = True, stem_maps: bool = True,
+                  precision: str = "fp32") -> tuple[float, float, int]:
+    """(update ms, 13-rotation inference ms, parameter count) on one thread; the learner in the layout and
+    `sdqn.precision` given and reading its Q-values off the stem maps or the up-sampled ones, the inference on a
+    copy in the default layout (float32), as the policy runs it."""
     from qdp_policy.core.nets import QdpNet, parameter_count
     from qdp_policy.core.replay import Batch
     from qdp_policy.core.sdqn import SdqnLearner, greedy
 
     torch.set_num_threads(1)
-    learner = SdqnLearner(cfg, dataclasses.replace(TrainConfig().sdqn), torch.device("cpu"),
+    learner = SdqnLearner(cfg, dataclasses.replace(TrainConfig().sdqn, precision=precision), torch.device("cpu"),
                           channels_last=channels_last, stem_maps=stem_maps)
     d, b = cfg.image_side_px, 32
     rng = np.random.default_rng(0)
@@ -210,14 +213,14 @@ def network_costs(cfg, repeats: int, channels_last: bool = True, stem_maps: bool
     return update_ms, infer_ms, parameter_count(learner.net)
 
 
-def mvp_update_ms(cfg, repeats: int, channels_last: bool) -> float:
+def mvp_update_ms(cfg, repeats: int, channels_last: bool, precision: str = "fp32") -> float:
     """One MVP update (batch 32: its target warps `target_transforms` copies of each s') on one thread."""
     from qdp_policy.core.mvp import MvpLearner
 
     torch.set_num_threads(1)
     sd = TrainConfig().sdqn
     learner = MvpLearner(cfg, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every,
-                         torch.device("cpu"), channels_last=channels_last)
+                         torch.device("cpu"), channels_last=channels_last, precision=precision)
     d, b = cfg.image_side_px, 32
     rng = np.random.default_rng(0)
     args = (rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.random(b, dtype=np.float32),
@@ -236,7 +239,10 @@ def main() -> None:
     parser.add_argument("--loop-steps", type=int, default=None,
                         help="environment steps per training-loop row (default 48 with --quick, else 96); the "
                              "first batch-size steps are the warm-up, not measured")
-    parser.add_argument("--skip-networks", action="store_true", help="leave out the network-cost tables")
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument("--skip-networks", action="store_true", help="leave out the network-cost tables")
+    only.add_argument("--networks-only", action="store_true",
+                      help="only the network-cost tables (no environment, no training loop)")
     args = parser.parse_args()
     cfg = load_train_config()
     asked = cfg.updates_per_env_step
@@ -246,6 +252,9 @@ def main() -> None:
         parser.error(f"--loop-steps must be at least {cfg.sdqn.batch_size + 8} (a {cfg.sdqn.batch_size}-step "
                      f"warm-up, then steps to measure), got {loop_steps}")
     results, mvp_ms = ({}, {}) if args.skip_networks else network_tables(cfg, run.repeats, run.paper_repeats)
+    if args.networks_only:
+        print("RESULT " + " ".join(f"{k}={v}" for k, v in result_fields({}, results, mvp_ms, asked).items()))
+        return
 
     env_rows, rates = [], {}
     for name in run.physics:
@@ -282,25 +291,33 @@ def network_tables(cfg: TrainConfig, repeats: int, paper_repeats: int) -> tuple[
     from qdp_policy.core.nets import NetConfig
 
     net_rows, results = [], {}
-    for label, net_cfg, layout, stem in (("default (CPU)", cfg.net, True, True),
-                                         ("default (CPU), baseline: full-size maps", cfg.net, True, False),
-                                         ("default (CPU), baseline: contiguous", cfg.net, False, True),
-                                         ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True, True)):
+    precision = cfg.sdqn.precision
+    for label, net_cfg, layout, stem, prec in (
+            ("default (CPU)", cfg.net, True, True, precision),
+            (BF16 if precision == "fp32" else "default (CPU), baseline: fp32", cfg.net, True, True,
+             "bf16" if precision == "fp32" else "fp32"),
+            ("default (CPU), baseline: full-size maps", cfg.net, True, False, precision),
+            ("default (CPU), baseline: contiguous", cfg.net, False, True, precision),
+            ("paper/ASR-sized", NetConfig.paper(cfg.net.num_theta), True, True, precision)):
         reps = paper_repeats if label == "paper/ASR-sized" else repeats
-        update_ms, infer_ms, params = network_costs(net_cfg, reps, channels_last=layout, stem_maps=stem)
+        update_ms, infer_ms, params = network_costs(net_cfg, reps, channels_last=layout, stem_maps=stem,
+                                                    precision=prec)
         results[label] = (update_ms, infer_ms)
         net_rows.append([label, f"{net_cfg.channels}", str(net_cfg.stem_stride), f"{params / 1e6:.2f} M",
-                         "channels-last" if layout else "contiguous", "stem" if stem else "up-sampled",
+                         "channels-last" if layout else "contiguous", "stem" if stem else "up-sampled", prec,
                          f"{update_ms:.0f}", f"{infer_ms:.0f}"])
-    table("SDQN network cost, one core (torch threads = 1); the learners train channels-last on the stem maps",
-          ["network", "channels", "stem stride", "params", "learner layout", "Q1, Q2 read off", "update b32 [ms]",
-           "13-rot inference [ms]"], net_rows)
-    mvp_ms = {layout: mvp_update_ms(cfg.mvp, repeats, layout) for layout in (True, False)}
+    table(f"SDQN network cost, one core (torch threads = 1); the learners train channels-last on the stem maps in "
+          f"{precision} (sdqn.precision); inference is float32",
+          ["network", "channels", "stem stride", "params", "learner layout", "Q1, Q2 read off", "learner precision",
+           "update b32 [ms]", "13-rot inference [ms]"], net_rows)
+    mvp_ms = {key: mvp_update_ms(cfg.mvp, repeats, *key) for key in ((True, "fp32"), (False, "fp32"), (True, "bf16"))}
+    base = mvp_ms[(False, "fp32")]
     table("MVP update (batch 32, its target over {} of the {} warped copies of each s'), one core".format(
               cfg.mvp.target_transforms, len(cfg.mvp.transforms)),
-          ["learner layout", "update b32 [ms]", "vs contiguous"],
-          [["channels-last", f"{mvp_ms[True]:.0f}", f"{mvp_ms[False] / mvp_ms[True]:.2f}x faster"],
-           ["contiguous (baseline)", f"{mvp_ms[False]:.0f}", "-"]])
+          ["learner layout", "learner precision", "update b32 [ms]", "vs contiguous fp32"],
+          [["channels-last", "fp32", f"{mvp_ms[(True, 'fp32')]:.0f}", f"{base / mvp_ms[(True, 'fp32')]:.2f}x faster"],
+           ["channels-last", "bf16", f"{mvp_ms[(True, 'bf16')]:.0f}", f"{base / mvp_ms[(True, 'bf16')]:.2f}x faster"],
+           ["contiguous (baseline)", "fp32", f"{base:.0f}", "-"]])
     return results, mvp_ms
 
 
@@ -326,8 +343,11 @@ def result_fields(rates: dict, results: dict, mvp_ms: dict, asked: float) -> dic
         out["update_ms"] = f"{results['default (CPU)'][0]:.0f}"
         out["update_ms_full_maps"] = f"{results['default (CPU), baseline: full-size maps'][0]:.0f}"
         out["update_ms_contiguous"] = f"{results['default (CPU), baseline: contiguous'][0]:.0f}"
-        out["mvp_update_ms"] = f"{mvp_ms[True]:.0f}"
-        out["mvp_update_ms_contiguous"] = f"{mvp_ms[False]:.0f}"
+        if BF16 in results:
+            out["update_ms_bf16"] = f"{results[BF16][0]:.0f}"
+        out["mvp_update_ms"] = f"{mvp_ms[(True, 'fp32')]:.0f}"
+        out["mvp_update_ms_bf16"] = f"{mvp_ms[(True, 'bf16')]:.0f}"
+        out["mvp_update_ms_contiguous"] = f"{mvp_ms[(False, 'fp32')]:.0f}"
         out["inference13_ms"] = f"{results['default (CPU)'][1]:.0f}"
     return out
 

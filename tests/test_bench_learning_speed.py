@@ -46,3 +46,15 @@ def test_physics_given_choose_the_rows_quick_or_not(speed) -> None:
     full = speed.plan(False, ["coarsest"], 136, 4.0)
     assert full.loops == (("coarsest", 4.0), ("coarsest", speed.LEARNER_BOUND_UPDATES))
     assert full.physics == ("coarsest",) and full.loop_steps == 136
+
+
+def test_the_result_line_reports_the_bf16_learners_beside_the_fp32_ones(speed) -> None:
+    results = {"default (CPU)": (393.0, 52.0), speed.BF16: (250.4, 52.0),
+               "default (CPU), baseline: full-size maps": (383.0, 52.0),
+               "default (CPU), baseline: contiguous": (513.0, 52.0)}
+    mvp_ms = {(True, "fp32"): 1986.0, (False, "fp32"): 4372.0, (True, "bf16"): 1200.2}
+    out = speed.result_fields({("training", 2): 736.0}, results, mvp_ms, 4.0)
+    assert out["update_ms"] == "393" and out["update_ms_bf16"] == "250"
+    assert out["mvp_update_ms"] == "1986" and out["mvp_update_ms_bf16"] == "1200"
+    assert out["mvp_update_ms_contiguous"] == "4372" and out["inference13_ms"] == "52"
+    assert out["env_steps_per_hour_per_core"] == "368" and "training_loop_steps_per_hour" not in out

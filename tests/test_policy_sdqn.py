@@ -13,7 +13,7 @@ from qdp_common.workspace import Workspace
 from qdp_policy.core.actions import ActionSpec, median_value
 from qdp_policy.core.nets import NetConfig, QdpNet
 from qdp_policy.core.replay import Batch, ReplayBuffer, Transition
-from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner, epsilon_at, greedy
+from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner, epsilon_at, greedy, learner_autocast
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, validate
 
@@ -192,7 +192,7 @@ def test_epsilon_schedule() -> None:
 @pytest.mark.parametrize("changes, field", [
     ({"gamma": 1.0}, "sdqn.gamma"), ({"learning_rate": 0.0}, "sdqn.learning_rate"),
     ({"batch_size": 0}, "sdqn.batch_size"), ({"target_update_every": 0}, "sdqn.target_update_every"),
-    ({"reward_scale": 0.0}, "sdqn.reward_scale"),
+    ({"reward_scale": 0.0}, "sdqn.reward_scale"), ({"precision": "fp16"}, "sdqn.precision"),
 ])
 def test_sdqn_config_names_the_bad_field(changes: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
@@ -386,3 +386,53 @@ def test_the_learner_reads_q_off_the_stem_maps_as_off_the_upsampled_ones() -> No
         assert stem.update(step)["loss"] == pytest.approx(full.update(step)["loss"], rel=1e-4, abs=1e-6)
     for a, b in zip(stem.net.parameters(), full.net.parameters()):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_a_bf16_learner_keeps_float32_q_values_and_fits_a_fixed_batch_as_the_fp32_one() -> None:
+    """`precision` "bf16" runs the update's convolutions in bfloat16 (autocast) but reads float32 Q-values out of
+    float32 heads: the same values as the float32 learner to bfloat16's rounding (not to its 1/128 steps, which would
+    tie most of a Q-map's pixels), float32 weights, and a loss that falls on a fixed batch as the float32 one's does."""
+    cfg = SdqnConfig(learning_rate=1e-2, reward_scale=1.0, gamma=0.5, target_update_every=100_000, batch_size=4)
+    wider = dataclasses.replace(NET, channels=(8, 16), crop_channels=(8,), theta_hidden=32)
+    half = SdqnLearner(wider, dataclasses.replace(cfg, precision="bf16"), CPU, seed=0)
+    full = SdqnLearner(wider, cfg, CPU, seed=0)
+    batch = hand_batch(reward=[0.1, 0.5, 0.9, 0.3], done=[0.0, 0.0, 0.0, 0.0], seed=1)
+    with torch.no_grad(), learner_autocast(CPU, "bf16"):
+        q_half = half.q_values(batch)
+        picked = half.net.pick(torch.as_tensor(batch.gray)[:, None])
+    assert picked.features[-1].dtype == torch.bfloat16, "the U-Net must run in bfloat16 under the learner's autocast"
+    assert picked.q_pick.dtype == torch.float32 and len(torch.unique(picked.q_pick[0])) > D_PX * D_PX // 2
+    with torch.no_grad():
+        q_full = full.q_values(batch)
+    for a, b in zip(q_half, q_full):
+        assert a.dtype == torch.float32
+        torch.testing.assert_close(a, b, rtol=0.03, atol=0.01)
+    history = [half.update(batch) for _ in range(40)]
+    reference = [full.update(batch) for _ in range(40)]
+    assert all(p.dtype == torch.float32 for p in half.net.parameters())
+    # the update itself ran in bfloat16: its first loss is the float32 one's but for rounding
+    assert history[0]["loss"] != reference[0]["loss"]
+    assert history[0]["loss"] == pytest.approx(reference[0]["loss"], rel=0.05)
+    assert history[-1]["loss"] < 0.3 * history[0]["loss"], (history[0]["loss"], history[-1]["loss"])
+    assert history[-1]["loss"] < 2 * reference[-1]["loss"] + 1e-3, (history[-1]["loss"], reference[-1]["loss"])
+    # acting stays float32: outside the learner's update no autocast is left enabled
+    assert not torch.is_autocast_enabled("cpu")
+
+
+def test_an_mvp_learner_trains_in_bf16_too() -> None:
+    from qdp_policy.core.mvp import MvpConfig, MvpLearner
+
+    mvp = MvpConfig(image_side_px=32, channels=(4, 8), rotations=2, scales=(1.0,), target_transforms=2)
+    with pytest.raises(ValueError, match="precision"):
+        MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU, precision="half")
+    learner = MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU, precision="bf16")
+    rng = np.random.default_rng(0)
+    reward = np.array([0.1, 0.5, 0.9, 0.3], np.float32)
+    args = (rng.random((4, 32, 32), dtype=np.float32), rng.integers(0, 32, (4, 2)), reward,
+            rng.random((4, 32, 32), dtype=np.float32), np.ones((4, 32, 32), bool), np.zeros(4, np.float32))
+    losses = [learner.update(*args) for _ in range(30)]
+    assert losses[-1] < 0.5 * losses[0], losses
+    fp32 = MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU)
+    first = fp32.update(*args)
+    assert first != losses[0] and first == pytest.approx(losses[0], rel=0.05), "bf16 rounding, nothing more"
+    assert all(p.dtype == torch.float32 for p in learner.net.parameters())

@@ -161,7 +161,7 @@ class Trainer:
 
             sd = cfg.sdqn
             self.learner = MvpLearner(cfg.mvp, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every,
-                                      self.device, seed=cfg.seed)
+                                      self.device, seed=cfg.seed, precision=sd.precision)
             side = cfg.mvp.image_side_px
         else:
             side = cfg.net.image_side_px

@@ -27,6 +27,7 @@ from torch import nn
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.nets import NetConfig, _Decoder, _Encoder, training_layout
 from qdp_policy.core.observation import Observation, background_gray, pick_point_m, place_point_m
+from qdp_policy.core.sdqn import learner_autocast
 
 
 @dataclass(frozen=True)
@@ -188,8 +189,11 @@ class MvpLearner:
     """Online/target MVP networks and the TD update (shared procedure with the SDQN)."""
 
     def __init__(self, cfg: MvpConfig, gamma: float, lr: float, reward_scale: float, target_update_every: int,
-                 device: torch.device, seed: int = 0, channels_last: bool = True) -> None:
+                 device: torch.device, seed: int = 0, channels_last: bool = True, precision: str = "fp32") -> None:
+        """`precision`: the update's arithmetic, as `SdqnConfig.precision` (the SDQN's training procedure)."""
         torch.manual_seed(seed)
+        learner_autocast(device, precision)  # refuses an unknown precision here, not at the first update
+        self.precision = precision
         self.cfg, self.gamma, self.reward_scale = cfg, gamma, reward_scale
         self.target_update_every, self.device = target_update_every, device
         self.net = training_layout(MvpNet(cfg), device, channels_last)
@@ -214,14 +218,16 @@ class MvpLearner:
                     a, s = cfg.transforms[k]
                     copies.append(warp(img, a, s))
                     masks.append(warp(pm, a, s, nearest=True))
-            v = self.target(torch.as_tensor(np.stack(copies), device=dev)[:, None])
+            with learner_autocast(dev, self.precision):
+                v = self.target(torch.as_tensor(np.stack(copies), device=dev)[:, None])
             mask = torch.as_tensor(np.stack(masks), device=dev)
             v = v.masked_fill(~mask, -1e9).flatten(1).max(dim=1).values.view(len(next_gray), -1).max(dim=1).values
             v = torch.where(v < -1e8, torch.zeros_like(v), v)  # no cloth visible in any copy: no bootstrap
             y = torch.as_tensor(reward, device=dev) * self.reward_scale + self.gamma * (
                 1 - torch.as_tensor(done, device=dev)) * v
         self.net.train()
-        q = self.net(torch.as_tensor(warped, device=dev)[:, None])
+        with learner_autocast(dev, self.precision):
+            q = self.net(torch.as_tensor(warped, device=dev)[:, None])
         uv = torch.as_tensor(pick_uv, device=dev)
         q_sel = q[torch.arange(q.shape[0], device=dev), uv[:, 1], uv[:, 0]]
         loss = F.huber_loss(q_sel, y)

@@ -77,6 +77,17 @@ class NetConfig:
         return NetConfig(channels=(32, 64, 128, 256, 512), stem_stride=1, crop_px=24 + 8, num_theta=num_theta)
 
 
+def in_float32(fn: Callable[..., torch.Tensor], *xs: torch.Tensor) -> torch.Tensor:
+    """`fn(*xs)`; under `torch.autocast` (a learner's `precision` "bf16") with autocast off and `xs` cast to float32,
+    so the Q-value outputs (the 1x1 heads, the theta-net's fully connected layers, the reads off the stem maps) keep
+    float32's resolution while the convolutions before them run in bfloat16. Outside autocast it is `fn(*xs)`."""
+    device_type = xs[0].device.type
+    if not torch.is_autocast_enabled(device_type):
+        return fn(*xs)
+    with torch.autocast(device_type, enabled=False):
+        return fn(*(x.float() for x in xs))
+
+
 def _block(c_in: int, c_out: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(c_in, c_out, 3, padding=1), nn.ReLU(inplace=True),
                          nn.Conv2d(c_out, c_out, 3, padding=1), nn.ReLU(inplace=True))
@@ -128,7 +139,7 @@ class _Decoder(nn.Module):
             if self.extra_channels:
                 parts.append(extra(tuple(skip.shape[-2:])))
             x = up(torch.cat(parts, 1))
-        q = self.head(x)
+        q = in_float32(self.head, x)
         if upsample and self.stem_stride > 1:
             q = F.interpolate(q, scale_factor=self.stem_stride, mode="bilinear", align_corners=False)
         return q[:, 0]
@@ -168,10 +179,10 @@ class _ThetaHead(nn.Module):
         if q2.shape[-1] == self.side_px:
             q2_small = F.adaptive_avg_pool2d(q2[:, None], size)
         else:
-            q2_small = pool_upsampled(q2, self.stem_stride, size[-1])
+            q2_small = in_float32(lambda q: pool_upsampled(q, self.stem_stride, size[-1]), q2)
         w_map = w[:, :, None, None].expand(-1, -1, *size)
-        x = self.conv(torch.cat([g, w_map, q2_small], 1))
-        return self.fc(x.amax(dim=(-2, -1)))
+        x = self.conv(torch.cat([g, w_map, q2_small.to(g.dtype)], 1))
+        return in_float32(self.fc, x.amax(dim=(-2, -1)))
 
 
 @dataclass

@@ -11,6 +11,7 @@ with pick'* and place'* the target network's own greedy choices on s' (Huber los
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from dataclasses import dataclass
 
@@ -18,7 +19,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from qdp_policy.core.nets import NetConfig, QdpNet, crop_at, training_layout, value_at_upsampled
+from qdp_policy.core.nets import NetConfig, QdpNet, crop_at, in_float32, training_layout, value_at_upsampled
 from qdp_policy.core.replay import Batch
 
 NEG_INF = -1e9
@@ -41,6 +42,19 @@ def recorded_reward(train_config: dict | None) -> str:
     return str(((train_config or {}).get("sdqn") or {}).get("reward", "coverage"))
 
 
+PRECISIONS = ("fp32", "bf16")
+
+
+def learner_autocast(device: torch.device, precision: str) -> contextlib.AbstractContextManager:
+    """The context a learner's forward passes run in: bfloat16 autocast on `device` for "bf16", nothing for
+    "fp32" (see `SdqnConfig.precision`)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r} is not one of {list(PRECISIONS)}")
+    if precision == "fp32":
+        return contextlib.nullcontext()
+    return torch.autocast(device.type, dtype=torch.bfloat16)
+
+
 @dataclass(frozen=True)
 class SdqnConfig:
     """Learning hyper-parameters (the paper is silent on most; the README says why each was chosen)."""
@@ -58,10 +72,17 @@ class SdqnConfig:
     reward: str = "coverage"
     """What a step earns (`REWARDS`): "coverage", the paper's C(s')/C_max, or "coverage_change",
     (C(s') - C(s))/C_max as FlingBot uses (an experiment; the README reports it)."""
+    precision: str = "fp32"
+    """The learners' arithmetic in an update (`PRECISIONS`): "fp32", or "bf16": the convolutions and matrix products
+    of the forward and backward passes in bfloat16 under `torch.autocast` (`learner_autocast`), while the weights,
+    Adam's state, the Q-value heads, the TD target's values and the loss stay float32. Faster on CPUs with
+    AVX-512 BF16 and on GPUs with bfloat16 (bench/learning_speed.py); acting and evaluation are float32 either way."""
 
     def __post_init__(self) -> None:
         if self.reward not in REWARDS:
             raise ValueError(f"sdqn.reward = {self.reward!r} is not one of {sorted(REWARDS)}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"sdqn.precision = {self.precision!r} is not one of {list(PRECISIONS)}")
         checks = {"gamma": (0.0, 0.999), "learning_rate": (1e-7, 1e-1), "reward_scale": (0.01, 1000.0),
                   "huber_delta": (1e-3, 100.0), "grad_clip_norm": (1e-3, 1e4)}
         for name, (lo, hi) in checks.items():
@@ -182,14 +203,15 @@ class SdqnLearner:
         w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px), pick, upsample=full)
         q3 = self.net.theta(gray, picked, w, q2)
         stride = 1 if full else self.net_config.stem_stride
-        return (value_at_upsampled(picked.q_pick, pick, stride), value_at_upsampled(q2, place, stride),
-                q3.gather(1, theta[:, None])[:, 0])
+        return (in_float32(lambda q: value_at_upsampled(q, pick, stride), picked.q_pick),
+                in_float32(lambda q: value_at_upsampled(q, place, stride), q2), q3.gather(1, theta[:, None])[:, 0])
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on `batch`; returns the loss terms and mean Q-values."""
         self.net.train()
-        y = self.td_target(batch)
-        q1, q2, q3 = self.q_values(batch)
+        with learner_autocast(self.device, self.config.precision):
+            y = self.td_target(batch)
+            q1, q2, q3 = self.q_values(batch)
         delta = self.config.huber_delta
         losses = [F.huber_loss(q, y, delta=delta) for q in (q1, q2, q3)]
         loss = sum(losses)
