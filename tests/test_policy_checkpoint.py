@@ -474,6 +474,15 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     # models/qdp_drag_delta_s2.pt and models/mvp_drag_delta_s1.pt (session 21): more seeds of each method
     assert recorded_train_config(repo / "models" / "qdp_drag_delta_s2.pt") == load_train_config(None, [*drag, "seed=2"])
     assert recorded_train_config(repo / "models" / "mvp_drag_delta_s1.pt") == load_train_config(mvp_yaml, [*mvp_drag, "seed=1"])
+    # models/qdp_drag_delta_1k.pt and models/mvp_drag_delta_1k.pt (sessions 27-28): seed 0 of each continued to 1 000
+    # steps on the same recipe (`--init-from`, checkpoints every 50 steps), counters carried on from 500
+    longer = ["total_env_steps=1000", "checkpoint_every_env_steps=50"]
+    qdp_1k, mvp_1k = (load_checkpoint(repo / "models" / f"{m}_drag_delta_1k.pt") for m in ("qdp", "mvp"))
+    assert recorded_train_config(repo / "models" / "qdp_drag_delta_1k.pt") == load_train_config(None, [*drag, *longer])
+    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_1k.pt")
+            == load_train_config(mvp_yaml, [*mvp_drag, *longer]))
+    counters = [(c["counters"]["env_steps"], c["counters"]["updates"]) for c in (qdp_1k, mvp_1k)]
+    assert counters == [(1000, 3490), (1000, 3450)]
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
