@@ -2,26 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
-
-BENCH_DIR = Path(__file__).resolve().parent.parent / "bench"
+from bench_util import load_bench
 
 
 @pytest.fixture(scope="module")
 def speed():
-    sys.path.insert(0, str(BENCH_DIR))  # the bench imports its sibling `report`
-    try:
-        spec = importlib.util.spec_from_file_location("bench_learning_speed", BENCH_DIR / "learning_speed.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module  # its dataclass looks its module up there
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(BENCH_DIR))
-    return module
+    return load_bench("learning_speed")
 
 
 def test_the_full_run_measures_every_physics_and_four_loop_rows(speed) -> None:
