@@ -45,7 +45,7 @@ qdp_train:
       reward: coverage_change    # (C(s') - C(s))/C_max; the paper's: coverage = C(s')/C_max
       huber_delta: 1.0
       grad_clip_norm: 10.0
-      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast (README, Speed)
+      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse (README, Speed)
     sim:
       grid_per_edge: 8
       time_step_s: 0.004

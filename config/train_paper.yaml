@@ -42,7 +42,7 @@ qdp_train:
       reward: coverage           # the paper: C(s')/C_max; coverage_change = (C(s') - C(s))/C_max
       huber_delta: 1.0
       grad_clip_norm: 10.0
-      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast (README, Speed)
+      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse (README, Speed)
     sim:
       grid_per_edge: 16
       time_step_s: 0.002

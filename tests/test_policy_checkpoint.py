@@ -250,6 +250,9 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
 
 
 DRAG = ("action.primitive=drag", "action.parameter=duration_s", "sdqn.reward=coverage_change")
+# A network small enough that building a Trainer takes no time.
+SMALL_NET = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", "net.crop_px=8",
+             "net.crop_channels=[4]", "net.theta_hidden=16"]
 
 
 def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_not_mix(tmp_path) -> None:
@@ -386,9 +389,7 @@ def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_pat
     from qdp_policy.core.train_config import load_train_config
     from qdp_policy.train import Trainer
 
-    small = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", "net.crop_px=8",
-             "net.crop_channels=[4]", "net.theta_hidden=16"]
-    cfg = load_train_config(None, [*small, f"sdqn.reward={reward}"])
+    cfg = load_train_config(None, [*SMALL_NET, f"sdqn.reward={reward}"])
     trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
     try:
         trainer.add(0, _trainer_transition(64, before=0.4, after=0.55))
@@ -398,7 +399,23 @@ def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_pat
         trainer.writer.close()
     other = "coverage" if reward == "coverage_change" else "coverage_change"
     with pytest.raises(CheckpointError, match=f"holds '{reward}' rewards, the config asks for '{other}'"):
-        Trainer(load_train_config(None, [*small, f"sdqn.reward={other}"]), tmp_path / "run", None, resume=True)
+        Trainer(load_train_config(None, [*SMALL_NET, f"sdqn.reward={other}"]), tmp_path / "run", None, resume=True)
+
+
+def test_a_bf16_trainer_warns_before_it_trains_and_an_fp32_one_does_not(tmp_path, capsys) -> None:
+    """`sdqn.precision=bf16` starts with the warning `precision_warnings` gives (its online result); fp32 is silent."""
+    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.train import Trainer
+
+    for precision in ("fp32", "bf16"):
+        trainer = Trainer(load_train_config(None, [*SMALL_NET, f"sdqn.precision={precision}"]), tmp_path / precision,
+                          None, resume=False)
+        trainer.writer.close()
+        warned = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[train] warning:")]
+        if precision == "fp32":
+            assert warned == []
+        else:
+            assert warned and "sdqn.precision=bf16" in warned[0] and "float32" in warned[0], warned
 
 
 def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
@@ -408,9 +425,7 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
     from qdp_policy.train import Trainer
 
-    small = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", "net.crop_px=8",
-             "net.crop_channels=[4]", "net.theta_hidden=16", "sdqn.reward=coverage_change", "sim.grid_per_edge=8",
-             "sim.time_step_s=0.004", "seed=3"]
+    small = [*SMALL_NET, "sdqn.reward=coverage_change", "sim.grid_per_edge=8", "sim.time_step_s=0.004", "seed=3"]
     cfg = load_train_config(None, small)
     trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
     try:

@@ -13,7 +13,8 @@ from qdp_common.workspace import Workspace
 from qdp_policy.core.actions import ActionSpec, median_value
 from qdp_policy.core.nets import NetConfig, QdpNet
 from qdp_policy.core.replay import Batch, ReplayBuffer, Transition
-from qdp_policy.core.sdqn import SdqnConfig, SdqnLearner, epsilon_at, greedy, learner_autocast
+from qdp_policy.core.sdqn import (SdqnConfig, SdqnLearner, cpu_flags, epsilon_at, greedy, learner_autocast,
+                                  precision_warnings)
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, validate
 
@@ -436,3 +437,20 @@ def test_an_mvp_learner_trains_in_bf16_too() -> None:
     first = fp32.update(*args)
     assert first != losses[0] and first == pytest.approx(losses[0], rel=0.05), "bf16 rounding, nothing more"
     assert all(p.dtype == torch.float32 for p in learner.net.parameters())
+
+
+def test_a_bf16_run_is_warned_of_its_online_result_and_of_an_emulating_cpu(tmp_path: Path) -> None:
+    """A run in bf16 is told that its one online test trained worse than float32, and, on a CPU without native
+    bfloat16, that it is emulated there; fp32 runs are told nothing; an unknown precision is refused."""
+    assert precision_warnings("fp32", CPU, flags=set()) == []
+    native = precision_warnings("bf16", CPU, flags={"avx512f", "avx512_bf16"})
+    assert len(native) == 1 and "float32" in native[0] and "README" in native[0]
+    emulated = precision_warnings("bf16", CPU, flags={"avx2", "avx512f"})
+    assert len(emulated) == 2 and "emulates" in emulated[1]
+    assert precision_warnings("bf16", torch.device("cuda"), flags=set()) == native
+    with pytest.raises(ValueError, match="precision 'fp16' is not one of"):
+        precision_warnings("fp16", CPU)
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nflags\t\t: fpu sse2 avx512_bf16\n\nprocessor\t: 1\nflags\t\t: fpu\n")
+    assert cpu_flags(info) == {"fpu", "sse2", "avx512_bf16"}
+    assert cpu_flags(tmp_path / "missing") is None

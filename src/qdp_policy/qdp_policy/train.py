@@ -150,11 +150,13 @@ class Trainer:
         from torch.utils.tensorboard import SummaryWriter
 
         from qdp_policy.core.replay import ReplayBuffer
-        from qdp_policy.core.sdqn import SdqnLearner, choose_device
+        from qdp_policy.core.sdqn import SdqnLearner, choose_device, precision_warnings
 
         self.cfg, self.run_dir, self.config_path = cfg, run_dir, config_path
         torch.set_num_threads(cfg.torch_threads)
         self.device = choose_device(cfg.device or None)
+        for warning in precision_warnings(cfg.sdqn.precision, self.device):
+            print(f"[train] warning: {warning}", flush=True)
         self.spec = cfg.action.spec(cfg.primitives())
         if cfg.method == "mvp":
             from qdp_policy.core.mvp import MvpLearner

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import copy
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -55,6 +56,42 @@ def learner_autocast(device: torch.device, precision: str) -> contextlib.Abstrac
     return torch.autocast(device.type, dtype=torch.bfloat16)
 
 
+BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")
+"""/proc/cpuinfo flags of the x86 CPUs whose bfloat16 convolutions oneDNN runs natively."""
+
+
+def cpu_flags(cpuinfo: Path = Path("/proc/cpuinfo")) -> set[str] | None:
+    """The first CPU's flags in `cpuinfo`, None where it cannot be read (not Linux)."""
+    try:
+        text = cpuinfo.read_text()
+    except OSError:
+        return None
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() in ("flags", "Features"):
+            return set(value.split())
+    return None
+
+
+def precision_warnings(precision: str, device: torch.device, flags: set[str] | None = None) -> list[str]:
+    """What a training run in `precision` on `device` should be told before it starts: for "bf16", that its one
+    online test trained worse than float32 (README, Speed, session 29), and, on a CPU whose flags (`flags`,
+    default `cpu_flags()`) show no native bfloat16, that oneDNN emulates it there."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r} is not one of {list(PRECISIONS)}")
+    if precision == "fp32":
+        return []
+    out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 13-17 pp "
+           "below the float32 runs of its recipe (README, Speed, session 29); use it for speed probes, and compare "
+           "against a float32 run before reporting results"]
+    if device.type == "cpu":
+        flags = cpu_flags() if flags is None else flags
+        if flags is not None and not flags & set(BF16_CPU_FLAGS):
+            out.append(f"this CPU has none of {list(BF16_CPU_FLAGS)}: oneDNN emulates bfloat16 and the update is "
+                       "probably slower than in float32 (measure: bench/learning_speed.py --quick --networks-only)")
+    return out
+
+
 @dataclass(frozen=True)
 class SdqnConfig:
     """Learning hyper-parameters (the paper is silent on most; the README says why each was chosen)."""
@@ -76,7 +113,8 @@ class SdqnConfig:
     """The learners' arithmetic in an update (`PRECISIONS`): "fp32", or "bf16": the convolutions and matrix products
     of the forward and backward passes in bfloat16 under `torch.autocast` (`learner_autocast`), while the weights,
     Adam's state, the Q-value heads, the TD target's values and the loss stay float32. Faster on CPUs with
-    AVX-512 BF16 and on GPUs with bfloat16 (bench/learning_speed.py); acting and evaluation are float32 either way."""
+    AVX-512 BF16 and on GPUs with bfloat16 (bench/learning_speed.py); acting and evaluation are float32 either way.
+    Its one online run trained worse than float32 (`precision_warnings`; README, Speed), so the recipes use fp32."""
 
     def __post_init__(self) -> None:
         if self.reward not in REWARDS:
