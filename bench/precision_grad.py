@@ -11,7 +11,8 @@ the bf16 one's relative error (per batch, and of the batches' mean gradient), ho
 over the batches (a bias stays when they are averaged, rounding noise does not), next to the yardstick: the cosine between the fp32 gradients of two different
 batches (how much one batch's direction differs from another's, the noise SGD lives with). Rounding that is small
 against the yardstick does not change where the updates go on average; a module whose cosine falls towards the
-yardstick's is where bfloat16 changes the learning. Also the loss in both, and the update's time on one core.
+yardstick's is where bfloat16 changes the learning. Also the loss in both, the update's time on one core, and for
+QDP how often rounding changes the TD target's greedy sub-actions on s' and by how much it moves the target.
 
 The last line is `RESULT key=value ...`.
 """
@@ -60,6 +61,29 @@ def gradients(learner, method: str, batches: list) -> tuple[list[dict[str, torch
         losses.append(float(loss))
         grads.append({n: p.grad.detach().clone() for n, p in learner.net.named_parameters() if p.grad is not None})
     return grads, losses, spent / len(batches) * 1000
+
+
+def target_agreement(learner, batches: list) -> dict[str, float]:
+    """QDP's TD target in both precisions at `learner`'s target network: the fraction of next states whose greedy
+    (pick, place or theta) bfloat16 rounding changes, and |y_bf16 - y_fp32| mean and max."""
+    from qdp_policy.core.sdqn import greedy, learner_autocast
+
+    flips, dy = [], []
+    for b in batches:
+        args = (torch.as_tensor(b.next_gray)[:, None], torch.as_tensor(b.next_pick_mask),
+                torch.as_tensor(b.next_workspace_mask), learner.min_place_distance_px)
+        with torch.no_grad():
+            g32 = greedy(learner.target, *args)
+            with learner_autocast(torch.device("cpu"), "bf16"):
+                g16 = greedy(learner.target, *args)
+            y32 = learner.td_target(b)
+            with learner_autocast(torch.device("cpu"), "bf16"):
+                y16 = learner.td_target(b)
+        flips.append(((g16.pick_uv != g32.pick_uv).any(1) | (g16.place_uv != g32.place_uv).any(1)
+                      | (g16.theta != g32.theta)).numpy())
+        dy.append((y16 - y32).abs().numpy())
+    flip, d = np.concatenate(flips), np.concatenate(dy)
+    return {"greedy_changed": float(flip.mean()), "dy_mean": float(d.mean()), "dy_max": float(d.max())}
 
 
 def module_of(name: str) -> str:
@@ -135,11 +159,13 @@ def main(argv: list[str] | None = None) -> int:
     batches = [buffer.gather(rng.integers(0, len(buffer), cfg.sdqn.batch_size)) for _ in range(n_batches)]
     print(f"[precision_grad] {cfg.method} run {args.from_run} at {payload['counters'].get('env_steps', 0)} env steps: "
           f"{n_batches} batches of {cfg.sdqn.batch_size} from its {len(buffer)} transitions", flush=True)
-    runs = {}
+    runs, targets = {}, None
     for precision in ("fp32", "bf16"):
         learner = make_learner(cfg, precision)
         load_net_state(learner.net, payload["net"], ckpt)
         load_net_state(learner.target, payload.get("target", payload["net"]), ckpt)
+        if cfg.method == "qdp" and precision == "fp32":
+            targets = target_agreement(learner, batches)
         runs[precision] = gradients(learner, cfg.method, batches)
         print(f"[precision_grad] {precision}: {runs[precision][2]:.0f} ms per update, "
               f"loss {np.mean(runs[precision][1]):.4f}", flush=True)
@@ -155,6 +181,10 @@ def main(argv: list[str] | None = None) -> int:
     table("loss and time per update, one core", ["precision", "mean loss", "max |loss - fp32's|", "ms / update"],
           [["fp32", f"{loss32.mean():.4f}", "0", f"{runs['fp32'][2]:.0f}"],
            ["bf16", f"{loss16.mean():.4f}", f"{np.abs(loss16 - loss32).max():.2e}", f"{runs['bf16'][2]:.0f}"]])
+    if targets is not None:
+        print(f"\nTD targets (the target network's greedy on s'): bfloat16 changes the greedy pick, place or theta on "
+              f"{targets['greedy_changed']:.2f} of the {n_batches * cfg.sdqn.batch_size} states, and moves y by "
+              f"{targets['dy_mean']:.4f} on average, {targets['dy_max']:.4f} at most")
     worst = min((k for k in stats if k != "all"), key=lambda k: stats[k]["cos_mean"])
     print("RESULT " + " ".join(f"{k}={v}" for k, v in {
         "method": cfg.method, "batches": n_batches, "cos_all": f"{stats['all']['cos_mean']:.5f}",
@@ -162,7 +192,9 @@ def main(argv: list[str] | None = None) -> int:
         "coherence_all": f"{stats['all']['coherence']:.2f}",
         "yardstick_all": f"{stats['all']['yardstick']:.3f}",
         "worst_module": worst, "worst_cos": f"{stats[worst]['cos_mean']:.5f}",
-        "fp32_ms": f"{runs['fp32'][2]:.0f}", "bf16_ms": f"{runs['bf16'][2]:.0f}"}.items()))
+        "fp32_ms": f"{runs['fp32'][2]:.0f}", "bf16_ms": f"{runs['bf16'][2]:.0f}",
+        **({"greedy_changed": f"{targets['greedy_changed']:.2f}", "target_dy_mean": f"{targets['dy_mean']:.4f}"}
+           if targets is not None else {})}.items()))
     return 0
 
 

@@ -87,6 +87,7 @@ def test_it_compares_a_small_run_of_each_method(pg, tmp_path, capsys, config, ov
     assert 0.5 < float(result["cos_all"]) <= 1.0 and float(result["rel_err_all"]) > 0.0, result
     assert {"yardstick_all", "coherence_all", "worst_module", "fp32_ms", "bf16_ms"} <= set(result)
     assert "| all " in out and "error coherence" in out
+    assert ("greedy_changed" in result and "TD targets" in out) == (config is None)
     # it reads the run and leaves it as it was
     after = torch.load(run / "checkpoint.pt", weights_only=True)["net"]
     assert all(torch.equal(before[k], after[k]) for k in before)
