@@ -35,6 +35,28 @@ def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: 
     assert episodes["a"][0]["q_values"] == "nan"  # random has no Q-value
 
 
+def _episodes_without_times(path: Path) -> list[dict]:
+    with open(path / "episodes.csv") as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+@pytest.mark.slow
+def test_two_worker_processes_give_the_episodes_one_process_gives(tmp_path: Path, capsys) -> None:
+    """--workers splits the episodes over processes (episode k on worker k mod 2); every episode depends on its
+    set, method and cloth only, so the tables and episodes are the one-process run's, in its order."""
+    args = (["random"], ["napkin"], 3)
+    one = evaluate(*args, interactions=1, out=tmp_path / "one")
+    two = evaluate(*args, interactions=1, out=tmp_path / "two", workers=2)
+    assert one == two
+    rows = _episodes_without_times(tmp_path / "two")
+    assert rows == _episodes_without_times(tmp_path / "one")
+    assert [r["index"] for r in rows] == ["0", "1", "2"]  # worker 0 ran cloths 0 and 2, worker 1 cloth 1
+    assert (tmp_path / "two" / "results.md").read_text() == (tmp_path / "one" / "results.md").read_text()
+    with pytest.raises(SystemExit):
+        main(["--methods", "random", "--workers", "0", "--out", str(tmp_path / "zero")])
+    assert "--workers must be 1 or more, got 0" in capsys.readouterr().err
+
+
 def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
     assert {"towel", "napkin", "chequered_rag"} <= set(EVAL_SETS)
     seeds = [seed for _, seed in EVAL_SETS.values()]

@@ -301,47 +301,129 @@ def plot_curves(path: Path, results: list[EpisodeResult]) -> None:
     cv2.imwrite(str(path), img)
 
 
-def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
-             train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
-             min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
-             self_filter: bool = True) -> list[dict]:
-    """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
-    at 1 ms) instead of the fast gripper, on the same starts (crumpled in the arm's world before the arm is
-    added, with the fast gripper's physics step), so each cloth pairs with the fast evaluation's. `self_filter`
-    (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training."""
-    from qdp_policy.core.env import ClothEnv
-    from qdp_policy.core.train_config import load_train_config
-    from qdp_primitives.core.executor import ARM_TIME_STEP_S
+@dataclass(frozen=True)
+class EvalSetup:
+    """What every episode of one evaluation shares (a worker process gets a copy)."""
 
-    cfg = load_train_config(train_config, overrides)
-    sim_base, prims = cfg.sim_config(), cfg.primitives()
-    spec_default = cfg.action.spec(prims)
-    results: list[EpisodeResult] = []
+    interactions: int
+    train_config: Path | None = None
+    overrides: tuple[str, ...] = ()
+    min_move_m: float = 0.0
+    place_margin_m: float = 0.0
+    with_arm: bool = False
+    self_filter: bool = True
+
+    def config(self):
+        from qdp_policy.core.train_config import load_train_config
+
+        return load_train_config(self.train_config, self.overrides)
+
+
+def episode_jobs(methods: list[str], sets: list[str], count: int, first_index: int = 0) -> list[tuple[str, str, int]]:
+    """The evaluation's episodes as (set, method, cloth index), in the order results are written: set by set,
+    method by method, cloth by cloth. An unknown set or a method that cannot be parsed is refused here."""
     for cloth_set in sets:
         if cloth_set not in EVAL_SETS:
             raise ValueError(f"unknown evaluation set {cloth_set!r}; allowed: {sorted(EVAL_SETS)}")
+    for text in methods:
+        _parse_method(text)
+    return [(cloth_set, text, i) for cloth_set in sets for text in methods
+            for i in range(first_index, first_index + count)]
+
+
+def run_jobs(setup: EvalSetup, jobs: list[tuple[str, str, int]]) -> list[EpisodeResult]:
+    """Run `jobs` (from `episode_jobs`) in this process, one ClothEnv per set; results in the jobs' order. An
+    episode depends on its set, method and index only (the env is rebuilt from the cloth's seed at each reset), so
+    any split of the jobs over processes gives the same episodes."""
+    from qdp_policy.core.env import ClothEnv
+    from qdp_primitives.core.executor import ARM_TIME_STEP_S
+
+    cfg = setup.config()
+    sim_base, prims = cfg.sim_config(), cfg.primitives()
+    spec_default = cfg.action.spec(prims)
+    results: dict[int, EpisodeResult] = {}
+    for cloth_set in dict.fromkeys(job[0] for job in jobs):
         preset, seed = EVAL_SETS[cloth_set]
         sim = dataclasses.replace(sim_base, cloth=dataclasses.replace(sim_base.cloth, size_preset=preset))
         crumple_dt = None
-        if with_arm:  # crumpled in the arm's world before the arm is added, with the fast gripper's physics step
+        if setup.with_arm:  # crumpled in the arm's world before the arm is added, with the fast gripper's step
             sim, crumple_dt = dataclasses.replace(sim, with_arm=True, physics=dataclasses.replace(
                 sim.physics, time_step_s=ARM_TIME_STEP_S)), sim.physics.time_step_s
-        with ClothEnv(sim, prims, cfg.net.image_side_px, interactions, crumple_dt, self_filter) as env:
-            for text in methods:
-                label, kind, path, value = _parse_method(text)
-                act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, min_move_m, place_margin_m)
-                if min_move_m > 0.0 and kind in ("qdp", "fixed"):
-                    label = f"{label[:-1]}, move >= {min_move_m:g} m)"
-                if place_margin_m > 0.0 and kind in ("qdp", "fixed"):
-                    label = f"{label[:-1]}, edge >= {place_margin_m:g} m)"
-                for i in range(first_index, first_index + count):
-                    t0 = time.perf_counter()
-                    covs, thetas, grasps, actions, qs, moves = run_episode(env, act, seed * 1000 + i, interactions)
-                    results.append(EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
-                                                 actions, qs, moves))
-                    print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
-                          f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s; {_moves_summary(moves)}",
-                          flush=True)
+        with ClothEnv(sim, prims, cfg.net.image_side_px, setup.interactions, crumple_dt, setup.self_filter) as env:
+            actors: dict[str, tuple[str, Callable]] = {}
+            for k, (job_set, text, i) in enumerate(jobs):
+                if job_set != cloth_set:
+                    continue
+                if text not in actors:
+                    label, kind, path, value = _parse_method(text)
+                    act, _spec = make_actor(kind, path, value, spec_default, sim.workspace, setup.min_move_m,
+                                            setup.place_margin_m)
+                    if setup.min_move_m > 0.0 and kind in ("qdp", "fixed"):
+                        label = f"{label[:-1]}, move >= {setup.min_move_m:g} m)"
+                    if setup.place_margin_m > 0.0 and kind in ("qdp", "fixed"):
+                        label = f"{label[:-1]}, edge >= {setup.place_margin_m:g} m)"
+                    actors[text] = (label, act)
+                label, act = actors[text]
+                t0 = time.perf_counter()
+                covs, thetas, grasps, actions, qs, moves = run_episode(env, act, seed * 1000 + i, setup.interactions)
+                results[k] = EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
+                                           actions, qs, moves)
+                print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
+                      f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s; {_moves_summary(moves)}",
+                      flush=True)
+    return [results[k] for k in range(len(jobs))]
+
+
+def _worker_init(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def run_jobs_in_parallel(setup: EvalSetup, jobs: list[tuple[str, str, int]], workers: int) -> list[EpisodeResult]:
+    """`run_jobs` over `workers` processes (spawned), job k on worker k mod `workers`, so each gets a share of every
+    set and method; results in the jobs' order, as `run_jobs` gives them in one process. Each worker's torch uses
+    an equal share of the cores."""
+    import multiprocessing
+    import os
+
+    if workers < 1:
+        raise ValueError(f"workers must be 1 or more, got {workers}")
+    workers = min(workers, len(jobs))
+    if workers <= 1:
+        return run_jobs(setup, jobs)
+    shares = [jobs[w::workers] for w in range(workers)]
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    with multiprocessing.get_context("spawn").Pool(workers, _worker_init, (threads,)) as pool:
+        parts = pool.starmap(run_jobs, [(setup, share) for share in shares])
+    results: list[EpisodeResult | None] = [None] * len(jobs)
+    for w, part in enumerate(parts):
+        results[w::workers] = part
+    return results  # type: ignore[return-value]
+
+
+def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
+             train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
+             min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
+             self_filter: bool = True, workers: int = 1) -> list[dict]:
+    """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
+    at 1 ms) instead of the fast gripper, on the same starts (crumpled in the arm's world before the arm is
+    added, with the fast gripper's physics step), so each cloth pairs with the fast evaluation's. `self_filter`
+    (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training.
+    `workers`: episodes run in this many processes (`run_jobs_in_parallel`); the results are the same."""
+    from qdp_primitives.core.executor import ARM_TIME_STEP_S
+
+    setup = EvalSetup(interactions, train_config, tuple(overrides), min_move_m, place_margin_m, with_arm,
+                      self_filter)
+    cfg = setup.config()
+    jobs = episode_jobs(methods, sets, count, first_index)
+    if workers > 1:  # a checkpoint or value error is this process's to report, before any worker starts
+        spec_default = cfg.action.spec(cfg.primitives())
+        for text in methods:
+            _label, kind, path, value = _parse_method(text)
+            make_actor(kind, path, value, spec_default, cfg.sim_config().workspace, min_move_m, place_margin_m)
+    results = run_jobs_in_parallel(setup, jobs, workers)
+    sim_base = cfg.sim_config()
     rows = summarise(results)
     header = (f"Evaluation: {interactions} interactions, {count} cloths per set (seeds {first_index}..."
               f"{first_index + count - 1}), physics grid {sim_base.physics.grid_per_edge}, dt "
@@ -375,14 +457,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-self-filter", action="store_true",
                         help="with --with-arm: leave the arm in the policies' images (by default its pixels are shown "
                              "as bare table, from its joint positions, as in training)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="episodes in this many processes (one per core: 2 here); the same results as 1")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be 1 or more, got {args.workers}")
     from qdp_policy.core.checkpoint import CheckpointError
 
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
                         args.first_index, tuple(args.overrides), args.min_move_m, args.place_margin_m,
-                        args.with_arm, not args.no_self_filter)
+                        args.with_arm, not args.no_self_filter, args.workers)
     except (CheckpointError, ValueError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2
