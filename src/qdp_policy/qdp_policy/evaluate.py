@@ -11,7 +11,8 @@ correction of the pick; a greedy place whose planned motion the primitives would
 next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
 episode the coverages, thetas, grasps, each interaction's pick and place xy and the Q3 of each move, for
 `qdp` and `fixed`), `moves.csv` (per interaction what the executor saw: grasp distance, TCP error at the
-grasp, release error, tracking error, aborts) and `coverage.png` to --out.
+grasp, release error, tracking error, aborts) and `coverage.png` to --out. `--workers N` runs the episodes in N
+processes, with the same results (`run_jobs_in_parallel`).
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
