@@ -32,17 +32,12 @@ from report import table
 
 
 def make_learner(cfg, precision: str):
-    """A learner of `cfg`'s method in `precision` on the CPU, without gradient clipping (QDP's is lifted)."""
-    from qdp_policy.core.sdqn import SdqnLearner
+    """The learner `cfg.method` trains (`qdp_policy.train.make_learner`) in `precision` on the CPU, with QDP's
+    gradient clipping lifted (MVP has none)."""
+    from qdp_policy.train import make_learner as training_learner
 
-    sd = dataclasses.replace(cfg.sdqn, precision=precision, grad_clip_norm=1e4)
-    device = torch.device("cpu")
-    if cfg.method == "mvp":
-        from qdp_policy.core.mvp import MvpLearner
-
-        return MvpLearner(cfg.mvp, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every, device,
-                          seed=cfg.seed, precision=precision)
-    return SdqnLearner(cfg.net, sd, device, seed=cfg.seed, min_place_distance_px=cfg.min_place_distance_px())
+    sdqn = dataclasses.replace(cfg.sdqn, precision=precision, grad_clip_norm=1e4)
+    return training_learner(dataclasses.replace(cfg, sdqn=sdqn), torch.device("cpu"))
 
 
 def gradients(learner, method: str, batches: list) -> tuple[list[dict[str, torch.Tensor]], list[float], float]:

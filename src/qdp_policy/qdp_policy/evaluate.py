@@ -417,14 +417,14 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
     setup = EvalSetup(interactions, train_config, tuple(overrides), min_move_m, place_margin_m, with_arm,
                       self_filter)
     cfg = setup.config()
+    sim_base = cfg.sim_config()
     jobs = episode_jobs(methods, sets, count, first_index)
     if workers > 1:  # a checkpoint or value error is this process's to report, before any worker starts
         spec_default = cfg.action.spec(cfg.primitives())
         for text in methods:
             _label, kind, path, value = _parse_method(text)
-            make_actor(kind, path, value, spec_default, cfg.sim_config().workspace, min_move_m, place_margin_m)
+            make_actor(kind, path, value, spec_default, sim_base.workspace, min_move_m, place_margin_m)
     results = run_jobs_in_parallel(setup, jobs, workers)
-    sim_base = cfg.sim_config()
     rows = summarise(results)
     header = (f"Evaluation: {interactions} interactions, {count} cloths per set (seeds {first_index}..."
               f"{first_index + count - 1}), physics grid {sim_base.physics.grid_per_edge}, dt "

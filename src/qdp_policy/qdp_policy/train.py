@@ -141,6 +141,21 @@ def _transition_images(cfg, action, next_obs) -> dict:
             "next_workspace_mask": next_obs.workspace_mask}
 
 
+def make_learner(cfg, device, sim_config_path: Path | None = None):
+    """The learner `cfg.method` trains: QDP's SdqnLearner or the MVP baseline's MvpLearner, on `device`, seeded by
+    `cfg.seed`, with `cfg.sdqn`'s hyper-parameters (MVP trains by the same procedure)."""
+    if cfg.method == "mvp":
+        from qdp_policy.core.mvp import MvpLearner
+
+        sd = cfg.sdqn
+        return MvpLearner(cfg.mvp, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every, device,
+                          seed=cfg.seed, precision=sd.precision)
+    from qdp_policy.core.sdqn import SdqnLearner
+
+    return SdqnLearner(cfg.net, cfg.sdqn, device, seed=cfg.seed,
+                       min_place_distance_px=cfg.min_place_distance_px(sim_config_path))
+
+
 class Trainer:
     """The learner process's state: buffer, SDQN learner, counters, logging."""
 
@@ -150,7 +165,7 @@ class Trainer:
         from torch.utils.tensorboard import SummaryWriter
 
         from qdp_policy.core.replay import ReplayBuffer
-        from qdp_policy.core.sdqn import SdqnLearner, choose_device, precision_warnings
+        from qdp_policy.core.sdqn import choose_device, precision_warnings
 
         self.cfg, self.run_dir, self.config_path = cfg, run_dir, config_path
         torch.set_num_threads(cfg.torch_threads)
@@ -158,17 +173,8 @@ class Trainer:
         for warning in precision_warnings(cfg.sdqn.precision, self.device):
             print(f"[train] warning: {warning}", flush=True)
         self.spec = cfg.action.spec(cfg.primitives())
-        if cfg.method == "mvp":
-            from qdp_policy.core.mvp import MvpLearner
-
-            sd = cfg.sdqn
-            self.learner = MvpLearner(cfg.mvp, sd.gamma, sd.learning_rate, sd.reward_scale, sd.target_update_every,
-                                      self.device, seed=cfg.seed, precision=sd.precision)
-            side = cfg.mvp.image_side_px
-        else:
-            side = cfg.net.image_side_px
-            self.learner = SdqnLearner(cfg.net, cfg.sdqn, self.device, seed=cfg.seed,
-                                       min_place_distance_px=cfg.min_place_distance_px(sim_config_path))
+        self.learner = make_learner(cfg, self.device, sim_config_path)
+        side = cfg.mvp.image_side_px if cfg.method == "mvp" else cfg.net.image_side_px
         self.buffer = ReplayBuffer(cfg.replay_capacity, side)
         self.rng = np.random.default_rng(cfg.seed)
         self.counters = {"env_steps": 0, "updates": 0, "episodes": 0, "failed_episodes": 0, "resumes": 0,
