@@ -130,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.checkpoint import load_checkpoint, load_net_state
     from qdp_policy.core.replay import ReplayBuffer
     from qdp_policy.core.train_config import recorded_train_config
+    from qdp_policy.train import replay_side_px
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from-run", type=Path, required=True, help="a qdp_train run dir (checkpoint.pt, replay.npz)")
@@ -145,8 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = recorded_train_config(ckpt)
     payload = load_checkpoint(ckpt, map_location="cpu")
     torch.set_num_threads(1)
-    side = cfg.mvp.image_side_px if cfg.method == "mvp" else cfg.net.image_side_px
-    buffer = ReplayBuffer(max(cfg.replay_capacity, 1), side)
+    buffer = ReplayBuffer(max(cfg.replay_capacity, 1), replay_side_px(cfg))
     buffer.load(replay)
     if len(buffer) < cfg.sdqn.batch_size:
         parser.error(f"{replay} holds {len(buffer)} transitions, fewer than a batch ({cfg.sdqn.batch_size})")

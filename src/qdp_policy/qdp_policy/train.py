@@ -156,6 +156,11 @@ def make_learner(cfg, device, sim_config_path: Path | None = None):
                        min_place_distance_px=cfg.min_place_distance_px(sim_config_path))
 
 
+def replay_side_px(cfg) -> int:
+    """The side of the images replay stores for `cfg.method` (QDP: the net's input; MVP: its warped copies')."""
+    return cfg.mvp.image_side_px if cfg.method == "mvp" else cfg.net.image_side_px
+
+
 class Trainer:
     """The learner process's state: buffer, SDQN learner, counters, logging."""
 
@@ -174,8 +179,7 @@ class Trainer:
             print(f"[train] warning: {warning}", flush=True)
         self.spec = cfg.action.spec(cfg.primitives())
         self.learner = make_learner(cfg, self.device, sim_config_path)
-        side = cfg.mvp.image_side_px if cfg.method == "mvp" else cfg.net.image_side_px
-        self.buffer = ReplayBuffer(cfg.replay_capacity, side)
+        self.buffer = ReplayBuffer(cfg.replay_capacity, replay_side_px(cfg))
         self.rng = np.random.default_rng(cfg.seed)
         self.counters = {"env_steps": 0, "updates": 0, "episodes": 0, "failed_episodes": 0, "resumes": 0,
                          "wall_s": 0}
