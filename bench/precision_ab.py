@@ -30,11 +30,10 @@ from report import table
 
 def train(cfg, buffer, updates: int, precision: str, seed: int, sample_seed: int) -> tuple[object, list[float], float]:
     """(learner, losses, ms per update) after `updates` updates on batches drawn uniformly from `buffer`."""
-    from qdp_policy.core.sdqn import SdqnLearner
+    from qdp_policy.train import make_learner
 
-    sdqn = dataclasses.replace(cfg.sdqn, precision=precision)
-    learner = SdqnLearner(cfg.net, sdqn, torch.device("cpu"), seed=seed,
-                          min_place_distance_px=cfg.min_place_distance_px())
+    learner = make_learner(dataclasses.replace(cfg, seed=seed, sdqn=dataclasses.replace(cfg.sdqn, precision=precision)),
+                           torch.device("cpu"))
     rng = np.random.default_rng(sample_seed)
     losses, spent = [], 0.0
     for _ in range(updates):
