@@ -471,7 +471,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     config/train.yaml (MVP: config/train_mvp.yaml with t fixed at 11 s) with the drag choosing its duration,
     rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
     models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
-    models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`."""
+    models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`; the `_1k` files are
+    seeds 0 and 1 of each continued to 1 000 steps."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -498,6 +499,13 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             == load_train_config(mvp_yaml, [*mvp_drag, *longer]))
     counters = [(c["counters"]["env_steps"], c["counters"]["updates"]) for c in (qdp_1k, mvp_1k)]
     assert counters == [(1000, 3490), (1000, 3450)]
+    # models/qdp_drag_delta_s1_1k.pt and models/mvp_drag_delta_s1_1k.pt (session 29-30): seed 1 of each, the same way
+    assert (recorded_train_config(repo / "models" / "qdp_drag_delta_s1_1k.pt")
+            == load_train_config(None, [*drag, *longer, "seed=1"]))
+    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_s1_1k.pt")
+            == load_train_config(mvp_yaml, [*mvp_drag, *longer, "seed=1"]))
+    assert [load_checkpoint(repo / "models" / f"{m}_drag_delta_s1_1k.pt")["counters"]["env_steps"]
+            for m in ("qdp", "mvp")] == [1000, 1000]
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
