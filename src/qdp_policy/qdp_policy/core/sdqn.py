@@ -81,9 +81,9 @@ def precision_warnings(precision: str, device: torch.device, flags: set[str] | N
         raise ValueError(f"precision {precision!r} is not one of {list(PRECISIONS)}")
     if precision == "fp32":
         return []
-    out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 13-17 pp "
-           "below the float32 runs of its recipe (README, Speed, session 29); use it for speed probes, and compare "
-           "against a float32 run before reporting results"]
+    out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 9.7 pp "
+           "below a float32 run of the same recipe, seed and code (README, Speed, sessions 29-30); use it for speed "
+           "probes, and compare against a float32 run before reporting results"]
     if device.type == "cpu":
         flags = cpu_flags() if flags is None else flags
         if flags is not None and not flags & set(BF16_CPU_FLAGS):
