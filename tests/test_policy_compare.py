@@ -202,3 +202,60 @@ def test_executor_describes_the_moves_and_pairs_the_first_moves_that_are_the_sam
     (tmp_path / "fast" / "moves.csv").unlink()  # an evaluation from before moves.csv
     with pytest.raises(ValueError, match="re-run it for --executor"):
         report([str(fast), str(arm)], with_executor=True)
+
+
+def _write_sets(out: Path, method: str, normal: list[float], large: list[float]) -> Path:
+    """An evaluation of normal cloths 0.. and large cloths 0.. with the given improvements (start 0.3)."""
+    results = [EpisodeResult(method, name, i, [0.3, 0.3 + gain], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])
+               for name, gains in (("normal", normal), ("large", large)) for i, gain in enumerate(gains)]
+    write_outputs(out, results, summarise(results), f"# {method}")
+    return out
+
+
+def test_pool_averages_each_methods_runs_per_cloth_then_pairs_them(tmp_path: Path) -> None:
+    from qdp_policy.compare import pooled
+
+    a0 = load_episodes(str(_write_sets(tmp_path / "a0", "qdp(s0)", [0.1, 0.2, 0.3], [0.4])))[1]
+    a1 = load_episodes(str(_write_sets(tmp_path / "a1", "qdp(s1)", [0.3, 0.2, 0.1, 0.5], [0.2])))[1]
+    b0 = load_episodes(str(_write_sets(tmp_path / "b0", "mvp(s0)", [0.0, 0.1, 0.1], [0.1])))[1]
+    b1 = load_episodes(str(_write_sets(tmp_path / "b1", "mvp(s1)", [0.2, 0.1, 0.3], [0.3])))[1]
+    rows = {r["set"]: r for r in pooled([a0, a1], [b0])}
+    # per cloth A's mean is 0.2, 0.2, 0.2 (normal) and 0.3 (large); normal cloth 3 is a1's only, so left out
+    normal = np.array([0.2, 0.1, 0.1])
+    assert rows["normal"]["cloths"] == 3 and rows["normal"]["a_better"] == 3
+    assert rows["normal"]["diff_mean"] == pytest.approx(normal.mean(), abs=1e-4)
+    assert rows["normal"]["diff_se"] == pytest.approx(normal.std(ddof=1) / np.sqrt(3), abs=1e-4)
+    assert rows["normal"]["diff_median"] == pytest.approx(0.1, abs=1e-4)
+    assert rows["large"]["cloths"] == 1 and rows["large"]["diff_mean"] == pytest.approx(0.2, abs=1e-4)
+    assert np.isnan(rows["large"]["diff_se"])
+    assert rows["all"]["cloths"] == 4 and rows["all"]["diff_mean"] == pytest.approx(0.15, abs=1e-4)
+    # equal numbers of runs: the mean of the seed-by-seed paired differences
+    both = {r["set"]: r for r in pooled([a0, a1], [b0, b1])}["all"]["diff_mean"]
+    assert both == pytest.approx((paired(a0, b0)["diff_mean"] + paired(a1, b1)["diff_mean"]) / 2, abs=1e-4)
+    # one run of each: the plain paired difference
+    assert pooled([a0], [b0])[2]["diff_mean"] == pytest.approx(paired(a0, b0)["diff_mean"], abs=1e-4)
+
+
+def test_pool_cli_prints_the_table_and_names_what_is_wrong(tmp_path: Path, capsys) -> None:
+    a0, a1 = _write_sets(tmp_path / "a0", "qdp(s0)", [0.1, 0.2, 0.3], [0.4]), _write_sets(tmp_path / "a1", "qdp(s1)",
+                                                                                        [0.3, 0.2, 0.1], [0.2])
+    b0 = _write_sets(tmp_path / "b0", "mvp(s0)", [0.0, 0.1, 0.1], [0.1])
+    assert main(["--pool", str(a0), str(a1), "vs", str(b0)]) == 0
+    out = capsys.readouterr().out
+    assert "A = the mean of 2 run(s) (qdp(s0) (a0); qdp(s1) (a1)), B = the mean of 1 run(s) (mvp(s0) (b0))" in out
+    assert "| normal | 3 | +0.200 | +0.067 | +13.3 ± 3.3 pp | 3 of 3 | +10.0 pp |" in out
+    assert "| large | 1 | +0.300 | +0.100 | +20.0 ± - pp | 1 of 1 | +20.0 pp |" in out
+    assert "| all | 4 |" in out
+    assert main(["--pool", str(a0), str(b0)]) == 2
+    assert "A1 [A2 ...] vs B1 [B2 ...] (one 'vs')" in capsys.readouterr().err
+    assert main(["--pool", "vs", str(b0)]) == 2
+    assert "at least one run on each side of 'vs'" in capsys.readouterr().err
+    assert main(["--pool", str(a0), "vs", str(b0), "--moves"]) == 2
+    assert "does not combine with --moves" in capsys.readouterr().err
+    far = tmp_path / "far"
+    results = [EpisodeResult("mvp(s2)", "normal", 7, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
+    write_outputs(far, results, summarise(results), "# far")
+    assert main(["--pool", str(a0), "vs", str(far)]) == 2
+    assert "no cloth (set and index) was evaluated by every pooled run" in capsys.readouterr().err
+    assert main(["--pool", str(a0), "vs", str(tmp_path / "missing")]) == 2
+    assert "missing does not exist" in capsys.readouterr().err

@@ -27,6 +27,15 @@ episodes' paths part.
 `--stop-q T1,T2,...` cuts the base's episodes before the first move whose Q3 (recorded by qdp_evaluate in the
 `q_values` column) is below each threshold, and reports the final and max coverage against making every move:
 a stop rule read off the policy's own value, tried without a new run.
+
+`--pool A1 A2 ... vs B1 B2 ...` pools runs (training seeds) of two methods: per cloth that every run evaluated,
+the mean improvement over A's runs minus the mean over B's, then the mean and standard error of that over the
+cloths, per cloth set and over all (join a run's normal and large evaluations with `+`). With one run of each it
+is the plain paired difference; with equal numbers it is the mean of the seed-by-seed paired differences. The
+standard error is over cloths for these runs: it does not hold the spread between training seeds, which two or
+three runs cannot measure.
+
+    qdp_compare --pool qdp_s0_normal+qdp_s0_large qdp_s1_normal+qdp_s1_large vs mvp_s0_n+mvp_s0_l mvp_s1_n+mvp_s1_l
 """
 
 from __future__ import annotations
@@ -128,6 +137,47 @@ def paired(base: list[Episode], other: list[Episode]) -> dict:
     return {"cloths": len(keys), "other_mean": float(np.mean([o[k] for k in keys])),
             "other_std": float(np.std([o[k] for k in keys])), "diff_mean": float(diff.mean()), "diff_se": se,
             "base_better": int((diff > 0).sum())}
+
+
+def pooled(group_a: list[list[Episode]], group_b: list[list[Episode]]) -> list[dict]:
+    """Per cloth that every run of both groups evaluated: mean improvement over A's runs - mean over B's; one row
+    per cloth set (sorted) and, when there are several, one for all of them."""
+    if not group_a or not group_b:
+        raise ValueError("--pool needs at least one run on each side of 'vs'")
+    runs = [{(e.cloth_set, e.index): e.improvement for e in eps} for eps in group_a + group_b]
+    keys = sorted(set.intersection(*(set(r) for r in runs)))
+    if not keys:
+        raise ValueError("no cloth (set and index) was evaluated by every pooled run: nothing to pool")
+    a = np.array([[r[k] for k in keys] for r in runs[:len(group_a)]]).mean(axis=0)
+    b = np.array([[r[k] for k in keys] for r in runs[len(group_a):]]).mean(axis=0)
+    sets = sorted({k[0] for k in keys})
+    rows = []
+    for name in sets + (["all"] if len(sets) > 1 else []):
+        sel = np.array([name == "all" or k[0] == name for k in keys])
+        diff = a[sel] - b[sel]
+        rows.append({"set": name, "cloths": int(sel.sum()), "a_mean": float(a[sel].mean()),
+                     "b_mean": float(b[sel].mean()), "diff_mean": float(diff.mean()), "diff_se": standard_error(diff),
+                     "diff_median": float(np.median(diff)), "a_better": int((diff > 0).sum())})
+    return rows
+
+
+def pool_report(specs_a: list[str], specs_b: list[str]) -> str:
+    """The Markdown table `qdp_compare --pool` prints."""
+    if not specs_a or not specs_b:
+        raise ValueError("--pool needs at least one run on each side of 'vs': A1 [A2 ...] vs B1 [B2 ...]")
+    loaded_a, loaded_b = [load_episodes(s) for s in specs_a], [load_episodes(s) for s in specs_b]
+    rows = pooled([e for _, e in loaded_a], [e for _, e in loaded_b])
+    names_a, names_b = ("; ".join(label for label, _ in loaded) for loaded in (loaded_a, loaded_b))
+    lines = [f"Pooled: A = the mean of {len(loaded_a)} run(s) ({names_a}), B = the mean of {len(loaded_b)} "
+             f"run(s) ({names_b}), per cloth every run evaluated (the standard error is over cloths, not "
+             "seeds)", "", "| cloth set | cloths | A's improvement | B's improvement | A - B per cloth | A better on | "
+             "median A - B |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        se = "-" if np.isnan(r["diff_se"]) else f"{r['diff_se'] * 100:.1f}"
+        lines.append(f"| {r['set']} | {r['cloths']} | {r['a_mean']:+.3f} | {r['b_mean']:+.3f} | "
+                     f"{r['diff_mean'] * 100:+.1f} ± {se} pp | {r['a_better']} of {r['cloths']} | "
+                     f"{r['diff_median'] * 100:+.1f} pp |")
+    return "\n".join(lines) + "\n"
 
 
 def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace | None = None,
@@ -342,6 +392,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--executor", action="store_true",
                         help="also describe what the executor saw (moves.csv: grasp distance, tracking, aborts) and "
                              "pair the first moves that are the base's")
+    parser.add_argument("--pool", action="store_true",
+                        help="pool runs: the evaluations are A1 [A2 ...] vs B1 [B2 ...]; per cloth the mean over A's "
+                             "runs - the mean over B's")
     parser.add_argument("--sim-config", type=Path, default=None,
                         help="sim YAML whose workspace the edge is measured on (default config/sim.yaml)")
     args = parser.parse_args(argv)
@@ -351,6 +404,20 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 < args.edge_m < 0.5:
         print(f"qdp_compare: --edge-m {args.edge_m} must be in (0, 0.5) m", file=sys.stderr)
         return 2
+    if args.pool:
+        if args.moves or args.stop_q or args.executor:
+            print("qdp_compare: --pool does not combine with --moves, --stop-q or --executor", file=sys.stderr)
+            return 2
+        if args.evaluations.count("vs") != 1:
+            print("qdp_compare: --pool needs the runs as A1 [A2 ...] vs B1 [B2 ...] (one 'vs')", file=sys.stderr)
+            return 2
+        cut = args.evaluations.index("vs")
+        try:
+            print(pool_report(args.evaluations[:cut], args.evaluations[cut + 1:]), end="")
+        except ValueError as exc:
+            print(f"qdp_compare: {exc}", file=sys.stderr)
+            return 2
+        return 0
     try:
         from qdp_franka_sim.core.load import load_sim_config
 
