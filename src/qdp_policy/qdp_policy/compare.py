@@ -143,7 +143,7 @@ def pooled(group_a: list[list[Episode]], group_b: list[list[Episode]]) -> list[d
     """Per cloth that every run of both groups evaluated: mean improvement over A's runs - mean over B's; one row
     per cloth set (sorted) and, when there are several, one for all of them."""
     if not group_a or not group_b:
-        raise ValueError("--pool needs at least one run on each side of 'vs'")
+        raise ValueError("--pool needs at least one run on each side of 'vs': A1 [A2 ...] vs B1 [B2 ...]")
     runs = [{(e.cloth_set, e.index): e.improvement for e in eps} for eps in group_a + group_b]
     keys = sorted(set.intersection(*(set(r) for r in runs)))
     if not keys:
@@ -162,9 +162,7 @@ def pooled(group_a: list[list[Episode]], group_b: list[list[Episode]]) -> list[d
 
 
 def pool_report(specs_a: list[str], specs_b: list[str]) -> str:
-    """The Markdown table `qdp_compare --pool` prints."""
-    if not specs_a or not specs_b:
-        raise ValueError("--pool needs at least one run on each side of 'vs': A1 [A2 ...] vs B1 [B2 ...]")
+    """The Markdown table `qdp_compare --pool` prints (`pooled` checks that both sides have a run)."""
     loaded_a, loaded_b = [load_episodes(s) for s in specs_a], [load_episodes(s) for s in specs_b]
     rows = pooled([e for _, e in loaded_a], [e for _, e in loaded_b])
     names_a, names_b = ("; ".join(label for label, _ in loaded) for loaded in (loaded_a, loaded_b))
