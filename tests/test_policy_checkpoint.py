@@ -506,6 +506,11 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             == load_train_config(mvp_yaml, [*mvp_drag, *longer, "seed=1"]))
     assert [load_checkpoint(repo / "models" / f"{m}_drag_delta_s1_1k.pt")["counters"]["env_steps"]
             for m in ("qdp", "mvp")] == [1000, 1000]
+    # models/mvp_drag_delta_t12.pt (session 33): MVP retrained from scratch with t at 12 s, the median QDP seed 0
+    # proposes at 1 000 steps (the protocol), checkpoints every 50 steps; the first half of the 1 000-step retrain
+    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_t12.pt")
+            == load_train_config(mvp_yaml, [*drag, "mvp.theta_value=12", "checkpoint_every_env_steps=50"]))
+    assert load_checkpoint(repo / "models" / "mvp_drag_delta_t12.pt")["counters"]["env_steps"] == 500
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
