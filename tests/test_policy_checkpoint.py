@@ -511,6 +511,10 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     assert (recorded_train_config(repo / "models" / "mvp_drag_delta_t12.pt")
             == load_train_config(mvp_yaml, [*drag, "mvp.theta_value=12", "checkpoint_every_env_steps=50"]))
     assert load_checkpoint(repo / "models" / "mvp_drag_delta_t12.pt")["counters"]["env_steps"] == 500
+    # models/mvp_drag_delta_s1_t15.pt (session 33): the same with seed 1 at 15 s, QDP seed 1's median
+    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_s1_t15.pt")
+            == load_train_config(mvp_yaml, [*drag, "mvp.theta_value=15", "checkpoint_every_env_steps=50", "seed=1"]))
+    assert load_checkpoint(repo / "models" / "mvp_drag_delta_s1_t15.pt")["counters"]["env_steps"] == 500
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
