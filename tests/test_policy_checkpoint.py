@@ -472,7 +472,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
     models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
     models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`; the `_1k` files are
-    seeds 0 and 1 of each continued to 1 000 steps."""
+    seeds 0 and 1 of each continued to 1 000 steps; `mvp_drag_delta_t12.pt` and `mvp_drag_delta_s1_t15.pt` (session
+    33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and 15 s."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -506,15 +507,14 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             == load_train_config(mvp_yaml, [*mvp_drag, *longer, "seed=1"]))
     assert [load_checkpoint(repo / "models" / f"{m}_drag_delta_s1_1k.pt")["counters"]["env_steps"]
             for m in ("qdp", "mvp")] == [1000, 1000]
-    # models/mvp_drag_delta_t12.pt (session 33): MVP retrained from scratch with t at 12 s, the median QDP seed 0
-    # proposes at 1 000 steps (the protocol), checkpoints every 50 steps; the first half of the 1 000-step retrain
-    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_t12.pt")
-            == load_train_config(mvp_yaml, [*drag, "mvp.theta_value=12", "checkpoint_every_env_steps=50"]))
-    assert load_checkpoint(repo / "models" / "mvp_drag_delta_t12.pt")["counters"]["env_steps"] == 500
-    # models/mvp_drag_delta_s1_t15.pt (session 33): the same with seed 1 at 15 s, QDP seed 1's median
-    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_s1_t15.pt")
-            == load_train_config(mvp_yaml, [*drag, "mvp.theta_value=15", "checkpoint_every_env_steps=50", "seed=1"]))
-    assert load_checkpoint(repo / "models" / "mvp_drag_delta_s1_t15.pt")["counters"]["env_steps"] == 500
+    # models/mvp_drag_delta_t12.pt and models/mvp_drag_delta_s1_t15.pt (session 33): MVP retrained from scratch with
+    # t at the median QDP proposes at 1 000 steps (the protocol: 12 s for seed 0, 15 s for seed 1), checkpoints every
+    # 50 steps; the first half of the 1 000-step retrain
+    for name, recipe in (("mvp_drag_delta_t12.pt", ["mvp.theta_value=12"]),
+                         ("mvp_drag_delta_s1_t15.pt", ["mvp.theta_value=15", "seed=1"])):
+        assert (recorded_train_config(repo / "models" / name)
+                == load_train_config(mvp_yaml, [*drag, *recipe, "checkpoint_every_env_steps=50"]))
+        assert load_checkpoint(repo / "models" / name)["counters"]["env_steps"] == 500
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
