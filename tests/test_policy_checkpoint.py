@@ -473,8 +473,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
     models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`; the `_1k` files are
     seeds 0 and 1 of each continued to 1 000 steps; `mvp_drag_delta_t12.pt` and `mvp_drag_delta_s1_t15.pt` (session
-    33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and 15 s, and `mvp_drag_delta_t12_1k.pt`
-    (session 34) is seed 0's continued to 1 000 steps."""
+    33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and 15 s, and their `_1k` files
+    (session 34) are the two continued to 1 000 steps."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -517,7 +517,8 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
                 == load_train_config(mvp_yaml, [*drag, *recipe, "checkpoint_every_env_steps=50"]))
         assert load_checkpoint(repo / "models" / name)["counters"]["env_steps"] == 500
     # their `_1k` files (session 34): each continued to 1 000 steps the same way (`--init-from`, counters carried on)
-    for name, recipe in (("mvp_drag_delta_t12_1k.pt", ["mvp.theta_value=12"]),):
+    for name, recipe in (("mvp_drag_delta_t12_1k.pt", ["mvp.theta_value=12"]),
+                         ("mvp_drag_delta_s1_t15_1k.pt", ["mvp.theta_value=15", "seed=1"])):
         assert (recorded_train_config(repo / "models" / name)
                 == load_train_config(mvp_yaml, [*drag, *recipe, *longer]))
         assert load_checkpoint(repo / "models" / name)["counters"]["env_steps"] == 1000
