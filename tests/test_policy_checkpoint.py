@@ -510,18 +510,13 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             for m in ("qdp", "mvp")] == [1000, 1000]
     # models/mvp_drag_delta_t12.pt and models/mvp_drag_delta_s1_t15.pt (session 33): MVP retrained from scratch with
     # t at the median QDP proposes at 1 000 steps (the protocol: 12 s for seed 0, 15 s for seed 1), checkpoints every
-    # 50 steps; the first half of the 1 000-step retrain
-    for name, recipe in (("mvp_drag_delta_t12.pt", ["mvp.theta_value=12"]),
-                         ("mvp_drag_delta_s1_t15.pt", ["mvp.theta_value=15", "seed=1"])):
-        assert (recorded_train_config(repo / "models" / name)
-                == load_train_config(mvp_yaml, [*drag, *recipe, "checkpoint_every_env_steps=50"]))
-        assert load_checkpoint(repo / "models" / name)["counters"]["env_steps"] == 500
-    # their `_1k` files (session 34): each continued to 1 000 steps the same way (`--init-from`, counters carried on)
-    for name, recipe in (("mvp_drag_delta_t12_1k.pt", ["mvp.theta_value=12"]),
-                         ("mvp_drag_delta_s1_t15_1k.pt", ["mvp.theta_value=15", "seed=1"])):
-        assert (recorded_train_config(repo / "models" / name)
-                == load_train_config(mvp_yaml, [*drag, *recipe, *longer]))
-        assert load_checkpoint(repo / "models" / name)["counters"]["env_steps"] == 1000
+    # 50 steps, 500 steps; their `_1k` files (session 34) each continued to 1 000 steps the same way (`--init-from`)
+    for stem, recipe in (("mvp_drag_delta_t12", ["mvp.theta_value=12"]),
+                         ("mvp_drag_delta_s1_t15", ["mvp.theta_value=15", "seed=1"])):
+        for suffix, budget, steps in (("", ["checkpoint_every_env_steps=50"], 500), ("_1k", longer, 1000)):
+            path = repo / "models" / f"{stem}{suffix}.pt"
+            assert recorded_train_config(path) == load_train_config(mvp_yaml, [*drag, *recipe, *budget])
+            assert load_checkpoint(path)["counters"]["env_steps"] == steps
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
