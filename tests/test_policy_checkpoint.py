@@ -472,9 +472,9 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
     rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
     models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
     models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`; the `_1k` files are
-    seeds 0 and 1 of each continued to 1 000 steps; `mvp_drag_delta_t12.pt` and `mvp_drag_delta_s1_t15.pt` (session
-    33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and 15 s, and their `_1k` files
-    (session 34) are the two continued to 1 000 steps."""
+    seeds 0 and 1 of each (and QDP's seed 2, session 35) continued to 1 000 steps; `mvp_drag_delta_t12.pt` and
+    `mvp_drag_delta_s1_t15.pt` (session 33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and
+    15 s, and their `_1k` files (session 34) are the two continued to 1 000 steps."""
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -508,6 +508,10 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             == load_train_config(mvp_yaml, [*mvp_drag, *longer, "seed=1"]))
     assert [load_checkpoint(repo / "models" / f"{m}_drag_delta_s1_1k.pt")["counters"]["env_steps"]
             for m in ("qdp", "mvp")] == [1000, 1000]
+    # models/qdp_drag_delta_s2_1k.pt (session 35): QDP seed 2 continued the same way
+    assert (recorded_train_config(repo / "models" / "qdp_drag_delta_s2_1k.pt")
+            == load_train_config(None, [*drag, *longer, "seed=2"]))
+    assert load_checkpoint(repo / "models" / "qdp_drag_delta_s2_1k.pt")["counters"]["env_steps"] == 1000
     # models/mvp_drag_delta_t12.pt and models/mvp_drag_delta_s1_t15.pt (session 33): MVP retrained from scratch with
     # t at the median QDP proposes at 1 000 steps (the protocol: 12 s for seed 0, 15 s for seed 1), checkpoints every
     # 50 steps, 500 steps; their `_1k` files (session 34) each continued to 1 000 steps the same way (`--init-from`)
