@@ -501,17 +501,14 @@ def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
             == load_train_config(mvp_yaml, [*mvp_drag, *longer]))
     counters = [(c["counters"]["env_steps"], c["counters"]["updates"]) for c in (qdp_1k, mvp_1k)]
     assert counters == [(1000, 3490), (1000, 3450)]
-    # models/qdp_drag_delta_s1_1k.pt and models/mvp_drag_delta_s1_1k.pt (session 29-30): seed 1 of each, the same way
-    assert (recorded_train_config(repo / "models" / "qdp_drag_delta_s1_1k.pt")
-            == load_train_config(None, [*drag, *longer, "seed=1"]))
-    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_s1_1k.pt")
-            == load_train_config(mvp_yaml, [*mvp_drag, *longer, "seed=1"]))
-    assert [load_checkpoint(repo / "models" / f"{m}_drag_delta_s1_1k.pt")["counters"]["env_steps"]
-            for m in ("qdp", "mvp")] == [1000, 1000]
-    # models/qdp_drag_delta_s2_1k.pt (session 35): QDP seed 2 continued the same way
-    assert (recorded_train_config(repo / "models" / "qdp_drag_delta_s2_1k.pt")
-            == load_train_config(None, [*drag, *longer, "seed=2"]))
-    assert load_checkpoint(repo / "models" / "qdp_drag_delta_s2_1k.pt")["counters"]["env_steps"] == 1000
+    # models/qdp_drag_delta_s1_1k.pt and models/mvp_drag_delta_s1_1k.pt (session 29-30): seed 1 of each, the same way;
+    # models/qdp_drag_delta_s2_1k.pt (session 35): QDP seed 2, the same way
+    for name, yaml, recipe in (("qdp_drag_delta_s1_1k", None, [*drag, "seed=1"]),
+                               ("mvp_drag_delta_s1_1k", mvp_yaml, [*mvp_drag, "seed=1"]),
+                               ("qdp_drag_delta_s2_1k", None, [*drag, "seed=2"])):
+        path = repo / "models" / f"{name}.pt"
+        assert recorded_train_config(path) == load_train_config(yaml, [*recipe, *longer])
+        assert load_checkpoint(path)["counters"]["env_steps"] == 1000
     # models/mvp_drag_delta_t12.pt and models/mvp_drag_delta_s1_t15.pt (session 33): MVP retrained from scratch with
     # t at the median QDP proposes at 1 000 steps (the protocol: 12 s for seed 0, 15 s for seed 1), checkpoints every
     # 50 steps, 500 steps; their `_1k` files (session 34) each continued to 1 000 steps the same way (`--init-from`)
