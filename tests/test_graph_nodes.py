@@ -79,16 +79,19 @@ class Graph:
                 return status
         return None
 
-    def send(self, goal_id: str, primitive: str, pick: np.ndarray, place: np.ndarray, subscribers: int = 2,
-             **params: float) -> None:
-        """Publish a goal once `subscribers` readers are matched (primitives_node and, until a test stops it, the
-        recorder)."""
+    def send(self, goal_id: str, primitive: str, pick: np.ndarray, place: np.ndarray, **params: float) -> None:
+        """Publish a goal once its readers are matched: primitives_node, and the recorder while it runs.
+
+        Counted from the processes, not fixed: once a test has stopped the recorder, waiting for it would pass only
+        while a killed recorder's subscription outlived it (until its DDS lease ran out), which failed on slow
+        machines (sessions 11 and 36)."""
         from qdp_primitives.core.primitives import PrimitiveGoal
         from qdp_primitives.ros.convert import goal_msg
 
         goal = PrimitiveGoal(primitive, np.asarray(pick, float), np.asarray(place, float), **params)
-        self.wait(lambda: self.goal_pub.get_subscription_count() >= subscribers,
-                  f"{subscribers} subscribers (primitives_node, recorder) to the goal topic")
+        readers = [name for name in ("primitives_node", "recorder_node") if not self.procs[name].stopped]
+        self.wait(lambda: self.goal_pub.get_subscription_count() >= len(readers),
+                  f"{len(readers)} subscribers ({', '.join(readers)}) to the goal topic")
         self.goal_pub.publish(goal_msg(goal, goal_id, 0))
 
     def close(self) -> None:
@@ -255,16 +258,12 @@ def test_sim_killed_mid_primitive_fails_the_goal_and_primitives_node_lives_on(gr
     from qdp_interfaces.msg import PrimitiveStatus as S
 
     pick, place = _cloth_goal(graph)
-    # Only primitives_node reads goals by now: test_bag_holds_the_goal_statuses_and_images stopped the graph's
-    # recorder, and the second one was SIGKILLed. Waiting for 2 subscribers passed only while that killed
-    # recorder's subscription outlived it (until its DDS participant's lease ran out), so it failed on slow
-    # machines (sessions 11 and 36) and, run without the SIGKILL test, always.
-    graph.send("doomed", "pick_and_place", pick, place, subscribers=1, lift_height_m=0.1, duration_s=10.0)
+    graph.send("doomed", "pick_and_place", pick, place, lift_height_m=0.1, duration_s=10.0)
     graph.wait(lambda: (s := graph.status_of("doomed", (S.RUNNING,))) and s.progress > 0.02, "doomed under way", 120.0)
     graph.procs["sim_node"].stop(signal.SIGKILL)
     failed = graph.wait(lambda: graph.status_of("doomed", (S.FAILED, S.SUCCEEDED)), "doomed to fail", 30.0)
     assert failed.state == S.FAILED and "no joint state from the robot" in failed.reason
     assert graph.procs["primitives_node"].alive()
-    graph.send("after", "dynamic", pick, place, subscribers=1, mid_speed_mps=0.5)
+    graph.send("after", "dynamic", pick, place, mid_speed_mps=0.5)
     answer = graph.wait(lambda: graph.status_of("after", (S.ACCEPTED, S.REJECTED)), "primitives_node to answer", 30.0)
     assert answer is not None
