@@ -5,7 +5,7 @@ the last line is `RESULT key=value ...`.
     .venv/bin/python bench/graph.py [--quick] [--grid N --grasp-radius-m R]
 
 Loop: the same seeded episode (sim_node's crumple, the bring-up profile: arm at 1 kHz, its cloth grid and grasp
-radius unless `--grid` / `--grasp-radius-m` say otherwise; sessions 10-15 measured grid 12, radius 3 cm) and the same
+radius unless `--grid` / `--grasp-radius-m` say otherwise: grid 12, radius 3 cm) and the same
 primitive, (a) in this process (`PrimitiveRun` driving `ClothWorld` directly, `run_in_world`), (b) over DDS
 with only sim_node and primitives_node running, (c) over DDS with the whole bring-up load beside it
 (camera_node rendering 1280 x 720 at 2 Hz sim time and recorder_node), (d) both nodes in one arm_container
@@ -254,7 +254,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a short dynamic primitive, fewer frames")
     parser.add_argument("--grid", type=int, default=None, help="cloth vertices per edge (default: the bring-up profile's)")
     parser.add_argument("--grasp-radius-m", type=float, default=None,
-                        help="grasp radius [m] (default: the bring-up profile's; 0.03 with --grid 12, as sessions 10-15)")
+                        help="grasp radius [m] (default: the bring-up profile's; 0.03 with --grid 12)")
     args = parser.parse_args()
     tmp = Path("/tmp") / f"bench_graph_{os.getpid()}"
     tmp.mkdir(parents=True, exist_ok=True)

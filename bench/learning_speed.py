@@ -9,7 +9,7 @@ markdown tables; the last line is `RESULT key=value ...`.
 only, one training-loop row (the coarsest physics at the updates asked, the shipped recipe's) and the paper-sized
 update once; the full run measures every row. `--physics coarsest --skip-networks --loop-steps 136` is the
 same-machine A/B of the shipped recipe's loop at 4 updates per step asked against 2, 104 steps measured each
-(about 12 minutes in session 12).
+(about 12 minutes on a 2-core machine).
 
 - Environment steps: P-n-P primitives at their physical durations (transfer 10 s) with random actions
   chosen by the policy code (observation, rotation, action -> goal), the fast gripper, crumpled cloths,
@@ -50,7 +50,7 @@ COARSE = (10, 0.0032, 0.055)  # 7.2 cm between vertices of a 0.65 m cloth: the r
 COARSEST = (8, 0.004, 0.07)  # 9.3 cm between vertices; 4 ms is the stability limit's longest step on 8 x 8
 PHYSICS = {"training": None, "coarse": COARSE, "coarsest": COARSEST, "default": "sim.yaml"}
 LEARNER_BOUND_UPDATES = 2.0
-"""Updates per env step the learner sustained beside two workers at the coarsest physics (session 9: 2.3 of 4 asked)."""
+"""Updates per env step the learner sustained beside two workers at the coarsest physics (2.3 of 4 asked, measured on a 2-core machine)."""
 QUICK_PHYSICS = ("training", "coarsest")
 BF16 = "default (CPU), sdqn.precision bf16"
 
@@ -59,7 +59,7 @@ BF16 = "default (CPU), sdqn.precision bf16"
 class Plan:
     """What one run measures: the physics of the environment table, the (physics, updates asked) training-loop
     rows, environment steps per worker, timing repeats (the paper-sized network's apart: 31.6 s an update on
-    session 26's machine) and environment steps per training-loop row."""
+    a 2-core CPU machine) and environment steps per training-loop row."""
 
     physics: tuple[str, ...]
     loops: tuple[tuple[str, float], ...]
@@ -232,7 +232,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true",
                         help="a few minutes: fewer steps and repeats, the training and coarsest physics, one "
-                             "training-loop row (the full run: about 21 minutes on session 26's machine)")
+                             "training-loop row (the full run: about 21 minutes on a 2-core machine)")
     parser.add_argument("--physics", nargs="+", choices=list(PHYSICS), default=None,
                         help="only these physics in the environment and training-loop tables (default: all; "
                              f"with --quick {' and '.join(QUICK_PHYSICS)})")

@@ -4,9 +4,8 @@ What is learnt with the fast gripper (training: kinematic TCP, physics at the tr
 for the arm (full system: Cartesian impedance control at 1 kHz, the cloth anchored to the hand, the hand
 colliding with the cloth). For each seeded crumpled cloth and primitive, the scripted corner rule picks the
 action; both modes execute it from the same start, crumpled in place in each world with the fast gripper's
-physics step (`tasks.crumple_fresh`: bit for bit the same cloth, with its flat rest shape; until session 18 the
-start was restored from a task file, whose folds became the cloth's rest shape), anew for every run, since a
-restored state would bring the folds back. Prints per-primitive coverage after the action in both modes and
+physics step (`tasks.crumple_fresh`: bit for bit the same cloth, with its flat rest shape: a cloth restored from a task file
+keeps its folds as rest shape, since PyBullet's resetMeshData sets the rest lengths), anew for every run. Prints per-primitive coverage after the action in both modes and
 their difference; last line `RESULT key=value ...` (target: |mean gap| <= 5 pp).
 
     .venv/bin/python bench/mode_gap.py [--quick] [--cloths N]

@@ -5,8 +5,8 @@ scripted corner rule: take the corner farthest from where it lies on a flat clot
 put it there) is executed with the fast gripper, sweeping each parameter over its set while the others
 stay at the paper's MVP values (t = 10 s, h = 0.2 m). Every run starts from the same cloth, crumpled in
 place anew (`tasks.crumple_fresh`, seeded per cloth, so bit for bit the same start for every value, which the
-bench checks, with the cloth's flat rest shape; until session 19 the start was restored from a task set, whose
-folds became the rest shape and which unfolds less). Prints the mean coverage improvement per value; last line
+bench checks, with the cloth's flat rest shape; a start restored from a task set keeps its folds as rest shape and
+unfolds less). Prints the mean coverage improvement per value; last line
 `RESULT key=value ...`.
 
 `--media vacuum carriers air` runs every sweep in each medium: PyBullet's vacuum, the drag's carrier bodies

@@ -1,8 +1,8 @@
 """Does this machine reproduce the stored evaluation bit for bit? And if not, which layer diverges first?
 
-Session 24 re-evaluated drag networks on cloths that sessions 19-21 had evaluated with the same code, checkpoints
-and starts, and got figures 1-3 pp apart (README, "Session 24"). Whether that was the machine or how those
-evaluations were run could not be told afterwards. This bench answers it on the spot: it recomputes, layer by
+Two evaluations with the same code, checkpoints and starts on two machines can give figures a few pp apart.
+Whether that is the machine or how the evaluations were run cannot be told afterwards. This bench answers it on
+the spot: it recomputes, layer by
 layer from the bottom up, what an evaluation episode is made of and compares each layer with a reference that a
 run on one machine stored (`bench/reference/reproducibility.json`, with that machine's CPU and library versions):
 
@@ -20,7 +20,7 @@ run on one machine stored (`bench/reference/reproducibility.json`, with that mac
 Each row says whether the layer is bit-identical to the reference and, where it is not, by how much it differs.
 The first layer that differs is where to look; the layers after it may differ because of it. The cloth is
 chaotic (a last-bit difference in one vertex becomes a different episode within a few moves), while a Q-map may
-differ in its last bits without changing an argmax (PyTorch forced to its SSE kernels on session 25's machine:
+differ in its last bits without changing an argmax (PyTorch forced to its SSE kernels on one machine:
 Q-maps 4.5e-7 apart, the episodes bit-identical). `--record` stores
 this machine's values as the reference (do it only on purpose, and say so in the commit). Runs on the CPU even
 where CUDA is present.
@@ -49,7 +49,7 @@ REPO = Path(__file__).resolve().parent.parent
 REFERENCE = REPO / "bench" / "reference" / "reproducibility.json"
 CHECKPOINT = REPO / "models" / "qdp_drag_delta_s2.pt"
 OVERRIDES = ("action.primitive=drag", "action.parameter=duration_s")
-"""As session 24's drag evaluations: `qdp_evaluate --set action.primitive=drag --set action.parameter=duration_s`."""
+"""As the drag evaluations: `qdp_evaluate --set action.primitive=drag --set action.parameter=duration_s`."""
 INTERACTIONS = 3
 FORMAT_VERSION = 1
 LAYERS = ("libm", "numpy f64", "numpy f32", "crumple", "crumple, again in this process", "render", "rotate", "q-maps",

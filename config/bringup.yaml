@@ -6,8 +6,8 @@ sim_node:
     physics:
       time_step_s: 0.001       # the impedance controller's period: lockstep steps once per torque command
       grid_per_edge: 12        # coarser than training's 16 to fit 10 arm-mode interactions in minutes (README);
-                               # the shipped policy's 8 x 8 training cloth (with a 7 cm grasp radius) was tried
-                               # here in session 16 and unfolded less (README "The node graph")
+                               # the shipped policy's 8 x 8 training cloth (with a 7 cm grasp radius) crumples
+                               # less and the policy unfolds it less with the arm (docs/simulation.md)
     node:
       lockstep: true
       command_timeout_s: 0.5   # the controller may stall this long (CPU contention) before the brakes engage
