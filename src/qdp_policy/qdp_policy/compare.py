@@ -16,8 +16,8 @@ ones, how many distinct place points (1 cm grid) the policy used, how many place
 edge of the workspace (config/sim.yaml's, or `--sim-config`'s: the box cut by the reach circle) and the place
 point used most.
 
-`--executor` adds, per input, what the executor saw (from the `moves.csv` beside each episodes.csv, written since
-session 17): grasps, the median and 90th percentile of the grasp distance (TCP to the nearest cloth node when
+`--executor` adds, per input, what the executor saw (from the `moves.csv` beside each episodes.csv, which every
+evaluation writes): grasps, the median and 90th percentile of the grasp distance (TCP to the nearest cloth node when
 the gripper closed), the TCP's error at the grasp, the release error, the tracking error, aborted primitives,
 failed moves home and rejected goals; and, against the base, the first moves: where an input's first move is
 the base's (same cloth start, same pick, place and parameter), the gain of that one move, paired. With the same
@@ -241,14 +241,14 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
 
 def load_moves(spec: str) -> list[dict]:
     """The rows of the moves.csv beside each part of `PATH[+PATH...][@PREFIX]` whose method starts with PREFIX;
-    ValueError naming the file when one is missing (an evaluation from before session 17)."""
+    ValueError naming the file when one is missing (an evaluation written without it)."""
     paths_text, _, prefix = spec.partition("@")
     rows: list[dict] = []
     for path_text in paths_text.split("+"):
         path = Path(path_text)
         path = (path if path.is_dir() else path.parent) / "moves.csv"
         if not path.is_file():
-            raise ValueError(f"{path} does not exist: an evaluation from before moves.csv (session 17); re-run it "
+            raise ValueError(f"{path} does not exist: an evaluation without moves.csv; re-run it "
                              f"for --executor")
         with path.open(newline="") as fh:
             reader = csv.DictReader(fh)

@@ -8,7 +8,7 @@ A task file is a NumPy `.npz` archive holding
 Restoring a state sets the vertex positions with PyBullet's `resetMeshData`. Caveat (measured, see
 README): PyBullet then takes the restored positions as the springs' rest lengths, so a restored cloth's
 springs rest at their crumpled lengths: the bending springs remember the folds, and a restored cloth unfolds
-markedly less than the cloth it was saved from (session 17: the policy's first move on evaluation cloth 1
+markedly less than the cloth it was saved from (the policy's first move on evaluation cloth 1
 gained +0.061 restored against +0.228 fresh). A task set is a fair comparison between methods, which all start
 from the same file, but not a sample of the training distribution. Episodes that should start like training's
 crumple the cloth in place with `crumple_fresh` (training, evaluation, sim_node), also in a world with the arm.

@@ -31,9 +31,9 @@ TABLE_CENTRE_XY_M = (0.6, 0.0)
 TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
 GUARD_MAX_STRETCH = 5.0
 """A structural edge (grid neighbours) longer than this many times the flat grid spacing means the cloth tore:
-measured in session 17, an arm episode carried one grasped node 40 cm away while the rest stayed, one edge at
-43 cm of 4 (10.6x) for the rest of the episode and the coverage at 1.168, with no error. The cause (session 18) was
-Bullet's soft-body sleeping, now disabled in `_load_cloth`; the check stays for whatever else could tear it."""
+a grasp that pulls one node out of a sleeping cloth leaves one edge at 43 cm of 4 (10.6x) and the coverage at
+1.168, with no error. Bullet's soft-body sleeping, which causes that, is disabled in `_load_cloth`; the check
+stays for whatever else could tear the cloth."""
 
 
 def max_edge_stretch(vertices_m: np.ndarray, grid: ClothGrid) -> float:
@@ -194,7 +194,7 @@ class ClothWorld:
         # Bullet puts a soft body to sleep once all its nodes have been slower than 4 cm/s for 2 s, and from then
         # on zeroes their velocities every step; nothing the arm does wakes it again, and an anchored node is
         # still moved by its anchor. A grasp then pulls one node out of a cloth that stays where it lay
-        # (session 18: evaluation cloth 13 with the arm, an edge stretched 11x). At the arm's 1 ms step a
+        # (evaluation cloth 13 with the arm: an edge stretched 11x). At the arm's 1 ms step a
         # resting cloth falls asleep within seconds (its per-step gravity increment, g dt = 1 cm/s, is under
         # the threshold); at 2.5 ms and 4 ms it did not in the cases tried. The cloth we manipulate never sleeps.
         pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=self.client)
@@ -230,7 +230,7 @@ class ClothWorld:
         PyBullet's `resetMeshData` also makes these positions the springs' rest shape (measured: a cloth laid in
         squeezed to 70 % or stretched to 120 % stays so). A crumpled state laid in this way keeps its folds as
         its rest shape and unfolds less than the cloth it was taken from: the policy's first move gained
-        +0.061 instead of +0.228 on evaluation cloth 1 (session 17). For a crumpled start crumple the cloth in
+        +0.061 instead of +0.228 on evaluation cloth 1. For a crumpled start crumple the cloth in
         place (`reset(..., prepare=...)`, `qdp_franka_sim.core.tasks.crumple_fresh`)."""
         v = np.asarray(vertices_m, dtype=np.float64)
         expected = (self.config.physics.grid_per_edge**2, 3)

@@ -75,14 +75,14 @@ def cpu_flags(cpuinfo: Path = Path("/proc/cpuinfo")) -> set[str] | None:
 
 def precision_warnings(precision: str, device: torch.device, flags: set[str] | None = None) -> list[str]:
     """What a training run in `precision` on `device` should be told before it starts: for "bf16", that its one
-    online test trained worse than float32 (README, Speed, session 29), and, on a CPU whose flags (`flags`,
+    online test trained worse than float32, and, on a CPU whose flags (`flags`,
     default `cpu_flags()`) show no native bfloat16, that oneDNN emulates it there."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision {precision!r} is not one of {list(PRECISIONS)}")
     if precision == "fp32":
         return []
     out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 9.7 pp "
-           "below a float32 run of the same recipe, seed and code (README, Speed, sessions 29-30); use it for speed "
+           "below a float32 run of the same recipe, seed and code; use it for speed "
            "probes, and compare against a float32 run before reporting results"]
     if device.type == "cpu":
         flags = cpu_flags() if flags is None else flags
