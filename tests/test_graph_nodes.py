@@ -83,8 +83,8 @@ class Graph:
         """Publish a goal once its readers are matched: primitives_node, and the recorder while it runs.
 
         Counted from the processes, not fixed: once a test has stopped the recorder, waiting for it would pass only
-        while a killed recorder's subscription outlived it (until its DDS lease ran out), which failed on slow
-        machines (sessions 11 and 36)."""
+        while a killed recorder's subscription outlived it (until its DDS lease ran out), which fails on slow
+        machines."""
         from qdp_primitives.core.primitives import PrimitiveGoal
         from qdp_primitives.ros.convert import goal_msg
 

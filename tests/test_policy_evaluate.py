@@ -182,7 +182,7 @@ def test_the_arm_evaluation_starts_from_the_fast_evaluations_cloth(tmp_path: Pat
 
 def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
     """In arm mode ClothEnv.step ends as primitives_node's goals do, with the arm at its ready posture: left at
-    the place it stood over the cloth in the next image, where the policy picked on it (session 16)."""
+    the place it stood over the cloth in the next image, where the policy would pick on it."""
     import dataclasses
 
     from qdp_franka_sim.core.config import PhysicsConfig, SimConfig

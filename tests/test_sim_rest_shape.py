@@ -2,8 +2,8 @@
 resetMeshData), so crumpled starts are crumpled in place (`crumple_fresh`), also in a world with the arm. And a
 cloth at rest does not fall asleep (Bullet's soft-body deactivation), so a grasp lifts the cloth, not one node.
 
-Session 17: the arm evaluation and sim_node laid a cloth crumpled in another world into theirs; the cloth
-kept its folds as its rest shape and the policy's first move gained +0.061 instead of +0.228 on one cloth.
+A cloth crumpled in another world and laid in keeps its folds as its rest shape: the policy's first move gained
++0.061 instead of +0.228 on one cloth.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def test_a_cloth_that_cannot_be_crumpled_within_reach_is_an_error(monkeypatch: p
 
 
 def test_a_torn_cloth_is_an_explosion() -> None:
-    """One node 40 cm from its neighbours (session 17's arm episode left one so, coverage 1.168, no error) ends
+    """One node 40 cm from its neighbours (a grasp from a sleeping cloth leaves one so, coverage 1.168, no error) ends
     the episode with an error that says the cloth tore; a crumpled cloth and its stretched edges do not."""
     from qdp_franka_sim.core.world import GUARD_MAX_STRETCH, ClothExplodedError
 
@@ -150,8 +150,8 @@ def _rest_then_lift(allow_sleeping: bool) -> tuple[float | None, float, int]:
 
 
 def test_a_resting_cloth_does_not_fall_asleep_and_a_grasp_lifts_all_of_it() -> None:
-    """Session 18: with the arm, evaluation cloth 13 lay still for more than 2 s before move 5, Bullet put it to
-    sleep, and the grasp carried one node 40 cm out of a cloth that did not move (an edge at 11x its length)."""
+    """A cloth lying still for more than 2 s (evaluation cloth 13 with the arm, before move 5) is not put to
+    sleep: otherwise the grasp carries one node 40 cm out of a cloth that does not move (an edge at 11x its length)."""
     asleep, stretch, moved = _rest_then_lift(allow_sleeping=False)
     assert asleep is None and stretch < 1.5 and moved > 30, (asleep, stretch, moved)
     # the PyBullet behaviour that ClothWorld turns off: the same cloth, allowed to sleep, is asleep after about 2 s
