@@ -1,7 +1,7 @@
 # Training QDP (qdp_policy.train, `qdp_train`): the SDQN's hyper-parameters, the network size, the action the
 # theta-net chooses, and the training-time physics. Loaded strictly (qdp_policy.core.train_config); every
-# checkpoint records the config it was trained with. Sized for this 2-core CPU machine; see README
-# "Training" for the GPU/paper-sized settings and why each value was chosen.
+# checkpoint records the config it was trained with. Sized for a 2-core CPU machine; see docs/training.md
+# for the paper-sized settings (config/train_paper.yaml) and why each value was chosen.
 qdp_train:
   ros__parameters:
     seed: 0
@@ -42,7 +42,7 @@ qdp_train:
       reward: coverage           # the paper: C(s')/C_max; coverage_change = (C(s') - C(s))/C_max
       huber_delta: 1.0
       grad_clip_norm: 10.0
-      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse (README, Speed)
+      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse
     sim:
       grid_per_edge: 12
       time_step_s: 0.0025

@@ -1,52 +1,10 @@
-# Training the MVP baseline (FlingBot's spatial value maps, qdp_policy.core.mvp) with the same loop, budget,
-# epsilon schedule and training physics as config/train.yaml, so the two compare at equal experience.
-# Only `method: mvp` and the `mvp:` block differ; `net:` is unused by MVP. Loaded strictly.
+# The MVP baseline (FlingBot's spatial value maps, qdp_policy.core.mvp) with the loop, budget, epsilon schedule
+# and training physics of config/train.yaml, so the two compare at equal experience. An overlay: only what
+# differs from `base` (MVP does not use `net:`).
+base: train.yaml
 qdp_train:
   ros__parameters:
     method: mvp
-    seed: 0
-    total_env_steps: 3000
-    episode_steps: 10            # the paper: 10 interactions per episode
-    workers: 2                   # environment processes (one per core)
-    warmup_env_steps: 64
-    updates_per_env_step: 4.0    # batch-32 updates per collected step
-    replay_capacity: 50000       # ~36 KB per transition at 128 px
-    epsilon_start: 1.0           # the paper: 1.0 -> 0.01
-    epsilon_end: 0.01
-    epsilon_decay_env_steps: 1000
-    checkpoint_every_env_steps: 100
-    weight_sync_every_updates: 20
-    device: ""                   # "" = CUDA when available, else CPU
-    torch_threads: 1
-    action:
-      primitive: pick_and_place  # pick_and_place | drag | dynamic
-      parameter: lift_height_m   # lift_height_m | duration_s (P-n-P), duration_s (drag), mid_speed_mps (dynamic)
-      fixed_duration_s: 10.0
-      fixed_lift_height_m: 0.2
-    net:
-      architecture: unet         # unet (QDP) | f2f | mvp
-      image_side_px: 128
-      channels: [16, 32, 64]
-      stem_stride: 4
-      crop_px: 32
-      crop_channels: [8, 16, 32]
-      theta_hidden: 128
-      place_pick_offset: false   # true: the place decoder also sees each pixel's offset from the pick (not the paper's)
-      num_theta: 5
-    sdqn:
-      gamma: 0.5
-      learning_rate: 0.0001
-      batch_size: 32
-      target_update_every: 100
-      reward_scale: 10.0
-      reward: coverage           # the paper: C(s')/C_max; coverage_change = (C(s') - C(s))/C_max
-      huber_delta: 1.0
-      grad_clip_norm: 10.0
-      precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse (README, Speed)
-    sim:
-      grid_per_edge: 12
-      time_step_s: 0.0025
-      grasp_radius_m: 0.045
     mvp:
       image_side_px: 64            # FlingBot's input size
       rotations: 12                # 12 rotations x 5 scales, as FlingBot

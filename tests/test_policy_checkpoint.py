@@ -256,15 +256,15 @@ SMALL_NET = ["net.image_side_px=64", "net.channels=[4,8]", "net.stem_stride=2", 
 
 
 def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_not_mix(tmp_path) -> None:
-    """`qdp_train --config config/train_mvp.yaml --init-from models/mvp_drag_delta.pt` (session 27's continued
-    drag run; it used to fail on the MVP learner): both MVP networks get its weights. A QDP run refuses the MVP
+    """`qdp_train --config config/train_mvp.yaml --init-from models/mvp_drag_delta_t12_1k.pt` (how the MVP drag
+    checkpoints were continued): both MVP networks get its weights. A QDP run refuses the MVP
     checkpoint, and an MVP run refuses one whose copies were rotated otherwise, each saying why."""
     from qdp_policy.core.train_config import load_train_config
     from qdp_policy.train import Trainer
 
     models = Path(__file__).resolve().parents[1] / "models"
     mvp_yaml = Path(__file__).resolve().parents[1] / "config" / "train_mvp.yaml"
-    shipped = models / "mvp_drag_delta.pt"
+    shipped = models / "mvp_drag_delta_t12_1k.pt"
     payload = torch.load(shipped, weights_only=True)
     cfg = load_train_config(mvp_yaml, DRAG + ("mvp.theta_value=15",))
     trainer = Trainer(cfg, tmp_path / "mvp", None, resume=False, init_from=shipped)
@@ -272,7 +272,7 @@ def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_n
         for name, tensor in payload["net"].items():
             assert torch.equal(trainer.learner.net.state_dict()[name], tensor)
             assert torch.equal(trainer.learner.target.state_dict()[name], tensor)
-        assert trainer.counters["env_steps"] == payload["counters"]["env_steps"] == 500
+        assert trainer.counters["env_steps"] == payload["counters"]["env_steps"] == 1000
         assert len(trainer.buffer) == 0
     finally:
         trainer.writer.close()
@@ -440,84 +440,6 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
         recorded_train_config(ckpt, ["sdqn.gamma=2.0"])
     with pytest.raises(CheckpointError, match="records no training config"):
         recorded_train_config(write_untrained_checkpoint(tmp_path / "untrained.pt"))
-
-
-def test_the_8x8_recipe_file_is_the_config_the_shipped_policy_records() -> None:
-    """config/train_8x8.yaml trains what models/qdp_policy.pt was trained with, every value (physics, reward,
-    budget) included; the 2 000-step policies differ from it in the budget, and the seed-1 one in the seed, the
-    2-updates one in that; the seed-1 run resumed to 4 000 steps only in the seed, the shipped run resumed to
-    6 000 (models/qdp_policy_8x8_6k.pt) only in the budget."""
-    from qdp_policy.core.train_config import load_train_config, recorded_train_config
-
-    repo = Path(__file__).resolve().parents[1]
-    recipe = load_train_config(repo / "config" / "train_8x8.yaml")
-    assert recorded_train_config(repo / "models" / "qdp_policy.pt") == recipe
-    assert recipe.total_env_steps == 4000
-    at_2k = dataclasses.replace(recipe, total_env_steps=2000)
-    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_2k.pt") == at_2k
-    assert recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1.pt") == dataclasses.replace(at_2k, seed=1)
-    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_u2.pt")
-            == dataclasses.replace(at_2k, updates_per_env_step=2.0))
-    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_seed1_4k.pt")
-            == dataclasses.replace(recipe, seed=1))
-    assert (recorded_train_config(repo / "models" / "qdp_policy_8x8_6k.pt")
-            == dataclasses.replace(recipe, total_env_steps=6000))
-    assert (recipe.sim.grid_per_edge, recipe.sdqn.reward) == (8, "coverage_change")
-    assert recipe != load_train_config()
-
-
-def test_the_drag_pair_records_the_recipe_the_readme_gives() -> None:
-    """models/qdp_drag_delta.pt and models/mvp_drag_delta.pt (session 19) were trained with the README's recipe:
-    config/train.yaml (MVP: config/train_mvp.yaml with t fixed at 11 s) with the drag choosing its duration,
-    rewarded on the coverage change, 500 steps, one worker; the two differ only in the method and its block.
-    models/qdp_drag_delta_s1.pt (session 20) is QDP's with `seed=1`; models/qdp_drag_delta_s2.pt and
-    models/mvp_drag_delta_s1.pt (session 21) are QDP's with `seed=2` and MVP's with `seed=1`; the `_1k` files are
-    seeds 0 and 1 of each (and QDP's seed 2, session 35) continued to 1 000 steps; `mvp_drag_delta_t12.pt` and
-    `mvp_drag_delta_s1_t15.pt` (session 33) are MVP's seeds 0 and 1 retrained at QDP's 1 000-step medians, 12 and
-    15 s, and their `_1k` files (session 34) are the two continued to 1 000 steps."""
-    from qdp_policy.core.train_config import load_train_config, recorded_train_config
-
-    repo = Path(__file__).resolve().parents[1]
-    drag = ["action.primitive=drag", "action.parameter=duration_s", "epsilon_decay_env_steps=600",
-            "sdqn.reward=coverage_change", "total_env_steps=500", "workers=1"]
-    qdp = recorded_train_config(repo / "models" / "qdp_drag_delta.pt")
-    mvp_yaml, mvp_drag = repo / "config" / "train_mvp.yaml", [*drag, "mvp.theta_value=11"]
-    mvp = recorded_train_config(repo / "models" / "mvp_drag_delta.pt")
-    assert qdp == load_train_config(None, drag)
-    assert mvp == load_train_config(mvp_yaml, mvp_drag)
-    assert (qdp.method, mvp.method, mvp.mvp.theta_value) == ("qdp", "mvp", 11.0)
-    assert dataclasses.replace(mvp, method=qdp.method, mvp=qdp.mvp) == qdp
-    # models/qdp_drag_delta_s1.pt (session 20): the same recipe, the second training seed
-    assert recorded_train_config(repo / "models" / "qdp_drag_delta_s1.pt") == load_train_config(None, [*drag, "seed=1"])
-    # models/qdp_drag_delta_s2.pt and models/mvp_drag_delta_s1.pt (session 21): more seeds of each method
-    assert recorded_train_config(repo / "models" / "qdp_drag_delta_s2.pt") == load_train_config(None, [*drag, "seed=2"])
-    assert recorded_train_config(repo / "models" / "mvp_drag_delta_s1.pt") == load_train_config(mvp_yaml, [*mvp_drag, "seed=1"])
-    # models/qdp_drag_delta_1k.pt and models/mvp_drag_delta_1k.pt (sessions 27-28): seed 0 of each continued to 1 000
-    # steps on the same recipe (`--init-from`, checkpoints every 50 steps), counters carried on from 500
-    longer = ["total_env_steps=1000", "checkpoint_every_env_steps=50"]
-    qdp_1k, mvp_1k = (load_checkpoint(repo / "models" / f"{m}_drag_delta_1k.pt") for m in ("qdp", "mvp"))
-    assert recorded_train_config(repo / "models" / "qdp_drag_delta_1k.pt") == load_train_config(None, [*drag, *longer])
-    assert (recorded_train_config(repo / "models" / "mvp_drag_delta_1k.pt")
-            == load_train_config(mvp_yaml, [*mvp_drag, *longer]))
-    counters = [(c["counters"]["env_steps"], c["counters"]["updates"]) for c in (qdp_1k, mvp_1k)]
-    assert counters == [(1000, 3490), (1000, 3450)]
-    # models/qdp_drag_delta_s1_1k.pt and models/mvp_drag_delta_s1_1k.pt (session 29-30): seed 1 of each, the same way;
-    # models/qdp_drag_delta_s2_1k.pt (session 35): QDP seed 2, the same way
-    for name, yaml, recipe in (("qdp_drag_delta_s1_1k", None, [*drag, "seed=1"]),
-                               ("mvp_drag_delta_s1_1k", mvp_yaml, [*mvp_drag, "seed=1"]),
-                               ("qdp_drag_delta_s2_1k", None, [*drag, "seed=2"])):
-        path = repo / "models" / f"{name}.pt"
-        assert recorded_train_config(path) == load_train_config(yaml, [*recipe, *longer])
-        assert load_checkpoint(path)["counters"]["env_steps"] == 1000
-    # models/mvp_drag_delta_t12.pt and models/mvp_drag_delta_s1_t15.pt (session 33): MVP retrained from scratch with
-    # t at the median QDP proposes at 1 000 steps (the protocol: 12 s for seed 0, 15 s for seed 1), checkpoints every
-    # 50 steps, 500 steps; their `_1k` files (session 34) each continued to 1 000 steps the same way (`--init-from`)
-    for stem, recipe in (("mvp_drag_delta_t12", ["mvp.theta_value=12"]),
-                         ("mvp_drag_delta_s1_t15", ["mvp.theta_value=15", "seed=1"])):
-        for suffix, budget, steps in (("", ["checkpoint_every_env_steps=50"], 500), ("_1k", longer, 1000)):
-            path = repo / "models" / f"{stem}{suffix}.pt"
-            assert recorded_train_config(path) == load_train_config(mvp_yaml, [*drag, *recipe, *budget])
-            assert load_checkpoint(path)["counters"]["env_steps"] == steps
 
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:

@@ -64,7 +64,7 @@ class TrainConfig:
     method: str = "qdp"
     """qdp (the SDQN with QDP-Net) | mvp (the FlingBot MVP baseline, parameters fixed)."""
     seed: int = 0
-    total_env_steps: int = 2000
+    total_env_steps: int = 3000
     """Stop after this many environment steps (primitive executions)."""
     episode_steps: int = 10
     """Interactions per episode (the paper: 10)."""
@@ -72,7 +72,7 @@ class TrainConfig:
     """Environment worker processes (one per core)."""
     warmup_env_steps: int = 64
     """Random steps collected before the first update."""
-    updates_per_env_step: float = 1.0
+    updates_per_env_step: float = 4.0
     """Gradient updates (batch `sdqn.batch_size`) per collected environment step."""
     replay_capacity: int = 50_000
     epsilon_start: float = 1.0
@@ -139,7 +139,37 @@ def load_train_config(path: Path | None = None, overrides: list[str] | tuple[str
     exactly like the file (an unknown key or a wrong type is an error) and the checkpoint records the result.
     """
     path = path if path is not None else config_dir() / "train.yaml"
-    return _train_config(load_ros_yaml(path, NODE_NAME), f"{path} [{NODE_NAME}]", overrides)
+    return _train_config(load_train_params(path), f"{path} [{NODE_NAME}]", overrides)
+
+
+BASE_KEY = "base"
+"""Top-level key of an overlay file: the file (relative to the overlay's folder) whose parameters it starts from."""
+
+
+def load_train_params(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """The nested `qdp_train` parameters of `path`; an overlay (a top-level `base: FILE`) names only what differs
+    from FILE's, which are loaded first (recursively) and updated key by key, lists replaced whole."""
+    path = Path(path).resolve()
+    if path in _seen:
+        raise ConfigError(f"{path}: '{BASE_KEY}' files form a loop: {' -> '.join(str(p) for p in (*_seen, path))}")
+    params = load_ros_yaml(path, NODE_NAME)
+    doc = yaml.safe_load(path.read_text())
+    base = doc.get(BASE_KEY)
+    if base is None:
+        return params
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path}: '{BASE_KEY}' must name a YAML file (e.g. base: train.yaml), got {base!r}")
+    merged = load_train_params(path.parent / base, (*_seen, path))
+    _merge(merged, params)
+    return merged
+
+
+def _merge(into: dict, update: dict) -> None:
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value
 
 
 def recorded_train_config(checkpoint: Path, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
