@@ -90,6 +90,11 @@ def load_episodes(spec: str) -> tuple[str, list[Episode]]:
     return f"{methods[0]} ({first.parent.name if first.name == 'episodes.csv' else first.name})", episodes
 
 
+def read_episodes(path: Path, prefix: str = "") -> list[Episode]:
+    """Every episode of `path` (an episodes.csv or its folder) whose method starts with `prefix`."""
+    return _read(Path(path), prefix)
+
+
 def _read(path: Path, prefix: str) -> list[Episode]:
     if path.is_dir():
         path = path / "episodes.csv"

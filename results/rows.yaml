@@ -1,0 +1,93 @@
+# What docs/results.md shows: `qdp_report results` reads this file and each evaluation's episodes.csv below it
+# (moves.csv beside it holds what the executor saw per move, for `qdp_compare --executor`). An evaluation's
+# folder is what its command writes (only episodes.csv and moves.csv are kept here).
+intro: |
+  Every number on this page is computed by `qdp_report results` from the per-episode CSVs under `results/`,
+  written by the `qdp_evaluate` commands shown with each evaluation; the checkpoints and the commands that
+  trained them are listed in [models/README.md](../models/README.md). The protocol is the paper's: seeded
+  held-out cloths (normal: seeds 2 000 000 + i, large: 3 000 000 + i, Table I sizes: 4-6 000 000 + i; training
+  uses other seeds), crumpled afresh from their seed so every method starts from the same cloth, 10
+  interactions, coverage over the cloth's flat area. Improvement = max coverage - start coverage. The
+  evaluations ran the fast gripper (the kinematic gripper follows the planned Cartesian path; its gap to the
+  arm under impedance control is in docs/benchmarks.md) on the evaluation physics of config/train.yaml
+  (12 x 12 cloth, dt 2.5 ms), on a 2-core x86_64 CPU machine (Debian 12, torch 2.13.0 CPU).
+set_order: [normal, large, towel, napkin, chequered_rag]
+evaluations:
+  pnp_normal:
+    title: "Pick-and-place on 10 normal cloths: the shipped policy, its h fixed, random"
+    about: |
+      `qdp(qdp_policy)` is the shipped policy (4 000 environment steps on the 8 x 8 training physics, choosing
+      the lift height h of 0.1-0.5 m; t fixed at 10 s). `fixed(V)` is the same checkpoint's pick and place with
+      h forced to V m: 0.5 m is the sub-optimal value of the paper's comparison, 0.1 m the policy's own median.
+      `random` picks uniformly on the cloth, places uniformly in the workspace and draws h uniformly.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt fixed=models/qdp_policy.pt:0.5 fixed=models/qdp_policy.pt:0.1 random --sets normal --count 10 --out results/pnp_normal
+  drag_normal:
+    title: "Drag on 10 normal cloths: QDP choosing the duration against MVP at QDP's median, equal budgets"
+    about: |
+      Both networks saw 1 000 environment steps (3 490 updates) of the same recipe (config/train.yaml with the
+      drag and the coverage-change reward; MVP with config/train_mvp.yaml). QDP chooses the drag's duration
+      t of 10-20 s; MVP, as in the paper's protocol, runs at the median t QDP proposes (12 s), at which it was
+      trained.
+    parameter: drag duration t [s]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_drag_delta_1k.pt mvp=models/mvp_drag_delta_t12_1k.pt:12 --sets normal --count 10 --set action.primitive=drag --set action.parameter=duration_s --out results/drag_normal
+  table1:
+    title: "The paper's Table I cloth sizes (towel, napkin, chequered rag), 3 cloths each"
+    about: |
+      The sizes of the paper's three real cloths with the sim's randomised materials (no real cloth here), the
+      shipped pick-and-place policy against random.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets towel napkin chequered_rag --count 3 --out results/table1
+  pnp_large:
+    title: "Pick-and-place on 5 large cloths"
+    about: |
+      The large set's cloths are larger than the workspace holds flat at once; the shipped policy against random.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets large --count 5 --out results/pnp_large
+claims:
+  - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
+    budget: "equal (one checkpoint)"
+    evaluation: pnp_normal
+    a: qdp(qdp_policy)
+    b: fixed(0.5)
+    target_pp: 15
+  - claim: "P-n-P: QDP beats random"
+    budget: "4 000 steps vs none"
+    evaluation: pnp_normal
+    a: qdp(qdp_policy)
+    b: random
+    target_pp: 20
+  - claim: "P-n-P: choosing h against its own best fixed h (0.1 m)"
+    budget: "equal (one checkpoint)"
+    evaluation: pnp_normal
+    a: qdp(qdp_policy)
+    b: fixed(0.1)
+    target_pp: 0
+  - claim: "Drag: QDP choosing t beats MVP at QDP's median t"
+    budget: "equal (1 000 steps each)"
+    evaluation: drag_normal
+    a: qdp(qdp_drag_delta_1k)
+    b: mvp(mvp_drag_delta_t12_1k, 12)
+    target_pp: 5
+  - claim: "Table I sizes: QDP beats random"
+    budget: "4 000 steps vs none"
+    evaluation: table1
+    a: qdp(qdp_policy)
+    b: random
+    target_pp: 20
+  - claim: "Large cloths: QDP beats random"
+    budget: "4 000 steps vs none"
+    evaluation: pnp_large
+    a: qdp(qdp_policy)
+    b: random
+    target_pp: 20
+not_here: |
+  Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the
+  dynamic primitive at equal budgets (no MVP pick-and-place or dynamic checkpoint is kept), the architecture
+  comparison (U-Net against the F2F- and MVP-style networks), and the arm under impedance control on these
+  cloths. Each needs its checkpoints trained (models/README.md gives the recipes' form) and its evaluation
+  committed under results/, with a row in results/rows.yaml.

@@ -1,0 +1,297 @@
+"""docs/results.md from the evaluations committed under results/: every table and plot of the results page.
+
+    qdp_report results [--results DIR] [--out PAGE] [--check]
+
+`results/rows.yaml` names each evaluation (the `qdp_evaluate` command that wrote its folder, the checkpoints it
+ran) and each claim (two methods of one evaluation, paired per cloth, and the claim's target). This program reads
+the per-episode `episodes.csv` of each folder and writes the page and its plots (`docs/img/results_*.png`); it
+holds no number of its own. `--check` writes nothing and exits 1 when the page or a plot differs from what the
+CSVs give (tests/test_results_report.py runs it).
+
+Statistics: improvement = max coverage within the episode (start included) - start coverage, over the cloth's
+flat area; mean ± standard error over cloths; a claim's difference is paired per cloth (both methods start from
+the same crumpled cloth), mean ± standard error of the per-cloth differences. Verdicts against a target T [pp]:
+"cleared" when the difference minus two standard errors is at least T; "mean above target, not cleared" when
+only the mean is; "above zero, below target" when the difference minus two standard errors is above zero but
+the mean is below T; "level" when the difference is within two standard errors of zero; "below" otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from qdp_common.paths import repo_root
+from qdp_policy.compare import Episode, read_episodes, standard_error
+
+COLOURS_BGR = [(40, 160, 40), (200, 80, 30), (30, 30, 200), (150, 60, 150), (0, 150, 200), (90, 90, 90)]
+
+
+@dataclass(frozen=True)
+class MethodStats:
+    method: str
+    cloth_set: str
+    cloths: int
+    start: float
+    max_mean: float
+    max_se: float
+    improvement_mean: float
+    improvement_se: float
+    final_mean: float
+    moves_to_max: float
+
+
+def method_stats(method: str, cloth_set: str, episodes: list[Episode]) -> MethodStats:
+    starts = np.array([e.coverages[0] for e in episodes])
+    maxes = np.array([e.coverages.max() for e in episodes])
+    finals = np.array([e.coverages[-1] for e in episodes])
+    to_max = np.array([int(np.argmax(e.coverages)) for e in episodes])
+    return MethodStats(method, cloth_set, len(episodes), float(starts.mean()), float(maxes.mean()),
+                       standard_error(maxes), float((maxes - starts).mean()), standard_error(maxes - starts),
+                       float(finals.mean()), float(to_max.mean()))
+
+
+def paired_pp(a: list[Episode], b: list[Episode]) -> tuple[float, float, int, int]:
+    """(mean, standard error) of a - b in improvement [pp] over the cloths both ran; a better on k of n."""
+    ia = {(e.cloth_set, e.index): e.improvement for e in a}
+    ib = {(e.cloth_set, e.index): e.improvement for e in b}
+    keys = sorted(set(ia) & set(ib))
+    if len(keys) < 2:
+        raise ValueError(f"a claim needs two or more cloths evaluated by both methods, found {len(keys)}")
+    diff = np.array([ia[k] - ib[k] for k in keys]) * 100
+    return float(diff.mean()), standard_error(diff), int((diff > 0).sum()), len(keys)
+
+
+def verdict(mean: float, se: float, target: float) -> str:
+    low = mean - 2 * se
+    if low >= target:
+        return "cleared"
+    if mean >= target:
+        return "mean above target, not cleared at 2 SE"
+    if low > 0:
+        return "above zero at 2 SE, below target"
+    if abs(mean) <= 2 * se:
+        return "level (within 2 SE of zero)"
+    return "below"
+
+
+def select(episodes: list[Episode], method: str) -> list[Episode]:
+    chosen = [e for e in episodes if e.method == method]
+    if not chosen:
+        raise ValueError(f"no episodes of method {method!r}; the evaluation has {sorted({e.method for e in episodes})}")
+    return chosen
+
+
+def load_all(folder: Path, spec: dict) -> dict[str, list[Episode]]:
+    out = {}
+    for name in spec["evaluations"]:
+        path = folder / name
+        if not (path / "episodes.csv").is_file():
+            raise ValueError(f"{path}/episodes.csv does not exist: re-run the evaluation that results/rows.yaml "
+                             f"names for {name!r}, or remove its rows")
+        out[name] = read_episodes(path / "episodes.csv")
+    return out
+
+
+def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: str) -> None:
+    """Mean coverage per interaction with a band of one standard error, one line per group, drawn with OpenCV."""
+    w, h, margin, legend = 900, 480, 60, 260
+    img = np.full((h, w, 3), 255, np.uint8)
+    x_of = lambda i, n: int(margin + i / max(n - 1, 1) * (w - legend - margin))  # noqa: E731
+    y_of = lambda c: int(h - margin - min(max(c, 0.0), 1.1) / 1.1 * (h - 1.5 * margin))  # noqa: E731
+    n = max(len(e.coverages) for _, eps in groups for e in eps)
+    cv2.rectangle(img, (margin, y_of(1.1)), (w - legend, h - margin), (0, 0, 0), 1)
+    for tick in range(0, 11, 2):
+        cv2.putText(img, f"{tick / 10:.1f}", (12, y_of(tick / 10) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+        cv2.line(img, (margin, y_of(tick / 10)), (w - legend, y_of(tick / 10)), (225, 225, 225), 1)
+    for i in range(n):
+        cv2.putText(img, str(i), (x_of(i, n) - 5, h - margin + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.putText(img, "interaction", (w // 2 - 100, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+    for k, (label, eps) in enumerate(groups):
+        curves = np.array([np.pad(e.coverages, (0, n - len(e.coverages)), mode="edge") for e in eps])
+        mean = curves.mean(axis=0)
+        se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros(n)
+        colour = COLOURS_BGR[k % len(COLOURS_BGR)]
+        band = np.array([[x_of(i, n), y_of(mean[i] + se[i])] for i in range(n)]
+                        + [[x_of(i, n), y_of(mean[i] - se[i])] for i in reversed(range(n))], np.int32)
+        overlay = img.copy()
+        cv2.fillPoly(overlay, [band], tuple(int(0.35 * c + 0.65 * 255) for c in colour))
+        img = cv2.addWeighted(overlay, 0.6, img, 0.4, 0)
+        pts = np.array([[x_of(i, n), y_of(m)] for i, m in enumerate(mean)], np.int32)
+        cv2.polylines(img, [pts], False, colour, 2, lineType=cv2.LINE_AA)
+        cv2.putText(img, f"{label} ({len(eps)})", (w - legend + 12, 50 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    colour, 1)
+    cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
+    cv2.imwrite(str(path), img)
+
+
+def theta_counts(episodes: list[Episode], path: Path) -> dict[float, int]:
+    """How often each parameter value was chosen (the `thetas` column of episodes.csv)."""
+    import csv
+
+    counts: dict[float, int] = {}
+    methods = {e.method for e in episodes}
+    with path.open(newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["method"] in methods:
+                for value in row["thetas"].split():
+                    counts[float(value)] = counts.get(float(value), 0) + 1
+    return dict(sorted(counts.items()))
+
+
+def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: str) -> None:
+    """Bars: the share of moves at each parameter value, one colour per group."""
+    w, h, margin = 900, 360, 60
+    img = np.full((h, w, 3), 255, np.uint8)
+    values = sorted({v for _, c in groups for v in c})
+    slot = (w - 2 * margin) / max(len(values), 1)
+    bar = slot * 0.8 / max(len(groups), 1)
+    y_of = lambda share: int(h - margin - share * (h - 2 * margin))  # noqa: E731
+    cv2.line(img, (margin, h - margin), (w - margin, h - margin), (0, 0, 0), 1)
+    for tick in (0.0, 0.5, 1.0):
+        cv2.putText(img, f"{tick:.1f}", (12, y_of(tick) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    for j, value in enumerate(values):
+        cv2.putText(img, f"{value:g}", (int(margin + j * slot + slot * 0.35), h - margin + 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    for k, (label, counts) in enumerate(groups):
+        total = sum(counts.values())
+        colour = COLOURS_BGR[k % len(COLOURS_BGR)]
+        for j, value in enumerate(values):
+            x0 = int(margin + j * slot + slot * 0.1 + k * bar)
+            cv2.rectangle(img, (x0, y_of(counts.get(value, 0) / total)), (int(x0 + bar) - 2, h - margin), colour, -1)
+        cv2.putText(img, f"{label} ({total} moves)", (w - 330, 40 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1)
+    cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
+    cv2.imwrite(str(path), img)
+
+
+def _pm(mean: float, se: float, fmt: str = "+.3f") -> str:
+    return f"{mean:{fmt}} ± {se:.3f}" if np.isfinite(se) else f"{mean:{fmt}}"
+
+
+def render(folder: Path, spec: dict, img_dir: Path, img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
+    """The page's Markdown and its plots, as {file name: function writing it to a path}."""
+    data = load_all(folder, spec)
+    plots: dict[str, Callable[[Path], None]] = {}
+    lines = [
+        "# Results",
+        "",
+        "<!-- Written by `qdp_report results` from results/ (rows.yaml and each evaluation's episodes.csv); do not",
+        "edit by hand: tests/test_results_report.py fails when this page differs from what the CSVs give. -->",
+        "",
+        spec["intro"].strip(),
+        "",
+        "## Claims",
+        "",
+        "Each row pairs two methods of one evaluation cloth by cloth (difference = A - B in improvement, mean ±",
+        "standard error over the cloths; A better on k of n). Verdicts against the target, at two standard errors,",
+        "as the module docstring of `qdp_policy.tools.results` defines them.",
+        "",
+        "| claim | budget | A | B | cloths | A improvement | B improvement | A - B [pp] | A better | target | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in spec["claims"]:
+        episodes = data[row["evaluation"]]
+        a, b = select(episodes, row["a"]), select(episodes, row["b"])
+        sets = [s for s in row.get("sets", sorted({e.cloth_set for e in a}))]
+        a = [e for e in a if e.cloth_set in sets]
+        b = [e for e in b if e.cloth_set in sets]
+        mean, se, better, n = paired_pp(a, b)
+        sa, sb = method_stats(row["a"], "+".join(sets), a), method_stats(row["b"], "+".join(sets), b)
+        lines.append(f"| {row['claim']} | {row['budget']} | {row['a']} | {row['b']} | {n} ({', '.join(sets)}) | "
+                     f"{_pm(sa.improvement_mean, sa.improvement_se)} | {_pm(sb.improvement_mean, sb.improvement_se)} | "
+                     f"**{mean:+.1f} ± {se:.1f}** | {better} of {n} | {row['target_pp']:+g} | "
+                     f"{verdict(mean, se, row['target_pp'])} |")
+    lines += ["", "## Evaluations", ""]
+    for name, ev in spec["evaluations"].items():
+        episodes = data[name]
+        lines += [f"### {ev['title']}", "", ev["about"].strip(), "", "```", ev["command"].strip(), "```", ""]
+        lines += ["| set | method | cloths | start | max coverage | improvement | final | moves to max |",
+                  "|---|---|---|---|---|---|---|---|"]
+        groups = []
+        for cloth_set in sorted({e.cloth_set for e in episodes}, key=list(spec["set_order"]).index):
+            for method in sorted({e.method for e in episodes if e.cloth_set == cloth_set}):
+                eps = [e for e in episodes if e.method == method and e.cloth_set == cloth_set]
+                s = method_stats(method, cloth_set, eps)
+                lines.append(f"| {cloth_set} | {method} | {s.cloths} | {s.start:.3f} | {_pm(s.max_mean, s.max_se, '.3f')} "
+                             f"| {_pm(s.improvement_mean, s.improvement_se)} | {s.final_mean:.3f} | "
+                             f"{s.moves_to_max:.1f} |")
+                groups.append((f"{method} / {cloth_set}", eps))
+        cov = f"results_{name}_coverage.png"
+        plots[cov] = lambda path, g=groups, t=ev["title"]: plot_coverage(path, g, f"coverage per interaction: {t}")
+        lines += ["", f"![coverage per interaction, mean and one standard error]({img_ref}/{cov})", ""]
+        learnt = [(m, [e for e in episodes if e.method == m]) for m in sorted({e.method for e in episodes})
+                  if m.startswith(("qdp(",))]
+        if learnt:
+            counts = [(m, theta_counts(eps, folder / name / "episodes.csv")) for m, eps in learnt]
+            th = f"results_{name}_parameter.png"
+            plots[th] = lambda path, c=counts, t=ev["parameter"]: plot_thetas(path, c, f"values chosen: {t}")
+            lines += [f"Parameter values chosen ({ev['parameter']}), share of moves:", ""]
+            lines += ["| method | " + " | ".join(f"{v:g}" for v in sorted({v for _, c in counts for v in c})) + " |",
+                      "|---|" + "---|" * len({v for _, c in counts for v in c})]
+            values = sorted({v for _, c in counts for v in c})
+            for m, c in counts:
+                total = sum(c.values())
+                lines.append(f"| {m} | " + " | ".join(f"{c.get(v, 0) / total:.2f}" for v in values) + " |")
+            lines += ["", f"![parameter values chosen]({img_ref}/{th})", ""]
+    if spec.get("not_here"):
+        lines += ["## Not measured here", "", spec["not_here"].strip(), ""]
+    return "\n".join(lines).rstrip() + "\n", plots
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`qdp_report results ...` (the one report there is; the word keeps room for others)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] != "results":
+        print("usage: qdp_report results [--results DIR] [--out PAGE] [--check]  (the report of results/ as "
+              "docs/results.md)", file=sys.stderr)
+        return 2
+    argv = argv[1:]
+    parser = argparse.ArgumentParser(prog="qdp_report results", description=__doc__.split("\n\n")[0])
+    root = repo_root() or Path.cwd()
+    parser.add_argument("--results", type=Path, default=root / "results", help="folder with rows.yaml")
+    parser.add_argument("--out", type=Path, default=root / "docs" / "results.md")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the page or a plot differs")
+    args = parser.parse_args(argv)
+    try:
+        spec = yaml.safe_load((args.results / "rows.yaml").read_text())
+        img_dir = args.out.parent / "img"
+        text, plots = render(args.results, spec, img_dir, "img")
+    except (OSError, ValueError, KeyError, yaml.YAMLError) as exc:
+        print(f"qdp_report results: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        return check(args.out, img_dir, text, plots)
+    img_dir.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    for name, write in plots.items():
+        write(img_dir / name)
+    print(f"qdp_report results: wrote {args.out} and {len(plots)} plots in {img_dir}")
+    return 0
+
+
+def check(out: Path, img_dir: Path, text: str, plots: dict) -> int:
+    import tempfile
+
+    stale = [] if out.is_file() and out.read_text() == text else [str(out)]
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, write in plots.items():
+            fresh = Path(tmp) / name
+            write(fresh)
+            old = cv2.imread(str(img_dir / name))
+            if old is None or not np.array_equal(old, cv2.imread(str(fresh))):
+                stale.append(str(img_dir / name))
+    for path in stale:
+        print(f"qdp_report results: {path} differs from what results/ gives; run `qdp_report results`",
+              file=sys.stderr)
+    return 1 if stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
