@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Literal
 
 from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
@@ -34,6 +35,8 @@ from qdp_common.paths import repo_root
 
 Storage = Literal["mcap", "sqlite3"]
 INTERFACES_PACKAGE = "qdp_interfaces"
+ROS_DISTRO = "jazzy"
+"""What metadata.yaml's ros_distro says for qdp's bags (rosbags writes its own name there)."""
 
 
 class BagError(RuntimeError):
@@ -77,15 +80,23 @@ class BagWriter:
         self._writer = Writer(path, version=9, storage_plugin=plugin)
         self._writer.open()
         self._connections: dict[str, object] = {}
+        self._qos: dict[str, list[Qos]] = {}
         self.count = 0
+
+    def offer_qos(self, topic: str, profiles: list[Qos]) -> None:
+        """The QoS profiles `topic` was published with, stored in metadata.yaml when its first message comes."""
+        self._qos[topic] = list(profiles)
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """Register `topic` now (a topic without messages is still listed, as rosbag2 lists it)."""
+        if topic not in self._connections:
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=typestore(), offered_qos_profiles=self._qos.get(topic, ()))
 
     def write(self, topic: str, msgtype: str, stamp_ns: int, data: bytes) -> None:
         """Append one serialised message (CDR bytes) of `msgtype` on `topic` at `stamp_ns`."""
-        connection = self._connections.get(topic)
-        if connection is None:
-            connection = self._writer.add_connection(topic, msgtype, typestore=typestore())
-            self._connections[topic] = connection
-        self._writer.write(connection, stamp_ns, data)
+        self.add_topic(topic, msgtype)
+        self._writer.write(self._connections[topic], stamp_ns, data)
         self.count += 1
 
     def checkpoint(self) -> None:
@@ -102,9 +113,16 @@ class BagWriter:
             storage.conn.commit()
 
     def close(self) -> None:
-        """Write the index, summary and metadata.yaml: a complete bag."""
+        """Write the index, summary and metadata.yaml (ros_distro: jazzy): a complete bag."""
         if self._writer.storage is not None:
             self._writer.close()
+            _set_ros_distro(self.path)
+
+
+def _set_ros_distro(path: Path) -> None:
+    meta = path / "metadata.yaml"
+    text = meta.read_text()
+    meta.write_text(text.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}", 1))
 
 
 def is_complete(path: Path) -> bool:

@@ -47,7 +47,11 @@ class Run:
     """(stamp [ns], (H, W, 3) uint8 RGB) of every recorded colour image, in time order."""
     coverage: list[tuple[int, float]] = field(default_factory=list)
     full_width_px: int = 0
-    """Width of the camera's images (camera_info), which the goals' pixel coordinates refer to."""
+    """Width of the recorded images' camera_info."""
+    k: np.ndarray | None = None
+    """(3, 3) K of the recorded images (camera_info: scaled with the images when the recorder strides them)."""
+    T_world_cam: np.ndarray | None = None
+    """(4, 4) pose of the camera's optical frame (camera_pose), if recorded."""
 
 
 def _ns(stamp: object) -> int:
@@ -68,7 +72,8 @@ def read_run(bag: Path) -> Run:
     with open_reader([bag]) as reader:
         for connection, _t, raw in reader.messages():
             topic = connection.topic
-            kind = next((k for k in ("primitive_goal", "primitive_status", "rgb/image_raw", "rgb/camera_info", "episode")
+            kind = next((k for k in ("primitive_goal", "primitive_status", "rgb/image_raw", "rgb/camera_info", "episode",
+                                     "camera_pose")
                          if topic == f"/{k}" or topic.endswith(f"/{k}")), None)
             if kind is None:
                 continue
@@ -83,8 +88,11 @@ def read_run(bag: Path) -> Run:
                 run.frames.append((_ns(msg.header.stamp), _rgb(msg)))
             elif kind == "episode":
                 run.coverage.append((_ns(msg.header.stamp), float(msg.coverage)))
+            elif kind == "camera_pose":
+                run.T_world_cam = _pose_matrix(msg.pose)
             else:
                 run.full_width_px = int(msg.width)
+                run.k = np.asarray(msg.k, float).reshape(3, 3)
     run.frames.sort(key=lambda f: f[0])
     stamps = [f[0] for f in run.frames]
     for step in run.steps:
@@ -97,7 +105,39 @@ def read_run(bag: Path) -> Run:
     return run
 
 
-def _tile(frame: tuple[int, np.ndarray] | None, step: Step, full_width: int, label: str) -> np.ndarray:
+def _pose_matrix(pose: object) -> np.ndarray:
+    """(4, 4) transform of a geometry_msgs/Pose (unit quaternion xyzw)."""
+    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w], float)
+    x, y, z, w = q / np.linalg.norm(q)
+    T = np.eye(4)
+    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = (pose.position.x, pose.position.y, pose.position.z)
+    return T
+
+
+def _goal_pixels(step: Step, run: Run, frame_width: int) -> list[tuple[int, int]] | None:
+    """Tile pixels of the goal's pick and place: its world points projected with the recorded camera_info and
+    camera_pose (right whatever the recorder's image stride), else its pixel coordinates (full-size image)."""
+    g = step.goal
+    px = TILE_W / frame_width
+    if run.k is not None and run.T_world_cam is not None:
+        T_cam_world = np.linalg.inv(run.T_world_cam)
+        points = []
+        for p in (g.pick_world, g.place_world):
+            cam = T_cam_world[:3, :3] @ np.array([p.x, p.y, p.z]) + T_cam_world[:3, 3]
+            u, v, w = run.k @ cam
+            points.append((round(u / w * px), round(v / w * px)))
+        return points
+    if g.pick_u < 0 or g.place_u < 0:
+        return None
+    px = TILE_W / (run.full_width_px or frame_width)  # goal pixels are in the camera's full-size image
+    return [(round((g.pick_u + 0.5) * px), round((g.pick_v + 0.5) * px)),
+            (round((g.place_u + 0.5) * px), round((g.place_v + 0.5) * px))]
+
+
+def _tile(frame: tuple[int, np.ndarray] | None, step: Step, run: Run, label: str) -> np.ndarray:
     if frame is None:
         tile = np.full((TILE_W * 9 // 16, TILE_W, 3), 40, np.uint8)
         cv2.putText(tile, f"{label}: no frame recorded", (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
@@ -105,11 +145,9 @@ def _tile(frame: tuple[int, np.ndarray] | None, step: Step, full_width: int, lab
     img = cv2.cvtColor(frame[1], cv2.COLOR_RGB2BGR)
     scale = TILE_W / img.shape[1]
     img = cv2.resize(img, (TILE_W, round(img.shape[0] * scale)), interpolation=cv2.INTER_AREA)
-    g = step.goal
-    px = TILE_W / (full_width or frame[1].shape[1])  # goal pixels are in the camera's full-size image
-    if g.pick_u >= 0 and g.place_u >= 0:
-        pick = (round((g.pick_u + 0.5) * px), round((g.pick_v + 0.5) * px))
-        place = (round((g.place_u + 0.5) * px), round((g.place_v + 0.5) * px))
+    pixels = _goal_pixels(step, run, frame[1].shape[1])
+    if pixels is not None:
+        pick, place = pixels
         cv2.arrowedLine(img, pick, place, (255, 255, 255), 2, tipLength=0.08)
         cv2.circle(img, pick, 9, (0, 0, 255), 2)
         cv2.drawMarker(img, place, (0, 255, 0), cv2.MARKER_CROSS, 18, 2)
@@ -155,8 +193,8 @@ def render_report(run: Run) -> np.ndarray:
     """The report image: the coverage plot above one row per step (before | after)."""
     rows = []
     for k, step in enumerate(run.steps, start=1):
-        before = _tile(step.before, step, run.full_width_px, f"{k} before")
-        after = _tile(step.after, step, run.full_width_px, f"{k} after")
+        before = _tile(step.before, step, run, f"{k} before")
+        after = _tile(step.after, step, run, f"{k} after")
         h = max(before.shape[0], after.shape[0])
         row = np.full((h + 28, 2 * TILE_W, 3), 255, np.uint8)
         row[28:28 + before.shape[0], :TILE_W] = before

@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
 from qdp_bringup.core.bag import BagWriter
+from qdp_bringup.ros.bag_qos import to_bag_qos
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.ros import qos
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
@@ -45,7 +46,7 @@ TOPICS: dict[str, tuple[str, QoSProfile, str | None]] = {
     "depth_to_rgb/image_raw": ("sensor_msgs/msg/Image", qos.SENSOR, IMAGE),
     "depth_to_rgb/camera_info": ("sensor_msgs/msg/CameraInfo", qos.SENSOR, IMAGE),
     "camera_pose": ("geometry_msgs/msg/PoseStamped", qos.LATCHED, None),
-    "primitive_goal": ("qdp_interfaces/msg/PrimitiveGoal", qos.CONTROL, None),
+    "primitive_goal": ("qdp_interfaces/msg/PrimitiveGoal", qos.GOALS, None),
     "primitive_status": ("qdp_interfaces/msg/PrimitiveStatus", qos.EVENTS, None),
     "policy/decision": ("geometry_msgs/msg/PoseArray", qos.EVENTS, None),
     "policy/q_pick": ("sensor_msgs/msg/Image", qos.EVENTS, None),
@@ -73,7 +74,7 @@ class RecorderConfig:
     """Sim time between recorded cloth point clouds [s]; 0 keeps all."""
     image_stride: int = bounded(1, 1, 16)
     """Keep every n-th pixel of each image row and column (1: the raw CDR bytes; n > 1 re-serialises the
-    Image at 1/n of its size; camera_info stays the camera's full-size calibration) [-]."""
+    Image at 1/n of its size and its camera_info scaled alike: width, height, K, P, ROI) [-]."""
     checkpoint_period_s: float = bounded(1.0, 0.05, 60.0)
     """Wall time between checkpoints that put the recorded data on disk [s] (what a SIGKILL can lose)."""
     drain_s: float = bounded(2.0, 0.0, 10.0)
@@ -116,11 +117,44 @@ def strided_image(data: bytes, stride: int) -> bytes:
     return serialize_message(msg)
 
 
+def scaled_camera_info(data: bytes, stride: int) -> bytes:
+    """A serialised sensor_msgs/CameraInfo for images that keep every `stride`-th row and column.
+
+    In qdp's pixel convention (pixel i spans [i, i + 1), `Camera.pixel_index`) the kept full-size pixel s * i,
+    centred at s * i + 0.5, is pixel i of the small image, centred at i + 0.5: u_small = (u_full - 0.5) / s + 0.5.
+    So K and P become S @ K and S @ P with S = [[1/s, 0, c], [0, 1/s, c], [0, 0, 1]], c = 0.5 - 0.5 / s; width,
+    height and the ROI are those of the strided image.
+    """
+    import numpy as np
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import CameraInfo
+
+    msg = deserialize_message(data, CameraInfo)
+    msg.width, msg.height = -(-msg.width // stride), -(-msg.height // stride)
+    c = 0.5 - 0.5 / stride
+    scale = np.array([[1 / stride, 0.0, c], [0.0, 1 / stride, c], [0.0, 0.0, 1.0]])
+    msg.k = (scale @ np.array(msg.k, float).reshape(3, 3)).ravel()
+    msg.p = (scale @ np.array(msg.p, float).reshape(3, 4)).ravel()
+    roi, up = msg.roi, lambda n: -(-n // stride)  # the kept pixels s * i inside [offset, offset + size)
+    roi.x_offset, roi.width = up(roi.x_offset), up(roi.x_offset + roi.width) - up(roi.x_offset)
+    roi.y_offset, roi.height = up(roi.y_offset), up(roi.y_offset + roi.height) - up(roi.y_offset)
+    return serialize_message(msg)
+
+
+def strided(data: bytes, msgtype: str, stride: int) -> bytes:
+    """An Image or CameraInfo as recorded with `image_stride` = `stride` (anything else unchanged)."""
+    if stride > 1 and msgtype == "sensor_msgs/msg/Image":
+        return strided_image(data, stride)
+    if stride > 1 and msgtype == "sensor_msgs/msg/CameraInfo":
+        return scaled_camera_info(data, stride)
+    return data
+
+
 def _final_status(data: bytes) -> bool:
     """True for a serialised PrimitiveStatus in a final state (REJECTED, SUCCEEDED, FAILED)."""
     from rclpy.serialization import deserialize_message
 
-    from qdp_interfaces.msg import PrimitiveStatus
+    from qdp_interfaces.msg import PrimitiveStatus  # deferred with rclpy's: the bag's core reads no messages
 
     return deserialize_message(data, PrimitiveStatus).state in (PrimitiveStatus.REJECTED, PrimitiveStatus.SUCCEEDED,
                                                                  PrimitiveStatus.FAILED)
@@ -151,6 +185,8 @@ class RecorderNode(Node):
         for topic in self.cfg.topics:
             msgtype, profile, rate_class = TOPICS[topic]
             period_ns = round(periods[rate_class] * 1e9) if rate_class else 0
+            # The graph publishes with the profiles it is recorded with (qdp_common.ros.qos): a player can reuse them.
+            self.bag.offer_qos(self.resolve_topic_name(topic), [to_bag_qos(profile)])
             self.create_subscription(message_class(msgtype), topic, self._writer(topic, msgtype, period_ns), profile,
                                      raw=True)
         self.create_timer(self.cfg.checkpoint_period_s, self.bag.checkpoint,
@@ -171,14 +207,12 @@ class RecorderNode(Node):
                     self._next[topic] = 0  # sim time restarted
                 if stamp < self._next.get(topic, 0) and topic not in self._force:
                     if rate_class == IMAGE:
-                        held = strided_image(data, stride) if stride > 1 and msgtype.endswith("/Image") else data
-                        self._held[topic] = (name, msgtype, stamp, held)
+                        self._held[topic] = (name, msgtype, stamp, strided(data, msgtype, stride))
                     return
                 self._force.discard(topic)
                 self._held.pop(topic, None)
                 self._next[topic] = stamp + period_ns
-            if stride > 1 and msgtype == "sensor_msgs/msg/Image":
-                data = strided_image(data, stride)
+            data = strided(data, msgtype, stride)
             self.bag.write(name, msgtype, stamp, data)
             if topic == "primitive_goal":
                 for held in [self._held.pop(t) for t in self._image_topics if t in self._held]:

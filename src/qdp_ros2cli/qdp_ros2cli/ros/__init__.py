@@ -1,0 +1,1 @@
+"""The verbs that start DDS: thin rclpy wrappers around the core."""

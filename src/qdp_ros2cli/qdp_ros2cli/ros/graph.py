@@ -1,0 +1,111 @@
+"""`ros2 node list` and `ros2 param list | get | set NODE ...` (rcl_interfaces' parameter services)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import yaml
+
+from qdp_ros2cli.core.ament import CliError
+from qdp_ros2cli.ros.session import DISCOVERY_S, call, cli_node, find_node, full_name, settle, visible
+
+SERVICE_TIMEOUT_S = 10.0
+VALUE_LABELS = {1: ("Boolean value is", "bool_value"), 2: ("Integer value is", "integer_value"),
+                3: ("Double value is", "double_value"), 4: ("String value is", "string_value"),
+                5: ("Byte values are", "byte_array_value"), 6: ("Boolean values are", "bool_array_value"),
+                7: ("Integer values are", "integer_array_value"), 8: ("Double values are", "double_array_value"),
+                9: ("String values are", "string_array_value")}
+"""rcl_interfaces/msg/ParameterType -> how `ros2 param get` prints it, and the ParameterValue field."""
+
+
+def node_list(args: argparse.Namespace) -> int:
+    with cli_node() as (node, executor):
+        settle(node, executor)
+        names = {full_name(n, ns) for n, ns in node.get_node_names_and_namespaces()}
+        for name in sorted(names):
+            if args.all or visible(name):
+                print(name)
+    return 0
+
+
+def _client(node: Any, srv_type: type, target: str, suffix: str) -> Any:
+    return node.create_client(srv_type, f"{target}/{suffix}")
+
+
+def _names(node: Any, executor: Any, target: str) -> list[str]:
+    from rcl_interfaces.srv import ListParameters
+
+    response = call(executor, _client(node, ListParameters, target, "list_parameters"), ListParameters.Request(),
+                    SERVICE_TIMEOUT_S)
+    return sorted(response.result.names)
+
+
+def param_list(args: argparse.Namespace) -> int:
+    with cli_node() as (node, executor):
+        target = find_node(node, executor, args.node_name, DISCOVERY_S)
+        for name in _names(node, executor, target):
+            print(f"  {name}")
+    return 0
+
+
+def param_get(args: argparse.Namespace) -> int:
+    from rcl_interfaces.srv import GetParameters
+
+    with cli_node() as (node, executor):
+        target = find_node(node, executor, args.node_name, DISCOVERY_S)
+        response = call(executor, _client(node, GetParameters, target, "get_parameters"),
+                        GetParameters.Request(names=[args.parameter_name]), SERVICE_TIMEOUT_S)
+        value = response.values[0] if response.values else None
+        if value is None or value.type not in VALUE_LABELS:
+            names = _names(node, executor, target)
+            raise CliError(f"Parameter not set: '{args.parameter_name}' on {target} (its parameters: {', '.join(names)})")
+        label, attr = VALUE_LABELS[value.type]
+        shown = getattr(value, attr)
+        shown = list(shown) if value.type >= 5 else shown
+        print(shown if args.hide_type else f"{label}: {shown}")
+    return 0
+
+
+def parameter_value(text: str) -> Any:
+    """The rcl_interfaces ParameterValue of a command-line value, read as YAML (as ros2cli does)."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        value = text
+    result = ParameterValue()
+    kinds = ((bool, ParameterType.PARAMETER_BOOL, "bool_value"), (int, ParameterType.PARAMETER_INTEGER, "integer_value"),
+             (float, ParameterType.PARAMETER_DOUBLE, "double_value"), (str, ParameterType.PARAMETER_STRING, "string_value"))
+    items = value if isinstance(value, list) else None
+    for py_type, kind, attr in kinds:
+        if items is None and type(value) is py_type:
+            result.type = kind
+            setattr(result, attr, value)
+            return result
+        if items and all(type(v) is py_type for v in items):
+            result.type = kind + 5  # the *_ARRAY types follow the scalar ones, in the same order
+            setattr(result, attr.replace("_value", "_array_value"), items)
+            return result
+    if value is None:
+        raise CliError(f"Parameter value {text!r} is empty; give a bool, integer, double, string or a list of one of them")
+    result.type, result.string_value = ParameterType.PARAMETER_STRING, text
+    return result
+
+
+def param_set(args: argparse.Namespace) -> int:
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParameters
+
+    value = parameter_value(args.value)
+    with cli_node() as (node, executor):
+        target = find_node(node, executor, args.node_name, DISCOVERY_S)
+        response = call(executor, _client(node, SetParameters, target, "set_parameters"),
+                        SetParameters.Request(parameters=[Parameter(name=args.parameter_name, value=value)]),
+                        SERVICE_TIMEOUT_S)
+        result = response.results[0]
+        if not result.successful:
+            raise CliError("Setting parameter failed" + (f": {result.reason}" if result.reason else ""))
+        print("Set parameter successful")
+    return 0
