@@ -65,6 +65,8 @@ class Episode:
     """(n, 4) pick x, pick y, place x, place y [m]; None for files written before the column existed."""
     q_values: np.ndarray | None = None
     """(n,) Q3 of each move made (NaN for a method without one); None for files from before the column."""
+    thetas: np.ndarray | None = None
+    """(n,) the primitive parameter of each move made (its unit is the learnt parameter's)."""
 
     @property
     def improvement(self) -> float:
@@ -117,11 +119,13 @@ def _read(path: Path, prefix: str) -> list[Episode]:
                     if actions.shape[1] != 4:
                         raise ValueError(f"an action has {actions.shape[1]} values, not 4")
                 q_values = np.array([float(x) for x in row["q_values"].split()]) if row.get("q_values") else None
+                thetas = np.array([float(x) for x in row["thetas"].split()]) if row.get("thetas") else None
             except ValueError as exc:
                 raise ValueError(f"{path} line {line}: {exc}") from None
             if coverages.size == 0 or not np.isfinite(coverages).all():
                 raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
-            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values))
+            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values,
+                                    thetas))
     return episodes
 
 
@@ -422,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         return 0
     try:
-        from qdp_franka_sim.core.load import load_sim_config
+        from qdp_franka_sim.core.load import load_sim_config  # deferred: only the moves report needs the sim's config
 
         workspace = load_sim_config(args.sim_config).workspace if args.moves else None
         print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m, args.stop_q, args.executor),

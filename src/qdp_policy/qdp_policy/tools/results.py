@@ -11,9 +11,10 @@ CSVs give (tests/test_results_report.py runs it).
 Statistics: improvement = max coverage within the episode (start included) - start coverage, over the cloth's
 flat area; mean ± standard error over cloths; a claim's difference is paired per cloth (both methods start from
 the same crumpled cloth), mean ± standard error of the per-cloth differences. Verdicts against a target T [pp]:
-"cleared" when the difference minus two standard errors is at least T; "mean above target, not cleared" when
-only the mean is; "above zero, below target" when the difference minus two standard errors is above zero but
-the mean is below T; "level" when the difference is within two standard errors of zero; "below" otherwise.
+"cleared" when the difference minus two standard errors is at least T; "mean above target, not cleared at 2 SE"
+when only the mean is; "above zero at 2 SE, below target" when the difference minus two standard errors is above
+zero but the mean is below T; "level" when the difference is within two standard errors of zero; "below zero at
+2 SE" otherwise.
 """
 
 from __future__ import annotations
@@ -70,16 +71,18 @@ def paired_pp(a: list[Episode], b: list[Episode]) -> tuple[float, float, int, in
 
 
 def verdict(mean: float, se: float, target: float) -> str:
-    low = mean - 2 * se
+    low, level = mean - 2 * se, abs(mean) <= 2 * se
     if low >= target:
         return "cleared"
+    if level and target <= 0:
+        return "level (within 2 SE of zero)"
     if mean >= target:
-        return "mean above target, not cleared at 2 SE"
+        return "mean above target, not cleared at 2 SE" + ("" if low > 0 else "; level with zero at 2 SE")
     if low > 0:
         return "above zero at 2 SE, below target"
-    if abs(mean) <= 2 * se:
-        return "level (within 2 SE of zero)"
-    return "below"
+    if level:
+        return "level (within 2 SE of zero), below target"
+    return "below zero at 2 SE"
 
 
 def select(episodes: list[Episode], method: str) -> list[Episode]:
@@ -132,18 +135,10 @@ def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: st
     cv2.imwrite(str(path), img)
 
 
-def theta_counts(episodes: list[Episode], path: Path) -> dict[float, int]:
+def theta_counts(episodes: list[Episode]) -> dict[float, int]:
     """How often each parameter value was chosen (the `thetas` column of episodes.csv)."""
-    import csv
-
-    counts: dict[float, int] = {}
-    methods = {e.method for e in episodes}
-    with path.open(newline="") as fh:
-        for row in csv.DictReader(fh):
-            if row["method"] in methods:
-                for value in row["thetas"].split():
-                    counts[float(value)] = counts.get(float(value), 0) + 1
-    return dict(sorted(counts.items()))
+    values, counts = np.unique(np.concatenate([e.thetas for e in episodes if e.thetas is not None]), return_counts=True)
+    return {float(v): int(c) for v, c in zip(values, counts)}
 
 
 def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: str) -> None:
@@ -171,13 +166,67 @@ def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: s
     cv2.imwrite(str(path), img)
 
 
+@dataclass(frozen=True)
+class Claim:
+    claim: str
+    budget: str
+    sets: str
+    a: MethodStats
+    b: MethodStats
+    cloths: int
+    diff_pp: float
+    se_pp: float
+    better: int
+    target_pp: float
+    verdict: str
+
+
+def claims(spec: dict, data: dict[str, list[Episode]]) -> list[Claim]:
+    """Each claim of rows.yaml: its two methods' statistics and their paired difference against the target."""
+    out = []
+    for row in spec["claims"]:
+        if row["evaluation"] not in data:
+            raise ValueError(f"claim {row['claim']!r} names the evaluation {row['evaluation']!r}, which rows.yaml "
+                             f"does not list ({sorted(data)})")
+        episodes = data[row["evaluation"]]
+        a, b = select(episodes, row["a"]), select(episodes, row["b"])
+        sets = list(row.get("sets", sorted({e.cloth_set for e in a}, key=list(spec["set_order"]).index)))
+        a = [e for e in a if e.cloth_set in sets]
+        b = [e for e in b if e.cloth_set in sets]
+        mean, se, better, n = paired_pp(a, b)
+        label = ", ".join(sets)
+        out.append(Claim(row["claim"], row["budget"], label, method_stats(row["a"], label, a),
+                         method_stats(row["b"], label, b), n, mean, se, better, float(row["target_pp"]),
+                         verdict(mean, se, float(row["target_pp"]))))
+    return out
+
+
+README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
+
+
+def readme_block(spec: dict, data: dict[str, list[Episode]]) -> str:
+    """The README's results table: one line a claim."""
+    lines = [README_BEGIN, "| claim | training budget | cloths | A - B [pp] | target [pp] | verdict |",
+             "|---|---|---|---|---|---|"]
+    for c in claims(spec, data):
+        lines.append(f"| {c.claim} (A = `{c.a.method}`, B = `{c.b.method}`) | {c.budget} | {c.cloths} {c.sets} | "
+                     f"{c.diff_pp:+.1f} ± {c.se_pp:.1f} | {c.target_pp:+g} | {c.verdict} |")
+    return "\n".join([*lines, README_END])
+
+
+def with_readme_block(readme: str, block: str) -> str:
+    if README_BEGIN not in readme or README_END not in readme:
+        raise ValueError(f"the README has no {README_BEGIN} ... {README_END} block to write the results table into")
+    head, rest = readme.split(README_BEGIN, 1)
+    return head + block + rest.split(README_END, 1)[1]
+
+
 def _pm(mean: float, se: float, fmt: str = "+.3f") -> str:
     return f"{mean:{fmt}} ± {se:.3f}" if np.isfinite(se) else f"{mean:{fmt}}"
 
 
-def render(folder: Path, spec: dict, img_dir: Path, img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
+def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
     """The page's Markdown and its plots, as {file name: function writing it to a path}."""
-    data = load_all(folder, spec)
     plots: dict[str, Callable[[Path], None]] = {}
     lines = [
         "# Results",
@@ -196,18 +245,11 @@ def render(folder: Path, spec: dict, img_dir: Path, img_ref: str) -> tuple[str, 
         "| claim | budget | A | B | cloths | A improvement | B improvement | A - B [pp] | A better | target | verdict |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in spec["claims"]:
-        episodes = data[row["evaluation"]]
-        a, b = select(episodes, row["a"]), select(episodes, row["b"])
-        sets = [s for s in row.get("sets", sorted({e.cloth_set for e in a}))]
-        a = [e for e in a if e.cloth_set in sets]
-        b = [e for e in b if e.cloth_set in sets]
-        mean, se, better, n = paired_pp(a, b)
-        sa, sb = method_stats(row["a"], "+".join(sets), a), method_stats(row["b"], "+".join(sets), b)
-        lines.append(f"| {row['claim']} | {row['budget']} | {row['a']} | {row['b']} | {n} ({', '.join(sets)}) | "
-                     f"{_pm(sa.improvement_mean, sa.improvement_se)} | {_pm(sb.improvement_mean, sb.improvement_se)} | "
-                     f"**{mean:+.1f} ± {se:.1f}** | {better} of {n} | {row['target_pp']:+g} | "
-                     f"{verdict(mean, se, row['target_pp'])} |")
+    for c in claims(spec, data):
+        lines.append(f"| {c.claim} | {c.budget} | {c.a.method} | {c.b.method} | {c.cloths} ({c.sets}) | "
+                     f"{_pm(c.a.improvement_mean, c.a.improvement_se)} | "
+                     f"{_pm(c.b.improvement_mean, c.b.improvement_se)} | **{c.diff_pp:+.1f} ± {c.se_pp:.1f}** | "
+                     f"{c.better} of {c.cloths} | {c.target_pp:+g} | {c.verdict} |")
     lines += ["", "## Evaluations", ""]
     for name, ev in spec["evaluations"].items():
         episodes = data[name]
@@ -229,7 +271,8 @@ def render(folder: Path, spec: dict, img_dir: Path, img_ref: str) -> tuple[str, 
         learnt = [(m, [e for e in episodes if e.method == m]) for m in sorted({e.method for e in episodes})
                   if m.startswith(("qdp(",))]
         if learnt:
-            counts = [(m, theta_counts(eps, folder / name / "episodes.csv")) for m, eps in learnt]
+            axis = {v: 0 for v in theta_counts(episodes)}  # every value any method used, learnt or not
+            counts = [(m, {**axis, **theta_counts(eps)}) for m, eps in learnt]
             th = f"results_{name}_parameter.png"
             plots[th] = lambda path, c=counts, t=ev["parameter"]: plot_thetas(path, c, f"values chosen: {t}")
             lines += [f"Parameter values chosen ({ev['parameter']}), share of moves:", ""]
@@ -257,29 +300,36 @@ def main(argv: list[str] | None = None) -> int:
     root = repo_root() or Path.cwd()
     parser.add_argument("--results", type=Path, default=root / "results", help="folder with rows.yaml")
     parser.add_argument("--out", type=Path, default=root / "docs" / "results.md")
+    parser.add_argument("--readme", type=Path, default=root / "README.md",
+                        help="README whose results block gets the claims table")
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the page or a plot differs")
     args = parser.parse_args(argv)
     try:
         spec = yaml.safe_load((args.results / "rows.yaml").read_text())
+        data = load_all(args.results, spec)
         img_dir = args.out.parent / "img"
-        text, plots = render(args.results, spec, img_dir, "img")
+        text, plots = render(spec, data, "img")
+        readme = with_readme_block(args.readme.read_text(), readme_block(spec, data))
     except (OSError, ValueError, KeyError, yaml.YAMLError) as exc:
         print(f"qdp_report results: {exc}", file=sys.stderr)
         return 2
     if args.check:
-        return check(args.out, img_dir, text, plots)
+        return check(args.out, img_dir, text, plots, args.readme, readme)
     img_dir.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
+    args.readme.write_text(readme)
     for name, write in plots.items():
         write(img_dir / name)
-    print(f"qdp_report results: wrote {args.out} and {len(plots)} plots in {img_dir}")
+    print(f"qdp_report results: wrote {args.out}, {len(plots)} plots in {img_dir} and the table in {args.readme}")
     return 0
 
 
-def check(out: Path, img_dir: Path, text: str, plots: dict) -> int:
+def check(out: Path, img_dir: Path, text: str, plots: dict, readme_path: Path, readme: str) -> int:
     import tempfile
 
     stale = [] if out.is_file() and out.read_text() == text else [str(out)]
+    if readme_path.read_text() != readme:
+        stale.append(f"{readme_path} (its results block)")
     with tempfile.TemporaryDirectory() as tmp:
         for name, write in plots.items():
             fresh = Path(tmp) / name
