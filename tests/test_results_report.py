@@ -1,0 +1,81 @@
+"""docs/results.md, its plots and the README's results table are what `qdp_report results` makes of results/:
+regenerating them from the committed CSVs changes nothing, and a changed CSV is caught."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str) -> int:
+    from qdp_policy.tools.results import main
+
+    return main(["results", *args])
+
+
+def test_the_results_page_plots_and_readme_table_are_what_the_committed_csvs_give() -> None:
+    assert run("--check") == 0, "run `qdp_report results` and commit docs/, README.md"
+
+
+def test_a_changed_csv_makes_the_check_fail(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    results = tmp_path / "results"
+    shutil.copytree(REPO / "results", results)
+    docs = tmp_path / "docs"
+    shutil.copytree(REPO / "docs", docs)
+    readme = tmp_path / "README.md"
+    shutil.copy(REPO / "README.md", readme)
+    args = ("--results", str(results), "--out", str(docs / "results.md"), "--readme", str(readme))
+    assert run(*args, "--check") == 0
+    csv_path = next(results.glob("*/episodes.csv"))
+    lines = csv_path.read_text().splitlines()
+    lines[1] = lines[1].replace(",0.", ",0.9", 1)  # one coverage of the first episode changes
+    csv_path.write_text("\n".join(lines) + "\n")
+    assert run(*args, "--check") == 1
+    assert "differs from what results/ gives" in capsys.readouterr().err
+    assert run(*args) == 0 and run(*args, "--check") == 0  # regenerating repairs it
+
+
+def test_a_missing_evaluation_is_an_error_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    results = tmp_path / "results"
+    shutil.copytree(REPO / "results", results)
+    victim = next(p for p in sorted(results.iterdir()) if p.is_dir())
+    shutil.rmtree(victim)
+    assert run("--results", str(results), "--out", str(tmp_path / "r.md"), "--readme", str(REPO / "README.md"),
+               "--check") == 2
+    assert f"{victim}/episodes.csv does not exist" in capsys.readouterr().err
+
+
+def test_verdicts_against_a_target_at_two_standard_errors() -> None:
+    from qdp_policy.tools.results import verdict
+
+    assert verdict(20.0, 2.0, 15) == "cleared"
+    assert verdict(6.5, 3.2, 5) == "mean above target, not cleared at 2 SE"  # 2 SE above zero, not above 5
+    assert verdict(6.0, 3.2, 5) == "mean above target, not cleared at 2 SE; level with zero at 2 SE"
+    assert verdict(4.0, 1.0, 5) == "above zero at 2 SE, below target"
+    assert verdict(-1.6, 1.1, 0) == "level (within 2 SE of zero)"
+    assert verdict(1.0, 3.0, 5) == "level (within 2 SE of zero), below target"
+    assert verdict(-9.0, 2.0, 5) == "below zero at 2 SE"
+
+
+def test_paired_differences_on_hand_made_episodes() -> None:
+    from qdp_policy.compare import Episode
+    from qdp_policy.tools.results import method_stats, paired_pp
+
+    def ep(method: str, index: int, coverages: list[float]) -> Episode:
+        return Episode(method, "normal", index, np.array(coverages), None)
+
+    a = [ep("a", 0, [0.2, 0.6, 0.5]), ep("a", 1, [0.3, 0.4, 0.7]), ep("a", 2, [0.1, 0.1, 0.2])]
+    b = [ep("b", 0, [0.2, 0.3, 0.3]), ep("b", 1, [0.3, 0.5, 0.4]), ep("b", 2, [0.1, 0.3, 0.1])]
+    mean, se, better, n = paired_pp(a, b)  # per cloth (0.4 - 0.1, 0.4 - 0.2, 0.1 - 0.2) x 100
+    assert (n, better) == (3, 2)
+    assert mean == pytest.approx(np.mean([30, 20, -10]))
+    assert se == pytest.approx(np.std([30, 20, -10], ddof=1) / np.sqrt(3))
+    stats = method_stats("a", "normal", a)
+    assert (stats.start, stats.final_mean, stats.moves_to_max) == pytest.approx((0.2, 0.4667, 5 / 3), abs=1e-4)
+    with pytest.raises(ValueError, match="two or more cloths"):
+        paired_pp(a[:1], b[:1])
