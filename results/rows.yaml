@@ -28,7 +28,7 @@ evaluations:
     about: |
       Both networks saw 1 000 environment steps (3 490 updates) of the same recipe (config/train.yaml with the
       drag and the coverage-change reward; MVP with config/train_mvp.yaml). QDP chooses the drag's duration
-      t of 10-20 s; MVP, as in the paper's protocol, runs at the median t QDP proposes (12 s), at which it was
+      t of 10-15 s; MVP, as in the paper's protocol, runs at the median t QDP proposes (12 s), at which it was
       trained.
     parameter: drag duration t [s]
     command: |
