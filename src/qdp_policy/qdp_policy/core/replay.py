@@ -24,7 +24,8 @@ class Batch(NamedTuple):
     theta: np.ndarray
     """(B,) int64."""
     reward: np.ndarray
-    """(B,) float32, unscaled C(s')/C_max."""
+    """(B,) float32, the step's unscaled reward as the learner computed it from the coverage before and after
+    (`sdqn.reward`: C(s')/C_max or (C(s') - C(s))/C_max)."""
     next_gray: np.ndarray
     next_pick_mask: np.ndarray
     next_workspace_mask: np.ndarray

@@ -13,8 +13,9 @@ dynamically consistent inverse Jbar = M^-1 J^T Lambda, so the posture term canno
 
 With C dq + g compensated in joint space the TCP still accelerates as x'' = Lambda^-1 F + dJ/dt dq; the bias
 term -Lambda dJ/dt dq (the TCP's centripetal and Coriolis accelerations) cancels the second part. On the
-simulated Panda (bench/tracking.py) it cut the RMS error of a pick-and-place transfer at K = 1500 N/m from
-1.9 mm to about 0.2 mm; `bias_acceleration_compensation = False` gives the plain law.
+simulated Panda it cuts the RMS error of a pick-and-place transfer at K = 1500 N/m by more than an order of
+magnitude (bench/tracking.py measures both; docs/benchmarks.md has the table); `bias_acceleration_compensation
+= False` gives the plain law.
 
 The orientation error comes from log3, whose angle lies in [0, pi]: the shortest rotation is always taken,
 which is what the quaternion hemisphere flip of franka_ros2's example controller achieves.
