@@ -1,4 +1,4 @@
-"""The scripted fast-gripper demo of the simulator alone (`qdp_sim_demo`) runs end to end and writes what it promises."""
+"""The simulator's scripted fast-gripper demo (`qdp_sim_demo`) runs end to end and writes what it promises."""
 
 from __future__ import annotations
 
