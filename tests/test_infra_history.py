@@ -1,5 +1,5 @@
-"""The product describes the present: no tracked file narrates when something was found or changed ("session N",
-"until session", "earlier sessions"); that history lives in git's commit messages."""
+"""The product describes the present: no tracked file narrates when something was found or changed (a numbered
+work period, "until ..." or "earlier ..." one); that history lives in git's commit messages."""
 
 from __future__ import annotations
 
