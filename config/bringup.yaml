@@ -5,7 +5,7 @@ sim_node:
     with_arm: true
     physics:
       time_step_s: 0.001       # the impedance controller's period: lockstep steps once per torque command
-      grid_per_edge: 12        # coarser than training's 16 to fit 10 arm-mode interactions in minutes (README);
+      grid_per_edge: 12        # a 3 cm grasp radius; fits 10 arm-mode interactions in minutes;
                                # the shipped policy's 8 x 8 training cloth (with a 7 cm grasp radius) crumples
                                # less and the policy unfolds it less with the arm (docs/simulation.md)
     node:

@@ -1,12 +1,12 @@
 # The deployed policy (qdp_policy policy_node): which checkpoint, when the episode ends.
 policy_node:
   ros__parameters:
-    checkpoint: models/qdp_policy.pt   # written by training (README, "Training"); relative to the repository
+    checkpoint: models/qdp_policy.pt   # written by qdp_train --export (docs/training.md); relative to the repository
     device: ""                         # "" = cuda if available, else cpu
     max_interactions: 10
     target_coverage: 0.95              # stop early once the ground-truth coverage reaches this
     history_wait_s: 1.0                # wall time for the status history to arrive (resuming after a restart)
     exit_when_done: true               # exit 0 at the end of the episode (ends a bring-up run)
-    min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none (README, Results)
-    place_margin_m: 0.0                # places keep this far inside the workspace's edge [m], 0 = none (README)
+    min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none
+    place_margin_m: 0.0                # places keep this far inside the workspace's edge [m], 0 = none
     self_filter: true                  # show the arm (from joint_states) as bare table in the policy's view

@@ -444,7 +444,7 @@ def test_a_bf16_run_is_warned_of_its_online_result_and_of_an_emulating_cpu(tmp_p
     bfloat16, that it is emulated there; fp32 runs are told nothing; an unknown precision is refused."""
     assert precision_warnings("fp32", CPU, flags=set()) == []
     native = precision_warnings("bf16", CPU, flags={"avx512f", "avx512_bf16"})
-    assert len(native) == 1 and "float32" in native[0] and "README" in native[0]
+    assert len(native) == 1 and "float32" in native[0] and "docs/training.md" in native[0]
     emulated = precision_warnings("bf16", CPU, flags={"avx2", "avx512f"})
     assert len(emulated) == 2 and "emulates" in emulated[1]
     assert precision_warnings("bf16", torch.device("cuda"), flags=set()) == native

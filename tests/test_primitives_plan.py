@@ -116,7 +116,7 @@ def test_trajectory_is_continuous() -> None:
         (PrimitiveGoal("dynamic", PICK, PICK + 0.01, mid_speed_mps=0.2), "semicircle needs at least"),
         (PrimitiveGoal("dynamic", PICK, PLACE, mid_speed_mps=float("inf")), "not finite"),
         (PrimitiveGoal("drag", PICK, np.array([0.719, 0.349, 0.0]), duration_s=10.0),
-         r"place_m .* 0.799 m from the base axis, beyond max_reach_m = 0.78"),  # the main job's goal 9 (README)
+         r"place_m .* 0.799 m from the base axis, beyond max_reach_m = 0.78"),  # a main-job goal
     ],
 )
 def test_bad_goals_are_rejected_with_the_reason(bad: PrimitiveGoal, message: str) -> None:

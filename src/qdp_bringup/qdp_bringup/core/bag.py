@@ -9,7 +9,7 @@ file holds every message up to the last checkpoint, and `repair(path)` (`qdp_bag
 spirit of `ros2 bag reindex`) rewrites it into a complete bag that every reader opens.
 
 Reading: `open_reader(paths)` is rosbags' AnyReader with our types registered; the MCAP file is also a
-plain MCAP file for the `mcap` + `mcap-ros2-support` readers (see README).
+plain MCAP file for the `mcap` + `mcap-ros2-support` readers (docs/architecture.md shows both).
 """
 
 from __future__ import annotations

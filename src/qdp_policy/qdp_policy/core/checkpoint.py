@@ -60,7 +60,7 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist; train one with `qdp_train` "
-                              f"(see README 'Training') or pass the path of an existing .pt file")
+                              f"(docs/training.md) or pass the path of an existing .pt file")
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises several types for a truncated or foreign file

@@ -82,8 +82,8 @@ def precision_warnings(precision: str, device: torch.device, flags: set[str] | N
     if precision == "fp32":
         return []
     out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 9.7 pp "
-           "below a float32 run of the same recipe, seed and code; use it for speed "
-           "probes, and compare against a float32 run before reporting results"]
+           "below a float32 run of the same recipe, seed and code (docs/training.md, learner precision); use it for "
+           "speed probes, and compare against a float32 run before reporting results"]
     if device.type == "cpu":
         flags = cpu_flags() if flags is None else flags
         if flags is not None and not flags & set(BF16_CPU_FLAGS):
@@ -94,7 +94,7 @@ def precision_warnings(precision: str, device: torch.device, flags: set[str] | N
 
 @dataclass(frozen=True)
 class SdqnConfig:
-    """Learning hyper-parameters (the paper is silent on most; the README says why each was chosen)."""
+    """Learning hyper-parameters (the paper is silent on most; docs/training.md says why each was chosen)."""
 
     gamma: float = 0.5
     """Discount between top-level steps (0 between sub-actions, by construction)."""
@@ -108,13 +108,13 @@ class SdqnConfig:
     grad_clip_norm: float = 10.0
     reward: str = "coverage"
     """What a step earns (`REWARDS`): "coverage", the paper's C(s')/C_max, or "coverage_change",
-    (C(s') - C(s))/C_max as FlingBot uses (an experiment; the README reports it)."""
+    (C(s') - C(s))/C_max as FlingBot uses (the shipped recipes use it)."""
     precision: str = "fp32"
     """The learners' arithmetic in an update (`PRECISIONS`): "fp32", or "bf16": the convolutions and matrix products
     of the forward and backward passes in bfloat16 under `torch.autocast` (`learner_autocast`), while the weights,
     Adam's state, the Q-value heads, the TD target's values and the loss stay float32. Faster on CPUs with
     AVX-512 BF16 and on GPUs with bfloat16 (bench/learning_speed.py); acting and evaluation are float32 either way.
-    Its one online run trained worse than float32 (`precision_warnings`; README, Speed), so the recipes use fp32."""
+    Its one online run trained worse than float32 (`precision_warnings`), so the recipes use fp32."""
 
     def __post_init__(self) -> None:
         if self.reward not in REWARDS:
