@@ -2,11 +2,14 @@
 
 What is learnt with the fast gripper (training: kinematic TCP, physics at the training time step) must hold
 for the arm (full system: Cartesian impedance control at 1 kHz, the cloth anchored to the hand, the hand
-colliding with the cloth). For each seeded crumpled cloth and primitive, the scripted corner rule picks the
-action; both modes execute it from the same start, crumpled in place in each world with the fast gripper's
-physics step (`tasks.crumple_fresh`: bit for bit the same cloth, with its flat rest shape: a cloth restored from a task file
-keeps its folds as rest shape, since PyBullet's resetMeshData sets the rest lengths), anew for every run. Prints per-primitive coverage after the action in both modes and
-their difference; last line `RESULT key=value ...` (target: |mean gap| <= 5 pp).
+colliding with the cloth). The arm runs each goal as primitives_node does (ArmExecutor drives its
+`PrimitiveRun`: the primitive, the joint-space move home, the settling), so the arm's coverage is measured
+at the ready posture, as the policy sees the next image. For each seeded crumpled cloth and primitive, the
+scripted corner rule picks the action; both modes execute it from the same start, crumpled in place in each
+world with the fast gripper's physics step (`tasks.crumple_fresh`: bit for bit the same cloth, with its flat
+rest shape; a cloth restored from a task file would take its folds as its rest shape), anew for every run.
+Prints per-primitive coverage after the action in both modes and their difference; last line
+`RESULT key=value ...` (target: |mean gap| <= 5 pp).
 
     .venv/bin/python bench/mode_gap.py [--quick] [--cloths N]
 """
@@ -80,7 +83,8 @@ def main() -> None:
                              f"{fast.wall_s:.0f} / {arm.wall_s:.0f}"])
                 print(f"  cloth {i} {primitive}: fast {fast.coverage_after:.3f} arm {arm.coverage_after:.3f} "
                       f"({time.perf_counter() - start:.0f} s)", flush=True)
-    print("\n| cloth | primitive | start | fast after | arm after | gap [pp] | arm RMS [mm] | arm max [mm] | arm failure | wall s fast / arm |")
+    print("\n| cloth | primitive | start | fast after | arm after | gap [pp] | arm RMS [mm] | arm max [mm] "
+          "| arm failure | wall s fast / arm |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print("| " + " | ".join(r) + " |")
@@ -89,7 +93,8 @@ def main() -> None:
     for primitive, g in gaps.items():
         print(f"| {primitive} | {np.mean(g):+.1f} | {np.mean(np.abs(g)):.1f} | {len(g)} |")
     all_gaps = np.concatenate([np.array(g) for g in gaps.values()])
-    print(f"\nwall time {time.perf_counter() - start:.0f} s (primitives: fast {walls['fast']:.0f} s, arm {walls['arm']:.0f} s)")
+    print(f"\nwall time {time.perf_counter() - start:.0f} s (primitives: fast {walls['fast']:.0f} s, "
+          f"arm {walls['arm']:.0f} s)")
     print(f"RESULT mean_gap_pp={np.mean(all_gaps):+.2f} mean_abs_gap_pp={np.mean(np.abs(all_gaps)):.2f} "
           f"target_pp={TARGET_PP} runs={all_gaps.size}")
 

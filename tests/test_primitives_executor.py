@@ -10,7 +10,7 @@ import pytest
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.world import ClothWorld
-from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor, FastExecutor
+from qdp_primitives.core.executor import ARM_TIME_STEP_S, HOME_TCP_M, ArmExecutor, FastExecutor
 from qdp_primitives.core.impedance import ImpedanceConfig
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 
@@ -35,7 +35,8 @@ def test_executors_refuse_the_wrong_world() -> None:
 @pytest.mark.slow
 def test_arm_folds_the_cloth_corner_and_tracks_the_plan() -> None:
     # 16^2: on coarser grids the bending springs open a fold again (see ClothRanges.bend_stiffness).
-    with ClothWorld(dataclasses.replace(ARM, physics=PhysicsConfig(grid_per_edge=16, time_step_s=ARM_TIME_STEP_S))) as world:
+    fine = dataclasses.replace(ARM, physics=PhysicsConfig(grid_per_edge=16, time_step_s=ARM_TIME_STEP_S))
+    with ClothWorld(fine) as world:
         world.reset(CLOTH)
         # The far corner (x = 0.71 m): near the base (x = 0.31 m) the forearm itself brushes the cloth.
         far = world.vertices().shape[0] - 1
@@ -68,15 +69,20 @@ def test_tracking_failure_aborts_the_primitive_and_the_arm_holds_still() -> None
 
 @pytest.mark.slow
 def test_arm_missed_grasp_retreats_from_the_pick_not_the_place() -> None:
-    # Regression: the planned retreat starts at the place, which the arm never reaches after a miss; playing
-    # it made the target jump 0.15 m and the controller aborted with a tracking error.
+    # The planned retreat starts at the place, which the arm never reaches after a miss; playing it would make
+    # the target jump 0.15 m and the controller abort with a tracking error.
     with ClothWorld(ARM) as world:
         world.reset(CLOTH)
         pick, place = np.array([0.45, -0.30, 0.0]), np.array([0.60, -0.30, 0.0])  # off the 0.4 m cloth
-        result = ArmExecutor(world, SHORT, Workspace()).run(PrimitiveGoal("drag", pick, place, duration_s=3.0))
+        executor = ArmExecutor(world, SHORT, Workspace())
+        tcp: list[np.ndarray] = []
+        result = executor.run(PrimitiveGoal("drag", pick, place, duration_s=3.0),
+                              on_state=lambda q, _dq: tcp.append(executor.controller.tcp_pose(q)[0]))
         assert not result.grasp_success
-        assert result.failure is None
+        assert result.failure is None and result.home_failure is None
         assert result.tracking_max_m < 0.01
-        assert world.panda is not None
-        tcp = world.panda.tcp_pose()[0]
-        assert np.linalg.norm(tcp[:2] - pick[:2]) < 0.01 and tcp[2] > 0.05  # went up above the pick
+        path = np.array(tcp)
+        above_pick = (np.linalg.norm(path[:, :2] - pick[:2], axis=1) < 0.01) & (path[:, 2] > 0.05)
+        assert above_pick[len(path) // 3:].any()  # went up above the pick, after the descent
+        assert np.linalg.norm(path[:, :2] - place[:2], axis=1).min() > 0.05  # never went to the place
+        assert np.linalg.norm(path[-1] - np.array(HOME_TCP_M)) < 0.005  # and ended at home

@@ -15,10 +15,10 @@ from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
-from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor, joint_move_home
+from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor
 from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig, JointLimitError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
-from qdp_primitives.core.stepper import PrimitiveRun, Torque, run_in_world
+from qdp_primitives.core.stepper import PrimitiveRun, Torque, joint_move_home, run_in_world
 
 Q_HOME = np.array(HOME_Q)
 # Where goal 9 of the main job's bag left the arm (stretched over the far corner), elbow at -0.119 rad.
@@ -117,7 +117,7 @@ def test_the_check_still_catches_a_joint_driven_into_its_limit_in_the_simulator(
         speed = np.zeros(7)
         speed[ELBOW] = 1.5
 
-        def drive(i: int) -> None:
+        def drive(i: int, panda=panda, c=c, speed=speed) -> None:  # noqa: ANN001 - bound to this iteration
             js = panda.joint_state()
             t = (i + 1) * ARM_TIME_STEP_S
             panda.apply_torques(c.joint_torque(js.q_rad, js.dq_rad_s, Q_HOME + speed * t, speed, np.zeros(7)))

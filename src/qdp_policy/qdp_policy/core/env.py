@@ -136,16 +136,9 @@ class ClothEnv:
             return self.observe(), cov, StepInfo(cov, cov, False, rejected=str(exc))
         except ClothExplodedError as exc:
             raise EpisodeFailed(str(exc)) from exc
-        home_failure = None
-        if isinstance(self.executor, ArmExecutor):
-            # as primitives_node does after every goal: otherwise the arm stays over the cloth at the place, in the
-            # next image (the policy would pick on it) and high enough that the next lift may leave the workspace
-            try:
-                home_failure = self.executor.go_home()
-            except ClothExplodedError as exc:
-                raise EpisodeFailed(str(exc)) from exc
-        # s' is the state after the move home (the arm's links may touch the cloth on the way)
-        coverage_after = self.world.coverage() if isinstance(self.executor, ArmExecutor) else result.coverage_after
+        # arm mode: s' is the state after the move home that ends every goal, as on primitives_node (the arm's
+        # links may touch the cloth on the way)
+        coverage_after = result.coverage_after
         t1 = time.perf_counter()
         obs = self.observe()
         phases = {**result.phase_wall_s, "render": time.perf_counter() - t1}
@@ -154,4 +147,4 @@ class ClothEnv:
             wall_s=time.perf_counter() - t0, phase_wall_s=phases, grasp_distance_m=result.grasp_distance_m,
             grasp_tcp_error_m=result.grasp_tcp_error_m, release_error_m=result.release_error_m,
             tracking_rms_m=result.tracking_rms_m, tracking_max_m=result.tracking_max_m, failure=result.failure,
-            home_failure=home_failure)
+            home_failure=result.home_failure)

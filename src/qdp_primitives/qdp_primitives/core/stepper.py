@@ -25,13 +25,60 @@ import numpy as np
 
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
-from qdp_primitives.core.executor import HOME_TCP_M, R_TCP_DOWN, JointMove, joint_move_home
+from qdp_franka_sim.core.gripper import GraspResult
+from qdp_franka_sim.core.gripper import Gripper as SimGripper
+from qdp_franka_sim.core.panda import HOME_Q
+from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan, retreat_after_miss
-from qdp_primitives.core.trajectory import Event, Segment
+from qdp_primitives.core.trajectory import Event, RestToRestProfile, Segment
 
 ABORT_HOLD_S = 1.0
 """Sim time the arm holds still after an aborted primitive before the run ends [s]."""
+HOME_TCP_M = (0.3069, 0.0, 0.4869)
+"""TCP position of the Panda's ready posture (panda.HOME_Q) [m]; where the fast gripper waits."""
+R_TCP_DOWN = np.diag([1.0, -1.0, -1.0])
+"""TCP orientation at the ready posture: pointing down (world z = -tcp z)."""
+JOINT_MOVE_SPEED_RAD_S = 1.0
+"""Largest joint speed of a joint-space move to the ready posture [rad/s] (the Panda's limit: 2.175 rad/s);
+from the workspace's far corners the TCP then moves no faster than on the Cartesian moves (0.4 m/s peak)."""
+JOINT_MOVE_ACCELERATION_RAD_S2 = 1.0
+"""Largest joint acceleration of such a move [rad/s^2]."""
+JOINT_MOVE_JERK_RAD_S3 = 10.0
+"""Largest joint jerk of such a move [rad/s^3]."""
+JOINT_MOVE_MIN_S = 1.0
+"""Shortest joint-space move [s], as for the Cartesian moves around a primitive."""
+
+
+@dataclass(frozen=True)
+class JointMove:
+    """Rest to rest along the straight joint-space line from `q_start_rad` to `q_end_rad` (7,) [rad],
+    jerk-limited (ruckig) in the joint that moves farthest."""
+
+    name: str
+    q_start_rad: np.ndarray
+    q_end_rad: np.ndarray
+    profile: RestToRestProfile = field(repr=False)
+
+    @property
+    def duration_s(self) -> float:
+        """Duration of the move [s]."""
+        return self.profile.duration_s
+
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(7,) q [rad], dq [rad/s], ddq [rad/s^2] at time `t_s` (clamped to [0, duration_s])."""
+        s, ds, dds = self.profile.at(t_s)
+        unit = (self.q_end_rad - self.q_start_rad) / self.profile.length
+        return self.q_start_rad + s * unit, ds * unit, dds * unit
+
+
+def joint_move_home(name: str, q_rad: np.ndarray) -> JointMove:
+    """The joint-space move from `q_rad` (7,) [rad] to the ready posture panda.HOME_Q."""
+    start, home = np.asarray(q_rad, dtype=float).copy(), np.array(HOME_Q)
+    length = max(float(np.abs(home - start).max()), 1e-6)  # already there: a still move of JOINT_MOVE_MIN_S
+    limits = (JOINT_MOVE_SPEED_RAD_S, JOINT_MOVE_ACCELERATION_RAD_S2, JOINT_MOVE_JERK_RAD_S3)
+    duration = max(JOINT_MOVE_MIN_S, RestToRestProfile.min_duration(length, *limits))
+    return JointMove(name, start, home, RestToRestProfile.plan(length, duration, *limits))
 
 
 @dataclass(frozen=True)
@@ -80,6 +127,8 @@ class RunStats:
     steps_planned: int = 0
     grasp_success: bool = False
     failure: str | None = None
+    failed_phase: str | None = None
+    """The phase `failure` happened in (a segment's name, "recover" or "home"), None without a failure."""
     errors_m: list[float] = field(default_factory=list)
     steps_per_phase: dict[str, int] = field(default_factory=dict)
 
@@ -204,7 +253,7 @@ class PrimitiveRun:
                     raise _Aborted(self._abort_reason)
                 tau = self.controller.compute(q, dq, pos, vel, acc, self.trajectory.R_world_tcp)
             except (TrackingError, JointLimitError, _Aborted) as exc:
-                self.stats.failure = f"{segment.name}: {exc}"
+                self.stats.failure, self.stats.failed_phase = f"{segment.name}: {exc}", segment.name
                 yield from self._hold_after_abort(q, dq)
                 return None
             self.stats.errors_m.append(self.controller.last_position_error_m)
@@ -229,7 +278,7 @@ class PrimitiveRun:
                 q, dq = yield Torque(tau)
             self.controller.check_clear_of_margin(q)
         except (JointLimitError, _Aborted) as exc:
-            self.stats.failure = f"{move.name}: {exc}"
+            self.stats.failure, self.stats.failed_phase = f"{move.name}: {exc}", move.name
             yield from self._hold_after_abort(q, dq)
             return None
         self.controller.set_posture(move.q_end_rad)
@@ -252,20 +301,43 @@ class _Aborted(RuntimeError):
     """Raised inside the run when abort() was called."""
 
 
-def run_in_world(run: PrimitiveRun, world, gripper) -> RunStats:  # noqa: ANN001 - ClothWorld, Gripper (sim core)
-    """Execute `run` in-process on a ClothWorld with the arm and its ArmGripper: one physics step per Torque."""
+class RunListener:
+    """What `run_in_world` shows a caller that measures the run (ArmExecutor); each hook does nothing here."""
+
+    def on_state(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
+        """A joint state (7,) [rad], (7,) [rad/s] given to the run: the start's, then one after every Torque."""
+
+    def on_grasp(self, result: GraspResult) -> None:
+        """The gripper has just closed with `result`."""
+
+    def on_release(self) -> None:
+        """The gripper is about to open (at the release, or after an abort: `run.stats.failure` then says why)."""
+
+
+def run_in_world(run: PrimitiveRun, world: ClothWorld, gripper: SimGripper,
+                 listener: RunListener | None = None) -> RunStats:
+    """Execute `run` in-process on a ClothWorld with the arm and its ArmGripper: one physics step per Torque,
+    as sim_node steps once per torque command over the lockstep."""
+    listen = listener or RunListener()
     panda = world.panda
+    if panda is None:
+        raise ValueError("run_in_world needs a world with the arm (SimConfig.with_arm = true)")
     js = panda.joint_state()
+    listen.on_state(js.q_rad, js.dq_rad_s)
     request = run.start(js.q_rad, js.dq_rad_s)
     while request is not None:
         if isinstance(request, Torque):
             panda.apply_torques(request.torque_nm)
             world.step(1)
             js = panda.joint_state()
+            listen.on_state(js.q_rad, js.dq_rad_s)
             request = run.send_state(js.q_rad, js.dq_rad_s)
         elif request.close:
-            request = run.send_gripper(gripper.grasp().success)
+            result = gripper.grasp()
+            listen.on_grasp(result)
+            request = run.send_gripper(result.success)
         else:
+            listen.on_release()
             gripper.release()
             request = run.send_gripper(False)
     return run.stats
