@@ -19,12 +19,13 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from qdp_common.core.coverage import coverage_from_mask, coverage_from_vertices
 from qdp_franka_sim.core.config import ClothParams, ClothRanges, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import ArmGripper, FastGripper
 from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
-from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
+
 from report import table  # bench/report.py (the script directory is on sys.path)
 
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=100.0, bend_stiffness=0.15,

@@ -15,9 +15,9 @@ def _write_bag(path: Path) -> None:
     from rclpy.serialization import serialize_message
 
     from qdp_bringup.core.bag import BagWriter
+    from qdp_common.core.camera import CameraConfig
     from qdp_common.ros.convert import time_from_ns
     from qdp_interfaces.msg import PrimitiveStatus
-    from qdp_perception.core.camera import CameraConfig
     from qdp_perception.ros.convert import camera_info_msg, colour_msg
     from qdp_primitives.core.primitives import PrimitiveGoal
     from qdp_primitives.ros.convert import goal_msg, status_msg

@@ -1,4 +1,4 @@
-"""qdp_perception.core.camera: pixel <-> world conversions, crops and the OpenGL matrices, by hand."""
+"""qdp_common.core.camera: pixel <-> world conversions, crops and the OpenGL matrices, by hand."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from qdp_common.core.camera import Camera, CameraConfig, CameraIntrinsics, top_down_pose
 from qdp_common.workspace import Workspace
-from qdp_perception.core.camera import Camera, CameraConfig, CameraIntrinsics, top_down_pose
 
 CENTRE_XY_M = Workspace().centre_xy_m  # (0.51, 0.0)
 HEIGHT_M = CameraConfig().height_above_table_m  # 1.0

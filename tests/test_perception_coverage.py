@@ -1,4 +1,4 @@
-"""qdp_perception.core.coverage: mesh and mask coverage against hand-computed areas."""
+"""qdp_common.core.coverage: mesh and mask coverage against hand-computed areas."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
+from qdp_common.core.camera import Camera, CameraConfig
+from qdp_common.core.coverage import coverage_from_mask, coverage_from_vertices
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.mesh import ClothGrid
-from qdp_perception.core.camera import Camera, CameraConfig
-from qdp_perception.core.coverage import coverage_from_mask, coverage_from_vertices
 
 CENTRE_XY_M = Workspace().centre_xy_m
 

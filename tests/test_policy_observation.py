@@ -10,11 +10,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from qdp_common.core.camera import Camera, CameraConfig
 from qdp_common.workspace import Workspace
-from qdp_perception.core.camera import Camera, CameraConfig
-from qdp_policy.core.observation import (Observation, angles_deg, cloth_mask_from_depth, correct_pick, pick_point_m,
-                                         place_point_m, policy_view, rotate, rotate_image, rotate_pixel, to_gray,
-                                         unrotate_pixel, workspace_mask, wrap_deg)
+from qdp_policy.core.observation import (
+    Observation,
+    angles_deg,
+    cloth_mask_from_depth,
+    correct_pick,
+    pick_point_m,
+    place_point_m,
+    policy_view,
+    rotate,
+    rotate_image,
+    rotate_pixel,
+    to_gray,
+    unrotate_pixel,
+    workspace_mask,
+    wrap_deg,
+)
 
 WORKSPACE = Workspace()
 CAMERA = CameraConfig()

@@ -11,8 +11,13 @@ pytestmark = pytest.mark.ros
 
 
 def test_joint_state_and_torque_command_round_trip() -> None:
-    from qdp_franka_sim.ros.convert import (MessageError, joint_state_arrays, joint_state_msg, torque_command_arrays,
-                                            torque_command_msg)
+    from qdp_franka_sim.ros.convert import (
+        MessageError,
+        joint_state_arrays,
+        joint_state_msg,
+        torque_command_arrays,
+        torque_command_msg,
+    )
 
     q, dq, tau = np.linspace(-1, 1, 7), np.linspace(0, 0.6, 7), np.linspace(-5, 5, 7)
     stamp, q2, dq2 = joint_state_arrays(joint_state_msg(1_234_567_891, q, dq, tau))
@@ -56,7 +61,7 @@ def test_images_round_trip_in_the_drivers_encodings() -> None:
 
 
 def test_camera_info_and_pose_give_back_the_camera() -> None:
-    from qdp_perception.core.camera import CameraConfig
+    from qdp_common.core.camera import CameraConfig
     from qdp_perception.ros.convert import camera_from_msgs, camera_info_msg, pose_msg
 
     camera = CameraConfig().camera((0.51, 0.0))

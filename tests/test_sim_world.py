@@ -12,13 +12,13 @@ import cv2
 import numpy as np
 import pytest
 
+from qdp_common.core.camera import Camera, CameraConfig
+from qdp_common.core.coverage import coverage_from_mask
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, CrumpleConfig, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.world import TABLE_CENTRE_XY_M, TABLE_HALF_EXTENTS_M, ClothExplodedError, ClothWorld
-from qdp_perception.core.camera import Camera, CameraConfig
-from qdp_perception.core.coverage import coverage_from_mask
 
 CENTRE_XY_M = Workspace().centre_xy_m
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=5.0,

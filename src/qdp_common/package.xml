@@ -3,11 +3,16 @@
 <package format="3">
   <name>qdp_common</name>
   <version>0.1.0</version>
-  <description>Shared ROS-free helpers of qdp: config loading, repository paths, localhost DDS settings.</description>
+  <description>Shared helpers of qdp: config loading, repository paths, localhost DDS settings, the camera model and coverage (core/), node plumbing (ros/).</description>
   <maintainer email="qdp@example.com">qdp maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

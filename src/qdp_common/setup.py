@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer="qdp maintainers",
     maintainer_email="qdp@example.com",
-    description="Shared ROS-free helpers of qdp: config loading, repository paths, localhost DDS settings.",
+    description="Shared helpers of qdp: config, paths, localhost DDS, the camera model and coverage, node plumbing.",
     license="Apache-2.0",
     entry_points={
         # Executables are "<role>_node = qdp_common.ros.<role>_node:main" (house style); colcon installs

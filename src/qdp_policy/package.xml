@@ -15,6 +15,9 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>qdp_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>qdp_franka_sim</exec_depend>
+  <exec_depend>qdp_perception</exec_depend>
+  <exec_depend>qdp_primitives</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

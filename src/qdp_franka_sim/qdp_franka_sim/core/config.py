@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from qdp_common.core.camera import CameraConfig
 from qdp_common.workspace import Workspace
-from qdp_perception.core.camera import CameraConfig
 
 Range = tuple[float, float]
 

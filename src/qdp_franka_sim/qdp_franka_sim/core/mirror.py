@@ -13,9 +13,9 @@ import dataclasses
 import numpy as np
 import pybullet as pb
 
+from qdp_common.core.camera import Camera
 from qdp_franka_sim.core.config import ClothParams, SimConfig
 from qdp_franka_sim.core.world import ClothWorld, RenderResult
-from qdp_perception.core.camera import Camera
 
 _MIRROR_STEP_S = 1e-6
 _MIRROR_CONFIG_STEP_S = 1e-4

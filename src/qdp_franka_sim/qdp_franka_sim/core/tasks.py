@@ -33,6 +33,7 @@ import numpy as np
 from qdp_franka_sim.core.config import ClothParams, ClothRanges, SimConfig
 from qdp_franka_sim.core.crumple import CrumpleStep, crumple
 from qdp_franka_sim.core.gripper import FastGripper
+from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 
 FORMAT_VERSION = 1
@@ -218,8 +219,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--count", type=int, default=None, help="override the number of tasks per set")
     parser.add_argument("--config", type=Path, default=None, help="sim YAML (default: config/sim.yaml)")
     args = parser.parse_args(argv)
-    from qdp_franka_sim.core.load import load_sim_config
-
     config = load_sim_config(args.config)
     for name in args.sets:
         preset, count, seed = STANDARD_SETS[name]

@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from qdp_common.core.camera import Camera
+from qdp_common.core.coverage import coverage_from_vertices
 from qdp_franka_sim.core.aero import AeroDrag
 from qdp_franka_sim.core.config import ClothParams, SimConfig
 from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.panda import PandaBody
-from qdp_perception.core.camera import Camera
-from qdp_perception.core.coverage import coverage_from_vertices
 
 GRAVITY_MPS2 = 9.81
 TABLE_HALF_EXTENTS_M = (0.8, 0.9, 0.025)

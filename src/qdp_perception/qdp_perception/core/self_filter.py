@@ -18,7 +18,9 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from qdp_perception.core.camera import Camera
+from qdp_common.core.camera import Camera
+from qdp_franka_sim.core.panda import PandaBody
+from qdp_franka_sim.core.world import render_tiny
 
 DEFAULT_MARGIN_PX = 2
 """Pixels added around the rendered robot (the policy's 128 px view blends one source pixel in 5.6 across an
@@ -29,8 +31,6 @@ class RobotSelfFilter:
     """`mask(q, camera)`: (H, W) bool, the pixels of `camera`'s image that see the arm at joint positions `q`."""
 
     def __init__(self, margin_px: int = DEFAULT_MARGIN_PX) -> None:
-        from qdp_franka_sim.core.panda import PandaBody
-
         if not (isinstance(margin_px, int) and 0 <= margin_px <= 20):
             raise ValueError(f"self-filter margin {margin_px!r} px must be an integer in 0..20")
         self.margin_px = margin_px
@@ -53,8 +53,6 @@ class RobotSelfFilter:
     def mask(self, q_rad: np.ndarray, camera: Camera) -> np.ndarray:
         """(H, W) bool of `camera`'s image: the arm at (7,) `q_rad` [rad], grown by `margin_px`. The last answer
         is kept: the arm stands at the same ready posture for every image the policy acts on."""
-        from qdp_franka_sim.core.world import render_tiny
-
         q = np.asarray(q_rad, dtype=float)
         if q.shape != (7,) or not np.all(np.isfinite(q)):
             raise ValueError(f"self-filter: the arm's joint positions must be 7 finite angles [rad], got {q_rad!r}")

@@ -10,8 +10,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
+from qdp_common.core.camera import CameraConfig
 from qdp_common.fields import bounded, check_bounds
-from qdp_perception.core.camera import CameraConfig
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ import pinocchio as pin
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image
 
+from qdp_common.core.camera import Camera, CameraIntrinsics
 from qdp_common.ros.convert import time_from_ns
-from qdp_perception.core.camera import Camera, CameraIntrinsics
 
 _CHANNELS = {"bgra8": 4, "rgba8": 4, "bgr8": 3, "rgb8": 3}
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from qdp_common.core.camera import Camera
 from qdp_common.workspace import Workspace
-from qdp_perception.core.camera import Camera
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state, save_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet
@@ -110,6 +110,7 @@ class PolicyRunner:
         obs = policy_view(rgb, depth_m, camera, side, self.workspace)
         if arm_q_rad is not None:
             if self.self_filter is None:
+                # deferred: a pybullet client, needed only for images with the arm in them
                 from qdp_perception.core.self_filter import RobotSelfFilter
 
                 self.self_filter = RobotSelfFilter()
@@ -136,7 +137,7 @@ class PolicyRunner:
 def write_untrained_checkpoint(path: Path | str, primitive: str = "pick_and_place", seed: int = 0,
                                net_config: NetConfig | None = None) -> Path:
     """A randomly initialised policy in the checkpoint format (for tests and bring-up before training)."""
-    from qdp_primitives.core.load import load_primitives_config
+    from qdp_primitives.core.load import load_primitives_config  # deferred: brings pinocchio, needed only here
 
     spec = ActionSpec.for_primitive(primitive, load_primitives_config().primitives)
     cfg = dataclasses.replace(net_config or NetConfig(), num_theta=spec.num_values)

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from qdp_common.core.camera import Camera
 from qdp_common.workspace import Workspace
-from qdp_perception.core.camera import Camera
 
 CLOTH_HEIGHT_THRESHOLD_M = 0.0015
 """A pixel is cloth when its surface stands this far above the table plane (the cloth is ~2 mm thick)."""

@@ -21,11 +21,19 @@ import cv2
 import numpy as np
 import torch
 
-from qdp_perception.core.camera import Camera
+from qdp_common.core.camera import Camera
 from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M, ActionSpec
 from qdp_policy.core.nets import QdpNet
-from qdp_policy.core.observation import (Observation, RotatedView, angles_deg, correct_pick, pick_point_m,
-                                         place_point_m, rotate, unrotate_pixel)
+from qdp_policy.core.observation import (
+    Observation,
+    RotatedView,
+    angles_deg,
+    correct_pick,
+    pick_point_m,
+    place_point_m,
+    rotate,
+    unrotate_pixel,
+)
 from qdp_policy.core.sdqn import NEG_INF, greedy, to_tensor_image
 from qdp_primitives.core.primitives import PrimitiveGoal
 

@@ -54,7 +54,7 @@ class PolicyNode(Node):
         self.decisions: list[float] = []
         self._announced = False
         self._resumed_logged = False
-        self.goal_pub = self.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)
+        self.goal_pub = self.create_publisher(PrimitiveGoal, "primitive_goal", qos.GOALS)
         self.q_pick_pub = self.create_publisher(Image, "policy/q_pick", qos.EVENTS)
         self.q_place_pub = self.create_publisher(Image, "policy/q_place", qos.EVENTS)
         self.decision_pub = self.create_publisher(PoseArray, "policy/decision", qos.EVENTS)
@@ -70,6 +70,7 @@ class PolicyNode(Node):
         self._pending_statuses: list[PrimitiveStatus] = []
 
     def _load(self):  # -> PolicyRunner
+        # deferred: torch and pinocchio load with the checkpoint, after the node's parameters are checked
         from qdp_policy.core.inference import CheckpointError, PolicyRunner
         from qdp_primitives.core.load import load_primitives_config
 

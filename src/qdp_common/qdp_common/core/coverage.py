@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from qdp_perception.core.camera import Camera
+from qdp_common.core.camera import Camera
 
 _SUBPIXEL_BITS = 4
 
