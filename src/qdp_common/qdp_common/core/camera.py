@@ -49,7 +49,8 @@ class CameraIntrinsics:
     def crop_resize(self, u0_px: int, v0_px: int, width_px: int, height_px: int, out_width_px: int,
                     out_height_px: int) -> CameraIntrinsics:
         """Intrinsics of the image cropped to [u0, u0+width) x [v0, v0+height) then resized to `out_*`."""
-        if not (0 <= u0_px and u0_px + width_px <= self.width_px and 0 <= v0_px and v0_px + height_px <= self.height_px):
+        inside = 0 <= u0_px and u0_px + width_px <= self.width_px and 0 <= v0_px and v0_px + height_px <= self.height_px
+        if not inside:
             raise ValueError(
                 f"crop [{u0_px}, {u0_px + width_px}) x [{v0_px}, {v0_px + height_px}) lies outside the "
                 f"{self.width_px} x {self.height_px} image"

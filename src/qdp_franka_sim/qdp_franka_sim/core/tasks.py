@@ -90,7 +90,8 @@ class TaskSet:
             ],
         }
         path.parent.mkdir(parents=True, exist_ok=True)
-        vertices = np.stack([t.vertices_m for t in self.tasks]) if self.tasks else np.zeros((0, self.grid_per_edge**2, 3))
+        empty = np.zeros((0, self.grid_per_edge**2, 3))
+        vertices = np.stack([t.vertices_m for t in self.tasks]) if self.tasks else empty
         with path.open("wb") as fh:
             np.savez_compressed(fh, vertices=vertices, meta=np.array(json.dumps(meta)))
         return path

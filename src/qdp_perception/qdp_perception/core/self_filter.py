@@ -3,11 +3,12 @@
 The top-down camera sees the Panda wherever it stands: even at the ready posture (panda.HOME_Q, where every
 goal ends) its hand and upper links fill the near edge of the policy's view, and its depth stands above the
 table, so the depth-based cloth mask takes it for cloth. The policy was trained with the fast gripper, in
-images without an arm; shown the arm, it chose a different first move on 10 of 10 evaluation cloths. A real system filters its own body out of the camera data from the robot model, the measured
-joint positions and the camera calibration (as ROS's robot_self_filter does for point clouds); this does
-the same for images: it renders the robot model alone, in its own PyBullet client, at the given joint
-positions from the given camera, and returns the robot's pixels, grown by `margin_px` for the edges that
-resizing blends. `qdp_policy.core.observation.mask_robot` then shows those pixels as bare table.
+images without an arm; shown the arm, it chose a different first move on 10 of 10 evaluation cloths. A real
+system filters its own body out of the camera data from the robot model, the measured joint positions and the
+camera calibration (as ROS's robot_self_filter does for point clouds); this does the same for images: it
+renders the robot model alone, in its own PyBullet client, at the given joint positions from the given camera,
+and returns the robot's pixels, grown by `margin_px` for the edges that resizing blends.
+`qdp_policy.core.observation.mask_robot` then shows those pixels as bare table.
 
 The robot's base is the world origin, as in the simulator (qdp_franka_sim.core.panda.PandaBody).
 """
