@@ -30,7 +30,7 @@ from report import table
 
 def train(cfg, buffer, updates: int, precision: str, seed: int, sample_seed: int) -> tuple[object, list[float], float]:
     """(learner, losses, ms per update) after `updates` updates on batches drawn uniformly from `buffer`."""
-    from qdp_policy.train import make_learner
+    from qdp_policy.core.learner import make_learner
 
     learner = make_learner(dataclasses.replace(cfg, seed=seed, sdqn=dataclasses.replace(cfg.sdqn, precision=precision)),
                            torch.device("cpu"))

@@ -34,7 +34,7 @@ from report import table
 def make_learner(cfg, precision: str):
     """The learner `cfg.method` trains (`qdp_policy.train.make_learner`) in `precision` on the CPU, with QDP's
     gradient clipping lifted (MVP has none)."""
-    from qdp_policy.train import make_learner as training_learner
+    from qdp_policy.core.learner import make_learner as training_learner
 
     sdqn = dataclasses.replace(cfg.sdqn, precision=precision, grad_clip_norm=1e4)
     return training_learner(dataclasses.replace(cfg, sdqn=sdqn), torch.device("cpu"))
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.checkpoint import load_checkpoint, load_net_state
     from qdp_policy.core.replay import ReplayBuffer
     from qdp_policy.core.train_config import recorded_train_config
-    from qdp_policy.train import replay_side_px
+    from qdp_policy.core.learner import replay_side_px
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from-run", type=Path, required=True, help="a qdp_train run dir (checkpoint.pt, replay.npz)")

@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
     from qdp_policy.core.train_config import add_override_argument, load_train_config
-    from qdp_policy.train import export_policy
+    from qdp_policy.core.learner import export_policy
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from-run", type=Path, required=True, help="training run dir with checkpoint.pt and replay.npz")

@@ -57,6 +57,10 @@ class SimOverrides:
     would still close on cloth there."""
 
 
+MAX_WORKERS = 1024
+"""The most environment workers one learner is given (a cluster's; the embedded Ray allows its cores)."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run needs; recorded in every checkpoint."""
@@ -69,7 +73,8 @@ class TrainConfig:
     episode_steps: int = 10
     """Interactions per episode (the paper: 10)."""
     workers: int = 2
-    """Environment worker processes (one per core)."""
+    """Environment workers (Ray actors, one CPU each): at most this machine's cores on the embedded Ray, up to
+    MAX_WORKERS on a cluster (qdp_train --ray-address)."""
     warmup_env_steps: int = 64
     """Random steps collected before the first update."""
     updates_per_env_step: float = 4.0
@@ -105,8 +110,8 @@ class TrainConfig:
         if not 0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0:
             raise ValueError(f"epsilon_start {self.epsilon_start} / epsilon_end {self.epsilon_end} need "
                              f"0 <= end <= start <= 1")
-        if self.workers > 16:
-            raise ValueError(f"workers = {self.workers} must be <= 16")
+        if self.workers > MAX_WORKERS:
+            raise ValueError(f"workers = {self.workers} must be <= {MAX_WORKERS}")
 
     def sim_config(self, path: Path | None = None) -> SimConfig:
         base = load_sim_config(path)
