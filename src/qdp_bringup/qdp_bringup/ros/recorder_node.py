@@ -175,6 +175,9 @@ class RecorderNode(Node):
         reject_unknown_parameters(self)
         self.drain_s = self.cfg.drain_s
         self.bag = BagWriter(Path(self.cfg.bag_path), self.cfg.storage)
+        self.write_error: OSError | None = None
+        """Why writing stopped (the disk is full): the node stays up, writes nothing more and exits 1."""
+        self.exit_code = 0
         periods = {IMAGE: self.cfg.image_period_s, JOINTS: self.cfg.joint_state_period_s, CLOTH: self.cfg.cloth_period_s}
         self._next: dict[str, int] = {}
         self._held: dict[str, tuple[str, str, int, bytes]] = {}
@@ -189,7 +192,7 @@ class RecorderNode(Node):
             self.bag.offer_qos(self.resolve_topic_name(topic), [to_bag_qos(profile)])
             self.create_subscription(message_class(msgtype), topic, self._writer(topic, msgtype, period_ns), profile,
                                      raw=True)
-        self.create_timer(self.cfg.checkpoint_period_s, self.bag.checkpoint,
+        self.create_timer(self.cfg.checkpoint_period_s, lambda: self._guarded(self.bag.checkpoint),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(self.cfg.topics)} topics into {self.cfg.bag_path} ({self.cfg.storage})")
 
@@ -213,16 +216,33 @@ class RecorderNode(Node):
                 self._held.pop(topic, None)
                 self._next[topic] = stamp + period_ns
             data = strided(data, msgtype, stride)
-            self.bag.write(name, msgtype, stamp, data)
+            self._guarded(self.bag.write, name, msgtype, stamp, data)
             if topic == "primitive_goal":
                 for held in [self._held.pop(t) for t in self._image_topics if t in self._held]:
-                    self.bag.write(*held)
+                    self._guarded(self.bag.write, *held)
             elif topic == "primitive_status" and _final_status(data):
                 self._force.update(self._image_topics)
 
         return write
 
+    def _guarded(self, action, *args: object) -> None:  # noqa: ANN001 - a BagWriter method
+        """`action(*args)` unless writing has stopped; an OSError (no space left, I/O error) stops it for good."""
+        if self.write_error is not None:
+            return
+        try:
+            action(*args)
+        except OSError as exc:
+            self.write_error, self.exit_code = exc, 1
+            self.get_logger().error(
+                f"bag {self.cfg.bag_path}: {exc.strerror or exc} after {self.bag.count} messages: recording stopped "
+                "(the rest of the graph goes on). What was on disk at the last checkpoint is kept: copy the bag to a "
+                "disk with space and run `qdp_bag_repair` on the copy")
+
     def close(self) -> None:
+        if self.write_error is not None:
+            self.get_logger().error(f"bag {self.cfg.bag_path} left unclosed after {self.write_error.strerror}: "
+                                    "repair a copy of it (qdp_bag_repair) on a disk with space")
+            return
         self.bag.close()
         self.get_logger().info(f"bag {self.cfg.bag_path} closed: {self.bag.count} messages")
 

@@ -56,7 +56,8 @@ class GoalLedger:
     accepted: int = 0
     gaps: SequenceGaps = field(default_factory=SequenceGaps)
     reported_lost: int = 0
-    """Samples DDS said it lost (`message_lost` events): some of the holes, reported before a later sample shows them."""
+    """Samples DDS said it lost (`message_lost` events): some of the holes, reported before a later sample shows
+    them."""
 
     @property
     def lost(self) -> int:

@@ -8,6 +8,13 @@ RUNNING: on every `control/joint_state` message the core `PrimitiveRun` gives th
 command for the `grasp` service. SUCCEEDED / FAILED end it, with coverage before/after from `episode`.
 No joint state for node.state_timeout_s (the sim died) fails the goal; the node stays up for the next.
 Statuses go on `primitive_status` (transient local: a late joiner gets the recent history).
+
+The goal topic's contract (docs/robustness.md): every goal taken from `primitive_goal` gets exactly one final
+status (REJECTED, or ACCEPTED then SUCCEEDED / FAILED). Its reader keeps qos.GOALS' 4096 goals, more than one
+publisher can send while the executor is busy, and each goal is answered in its callback (validation takes
+microseconds, a valid goal's plan milliseconds). A goal DDS dropped before it was taken (a hole in its writer's
+sequence numbers, or a `message_lost` event: ledger.py) is counted and logged; the counters are on `/diagnostics`
+(diagnostic_msgs/DiagnosticArray, once a second, status name `primitives_node`).
 """
 
 from __future__ import annotations
@@ -18,8 +25,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -36,6 +45,7 @@ from qdp_interfaces.action import ExecutePrimitive
 from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
 from qdp_primitives.core.impedance import CartesianImpedanceController
+from qdp_primitives.core.ledger import GoalLedger
 from qdp_primitives.core.load import PrimitivesNodeConfig
 from qdp_primitives.core.primitives import GoalError
 from qdp_primitives.core.stepper import ExecutionConfig, Gripper, PrimitiveRun, Request, Torque
@@ -81,20 +91,39 @@ class PrimitivesNode(Node):
         self.coverage: tuple[int, float] | None = None
         self.episode: EpisodeState | None = None
         self._ids = itertools.count(1)
+        self.ledger = GoalLedger()
         self.torque_pub = self.create_publisher(JointState, "control/torque_command", qos.CONTROL)
-        self.status_pub = self.create_publisher(PrimitiveStatus, "primitive_status", qos.EVENTS)
+        self.status_pub = self.create_publisher(PrimitiveStatus, "primitive_status", qos.STATUS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.EVENTS)
         self.state_sub = self.create_subscription(JointState, "control/joint_state", self._on_joint_state, qos.CONTROL)
-        self.create_subscription(GoalMsg, "primitive_goal", self._on_goal_topic, qos.CONTROL)
+        self.goal_sub = self.create_subscription(
+            GoalMsg, "primitive_goal", self._on_goal_topic, qos.GOALS,
+            event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_goals_lost))
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
         self.grasp_client = self.create_client(SetBool, "grasp")
         self.action = ActionServer(self, ExecutePrimitive, "execute_primitive", execute_callback=self._execute,
                                    goal_callback=lambda _g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # --- goals in -------------------------------------------------------------------------------------------
-    def _on_goal_topic(self, msg: GoalMsg) -> None:
+    def _on_goal_topic(self, msg: GoalMsg, info: dict) -> None:
+        seq = info.get("publication_sequence_number")
+        if seq is not None:
+            gap = self.ledger.gaps.take(int(seq), self.goal_sub.get_publisher_count())
+            if gap:
+                self._lost(gap, "a hole in the writer's sequence numbers before goal " + repr(msg.goal_id[:80]))
         self._submit(msg, None)
+
+    def _on_goals_lost(self, info: QoSMessageLostInfo) -> None:
+        self.ledger.reported_lost = info.total_count
+        self._lost(info.total_count_change, "reported by DDS: message_lost")
+
+    def _lost(self, count: int, how: str) -> None:
+        self.get_logger().error(f"{count} goal(s) on primitive_goal were dropped by DDS before this node took them "
+                                f"({how}); they get no status. {self.ledger.lost} lost in all: send goals no faster "
+                                "than their statuses come back", throttle_duration_sec=1.0)
 
     async def _execute(self, goal_handle) -> ExecutePrimitive.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
         done = self._submit(goal_handle.request.goal, goal_handle)
@@ -110,6 +139,7 @@ class PrimitivesNode(Node):
     def _submit(self, msg: GoalMsg, goal_handle: object | None) -> Future:
         """Validate and start a goal; the future completes with its final PrimitiveStatus."""
         goal_id = msg.goal_id or f"manual-{next(self._ids)}"
+        self.ledger.received += 1
         done = Future()
         try:
             if self.active is not None:
@@ -256,7 +286,22 @@ class PrimitivesNode(Node):
             stamp = self.get_clock().now().nanoseconds
         msg = status_msg(goal_id, state, stamp, reason, progress, coverage, tracking, grasp)
         self.status_pub.publish(msg)
+        book = self.ledger
+        book.answered += state in FINAL_STATES
+        book.accepted += state == S.ACCEPTED
+        book.rejected += state == S.REJECTED
+        book.busy += state == S.REJECTED and reason.startswith("busy")
         return msg
+
+    def _publish_diagnostics(self) -> None:
+        book = self.ledger
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK if book.lost == 0 else DiagnosticStatus.WARN, name=self.get_name(),
+            message="every goal taken is answered" if book.lost == 0 else f"{book.lost} goals lost by DDS, unanswered",
+            hardware_id="qdp_primitives", values=[KeyValue(key=k, value=str(v)) for k, v in book.as_dict().items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(array)
 
     def _publish_progress(self, a: Active) -> None:
         stats = a.run.stats
