@@ -41,16 +41,16 @@ def _episodes_without_times(path: Path) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_two_worker_processes_give_the_episodes_one_process_gives(tmp_path: Path, capsys) -> None:
-    """--workers splits the episodes over processes (episode k on worker k mod 2); every episode depends on its
-    set, method and cloth only, so the tables and episodes are the one-process run's, in its order."""
+def test_two_ray_workers_give_the_episodes_one_process_gives(tmp_path: Path, capsys) -> None:
+    """--workers 2 runs every episode as a Ray task, two at a time; every episode depends on its set, method and
+    cloth only, so the tables and episodes are the one-process run's, in its order."""
     args = (["random"], ["napkin"], 3)
     one = evaluate(*args, interactions=1, out=tmp_path / "one")
     two = evaluate(*args, interactions=1, out=tmp_path / "two", workers=2)
     assert one == two
     rows = _episodes_without_times(tmp_path / "two")
     assert rows == _episodes_without_times(tmp_path / "one")
-    assert [r["index"] for r in rows] == ["0", "1", "2"]  # worker 0 ran cloths 0 and 2, worker 1 cloth 1
+    assert [r["index"] for r in rows] == ["0", "1", "2"]
     assert (tmp_path / "two" / "results.md").read_text() == (tmp_path / "one" / "results.md").read_text()
     with pytest.raises(SystemExit):
         main(["--methods", "random", "--workers", "0", "--out", str(tmp_path / "zero")])

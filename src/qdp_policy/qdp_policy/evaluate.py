@@ -11,8 +11,9 @@ correction of the pick; a greedy place whose planned motion the primitives would
 next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
 episode the coverages, thetas, grasps, each interaction's pick and place xy and the Q3 of each move, for
 `qdp` and `fixed`), `moves.csv` (per interaction what the executor saw: grasp distance, TCP error at the
-grasp, release error, tracking error, aborts) and `coverage.png` to --out. `--workers N` runs the episodes in N
-processes, with the same results (`run_jobs_in_parallel`).
+grasp, release error, tracking error, aborts) and `coverage.png` to --out. `--workers N` runs the episodes as Ray
+tasks, N at a time, on an embedded Ray (this machine's cores, loopback only) or a cluster (`--ray-address`), with
+the same results (`run_jobs_in_parallel`).
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -161,6 +162,7 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
             a = policy.act(obs, rng, epsilon=1.0)
             return a.goal, spec.values[a.theta], math.nan
         return act, spec
+    # deferred, as the other policies' imports: the scripted rule brings pybullet
     from qdp_franka_sim.core.scripted import scripted_corner_action
     from qdp_policy.core.actions import median_value
 
@@ -304,7 +306,7 @@ def plot_curves(path: Path, results: list[EpisodeResult]) -> None:
 
 @dataclass(frozen=True)
 class EvalSetup:
-    """What every episode of one evaluation shares (a worker process gets a copy)."""
+    """What every episode of one evaluation shares (each Ray task gets it from the object store)."""
 
     interactions: int
     train_config: Path | None = None
@@ -336,6 +338,7 @@ def run_jobs(setup: EvalSetup, jobs: list[tuple[str, str, int]]) -> list[Episode
     """Run `jobs` (from `episode_jobs`) in this process, one ClothEnv per set; results in the jobs' order. An
     episode depends on its set, method and index only (the env is rebuilt from the cloth's seed at each reset), so
     any split of the jobs over processes gives the same episodes."""
+    # deferred: the env brings pybullet and pinocchio, loaded only when episodes run
     from qdp_policy.core.env import ClothEnv
     from qdp_primitives.core.executor import ARM_TIME_STEP_S
 
@@ -375,56 +378,75 @@ def run_jobs(setup: EvalSetup, jobs: list[tuple[str, str, int]]) -> list[Episode
     return [results[k] for k in range(len(jobs))]
 
 
-def _worker_init(threads: int) -> None:
+def _episode_task(setup: EvalSetup, job: tuple[str, str, int]) -> EpisodeResult:
+    """One episode in a Ray worker process: `run_jobs` of that job, torch on the worker's one CPU."""
     import torch
 
-    torch.set_num_threads(threads)
+    torch.set_num_threads(1)
+    return run_jobs(setup, [job])[0]
 
 
-def run_jobs_in_parallel(setup: EvalSetup, jobs: list[tuple[str, str, int]], workers: int) -> list[EpisodeResult]:
-    """`run_jobs` over `workers` processes (spawned), job k on worker k mod `workers`, so each gets a share of every
-    set and method; results in the jobs' order, as `run_jobs` gives them in one process. Each worker's torch uses
-    an equal share of the cores."""
-    import multiprocessing
-    import os
+def run_jobs_in_parallel(setup: EvalSetup, jobs: list[tuple[str, str, int]], workers: int,
+                         ray_address: str | None = None) -> list[EpisodeResult]:
+    """`run_jobs` with every episode a Ray task (one CPU each, at most `workers` at a time; retried if its
+    process dies: an episode depends on its set, method and cloth only), on an embedded Ray or the cluster at
+    `ray_address` (or RAY_ADDRESS); results in the jobs' order, as `run_jobs` gives them in one process. One
+    worker and no cluster: `run_jobs` in this process."""
+    from qdp_policy.tools.ray_runtime import cluster_address, ray_session
 
     if workers < 1:
         raise ValueError(f"workers must be 1 or more, got {workers}")
     workers = min(workers, len(jobs))
-    if workers <= 1:
+    if workers <= 1 and not cluster_address(ray_address):
         return run_jobs(setup, jobs)
-    shares = [jobs[w::workers] for w in range(workers)]
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    with multiprocessing.get_context("spawn").Pool(workers, _worker_init, (threads,)) as pool:
-        parts = pool.starmap(run_jobs, [(setup, share) for share in shares])
+    import ray
+
     results: list[EpisodeResult | None] = [None] * len(jobs)
-    for w, part in enumerate(parts):
-        results[w::workers] = part
+    with ray_session(ray_address, workers=workers):
+        task = ray.remote(num_cpus=1, max_retries=EPISODE_RETRIES)(_episode_task)
+        setup_ref = ray.put(setup)
+        waiting, running = list(enumerate(jobs)), {}
+        while waiting or running:
+            while waiting and len(running) < workers:
+                k, job = waiting.pop(0)
+                running[task.remote(setup_ref, job)] = k
+            done, _ = ray.wait(list(running), num_returns=1, timeout=EPISODE_WAIT_S)
+            if not done:
+                raise RuntimeError(f"no evaluation episode finished in {EPISODE_WAIT_S:.0f} s")
+            for future in done:
+                results[running.pop(future)] = ray.get(future)
     return results  # type: ignore[return-value]
+
+
+EPISODE_RETRIES = 2
+"""Times an episode is run again when its worker process dies (the same episode: it is deterministic)."""
+EPISODE_WAIT_S = 3600.0
+"""Longest wait for any running episode to finish (an arm episode takes minutes)."""
 
 
 def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
              train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
              min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
-             self_filter: bool = True, workers: int = 1) -> list[dict]:
+             self_filter: bool = True, workers: int = 1, ray_address: str | None = None) -> list[dict]:
     """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
     at 1 ms) instead of the fast gripper, on the same starts (crumpled in the arm's world before the arm is
     added, with the fast gripper's physics step), so each cloth pairs with the fast evaluation's. `self_filter`
     (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training.
-    `workers`: episodes run in this many processes (`run_jobs_in_parallel`); the results are the same."""
-    from qdp_primitives.core.executor import ARM_TIME_STEP_S
+    `workers`: episodes run as Ray tasks, this many at a time (`run_jobs_in_parallel`, on the cluster at
+    `ray_address` if given); the results are the same."""
+    from qdp_primitives.core.executor import ARM_TIME_STEP_S  # deferred: brings pinocchio
 
     setup = EvalSetup(interactions, train_config, tuple(overrides), min_move_m, place_margin_m, with_arm,
                       self_filter)
     cfg = setup.config()
     sim_base = cfg.sim_config()
     jobs = episode_jobs(methods, sets, count, first_index)
-    if workers > 1:  # a checkpoint or value error is this process's to report, before any worker starts
+    if workers > 1 or ray_address:  # a checkpoint or value error is this process's to report, before Ray starts
         spec_default = cfg.action.spec(cfg.primitives())
         for text in methods:
             _label, kind, path, value = _parse_method(text)
             make_actor(kind, path, value, spec_default, sim_base.workspace, min_move_m, place_margin_m)
-    results = run_jobs_in_parallel(setup, jobs, workers)
+    results = run_jobs_in_parallel(setup, jobs, workers, ray_address)
     rows = summarise(results)
     header = (f"Evaluation: {interactions} interactions, {count} cloths per set (seeds {first_index}..."
               f"{first_index + count - 1}), physics grid {sim_base.physics.grid_per_edge}, dt "
@@ -459,18 +481,22 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --with-arm: leave the arm in the policies' images (by default its pixels are shown "
                              "as bare table, from its joint positions, as in training)")
     parser.add_argument("--workers", type=int, default=1,
-                        help="episodes in this many processes (one per core: 2 here); the same results as 1")
+                        help="episodes as Ray tasks, this many at a time (at most this machine's cores, or a "
+                             "cluster's with --ray-address); the same results as 1 (1: in this process)")
+    parser.add_argument("--ray-address", default=None,
+                        help="run the episodes on this running Ray cluster (HOST:PORT; default RAY_ADDRESS)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be 1 or more, got {args.workers}")
     from qdp_policy.core.checkpoint import CheckpointError
+    from qdp_policy.tools.ray_runtime import RayPlacementError
 
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
                         args.first_index, tuple(args.overrides), args.min_move_m, args.place_margin_m,
-                        args.with_arm, not args.no_self_filter, args.workers)
-    except (CheckpointError, ValueError) as exc:
+                        args.with_arm, not args.no_self_filter, args.workers, args.ray_address)
+    except (CheckpointError, ValueError, RayPlacementError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2
     print((args.out / "results.md").read_text())
