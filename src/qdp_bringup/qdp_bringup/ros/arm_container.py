@@ -4,11 +4,12 @@ Over DDS every control step is a round trip between two Python processes (`contr
 `control/torque_command` back), which costs about as much as the physics step itself (README, "The node
 graph"). A real Panda's impedance controller runs in the same process as its hardware interface
 (ros2_control's controller manager); this container does the same for the simulated one. Both nodes are the
-unchanged node classes, each with its own name, parameters, topics, services and action; only the two
-lockstep topics are replaced by in-process queues (`LocalTopic`), pumped between executor turns by
-`LockstepLink`. The messages passed are the same JointState objects, so stamps, the stale-command resync, the
-timeouts and the brakes work as over DDS. Everything else (/clock, joint_states, cloth/points, episode,
-grasp, primitive_goal, execute_primitive, primitive_status) stays on DDS for the other nodes.
+unchanged node classes, each with its own name, parameters, topics, services and action; only the two lockstep
+topics are replaced by in-process queues (`LocalTopic`), connected through each node's lockstep port
+(`lockstep_port()`, qdp_common.ros.lockstep) and pumped between executor turns by `LockstepLink`. The messages
+passed are the same JointState objects, so stamps, the stale-command resync, the timeouts and the brakes work
+as over DDS. Everything else (/clock, joint_states, cloth/points, episode, grasp, primitive_goal,
+execute_primitive, primitive_status) stays on DDS for the other nodes.
 
     arm_container [--sim-param KEY:=VALUE ...] [--primitives-param KEY:=VALUE ...] [--ros-args ...]
 
@@ -25,6 +26,8 @@ import time
 from collections import deque
 from collections.abc import Callable
 
+from qdp_common.dds import ensure_localhost_dds
+from qdp_common.ros.lockstep import LockstepPort
 from qdp_common.ros.runner import run_node
 
 QUEUE_DEPTH = 10
@@ -33,41 +36,48 @@ QUEUE_DEPTH = 10
 
 class LocalTopic:
     """Stands in for the Publisher of one lockstep topic: `publish` queues the message for the one subscriber
-    callback in this process, which `LockstepLink.pump` calls."""
+    callback in this process, which `LockstepLink.pump` calls (after the observers, if any)."""
 
     def __init__(self, topic_name: str, callback: Callable[[object], None]) -> None:
         self.topic_name = topic_name
         self.callback = callback
+        self.observers: list[Callable[[object], None]] = []
         self.queue: deque = deque(maxlen=QUEUE_DEPTH)
 
     def publish(self, msg: object) -> None:
         self.queue.append(msg)
 
-    def get_subscription_count(self) -> int:
-        return 1
+    def deliver(self) -> None:
+        """Hand the oldest queued message to the observers, then to the subscriber."""
+        msg = self.queue.popleft()
+        for observe in self.observers:
+            observe(msg)
+        self.callback(msg)
 
 
 class LockstepLink:
-    """Moves `control/joint_state` from the sim to the controller and `control/torque_command` back, in memory.
+    """Moves `control/joint_state` from the sim to the controller and `control/torque_command` back, in memory,
+    through the two nodes' lockstep ports (`lockstep_port()`); their DDS endpoints of the lockstep are removed,
+    so no other process can inject torques into the loop."""
 
-    Replaces sim_node's joint-state publisher and primitives_node's torque publisher with LocalTopics and
-    removes their DDS subscriptions to those topics, so no other process can inject torques into the loop.
-    """
+    def __init__(self, sim: LockstepPort, controller: LockstepPort) -> None:
+        if (sim.out_topic, sim.in_topic) != (controller.in_topic, controller.out_topic):
+            raise ValueError(f"the lockstep ports do not face each other: the sim publishes {sim.out_topic} and "
+                             f"listens on {sim.in_topic}, the controller publishes {controller.out_topic} and "
+                             f"listens on {controller.in_topic} (are the two nodes in different namespaces?)")
+        self.state = LocalTopic(sim.out_topic, controller.receive)
+        self.command = LocalTopic(controller.out_topic, sim.receive)
+        sim.go_local(self.state)
+        controller.go_local(self.command)
+        # What the sim offered before the link existed went to the DDS publisher just removed: offer it again and
+        # hand it over now, so that the controller knows the arm before its first goal can arrive.
+        sim.offer()
+        controller.offer()
+        self.pump(0.0)
 
-    def __init__(self, sim: object, primitives: object) -> None:
-        state_topic = sim.control_pub.topic_name
-        command_topic = primitives.torque_pub.topic_name
-        sim.destroy_publisher(sim.control_pub)
-        sim.destroy_subscription(sim.command_sub)
-        primitives.destroy_publisher(primitives.torque_pub)
-        primitives.destroy_subscription(primitives.state_sub)
-        self.state = sim.control_pub = LocalTopic(state_topic, primitives._on_joint_state)  # noqa: SLF001
-        self.command = primitives.torque_pub = LocalTopic(command_topic, sim._on_command)  # noqa: SLF001
-        # The state sim_node offered when its episode started went to the DDS publisher just removed: offer it
-        # again and hand it over now, so that primitives_node knows the arm before its first goal can arrive.
-        if sim.runner.episode is not None:
-            sim._publish_control_state()  # noqa: SLF001
-            self.pump(0.0)
+    def observe_states(self, callback: Callable[[object], None]) -> None:
+        """Call `callback(msg)` with every joint state passed to the controller, before the controller sees it."""
+        self.state.observers.append(callback)
 
     def pump(self, budget_s: float) -> bool:
         """Deliver queued messages, alternately, for up to `budget_s` of wall time; True if some are left."""
@@ -76,7 +86,7 @@ class LockstepLink:
             moved = False
             for topic in (self.state, self.command):
                 if topic.queue:
-                    topic.callback(topic.queue.popleft())
+                    topic.deliver()
                     moved = True
             if not moved:
                 return False
@@ -97,8 +107,6 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of `arm_container` (`ros2 run qdp_bringup arm_container`)."""
     from rclpy.utilities import remove_ros_args
 
-    from qdp_common.dds import ensure_localhost_dds
-
     ensure_localhost_dds()
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(prog="arm_container", description=__doc__.split("\n\n")[0])
@@ -111,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     link: list[LockstepLink] = []
 
     def arm_container() -> list:  # run_node names a failed start after this function
+        # deferred: the nodes bring pybullet and pinocchio, loaded only once the arguments are known to be good
         from qdp_franka_sim.ros.sim_node import SimNode
         from qdp_primitives.ros.primitives_node import PrimitivesNode
 
@@ -123,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         except Exception:
             primitives.destroy_node()
             raise
-        link.append(LockstepLink(sim, primitives))
+        link.append(LockstepLink(sim.lockstep_port(), primitives.lockstep_port()))
         primitives.get_logger().info("in arm_container with sim_node: the 1 kHz lockstep runs in memory")
         return [sim, primitives]
 

@@ -1,16 +1,16 @@
 """sim_node: the simulated Panda, cloth and table; the source of sim time.
 
-Lockstep protocol (node.lockstep = true): after each physics step the node publishes
-`control/joint_state` stamped with the new sim time t. A controller answers with a `control/torque_command`
-(JointState efforts) stamped t; the node applies it to exactly one step, t -> t + dt, and publishes the next joint state. A command
+Lockstep protocol (node.lockstep = true): after each physics step the node publishes `control/joint_state`
+stamped with the new sim time t. A controller answers with a `control/torque_command` (JointState efforts)
+stamped t; the node applies it to exactly one step, t -> t + dt, and publishes the next joint state. A command
 with any other stamp is dropped (counted). If no valid command arrives for node.command_timeout_s of wall
 time, the brakes hold the arm and sim time runs on by itself at up to node.real_time_factor (so cameras and
-clocks keep going between primitives). Free-running (lockstep = false): sim time runs at
-real_time_factor, the latest command is applied while younger than the timeout, then the brakes.
+clocks keep going between primitives). Free-running (lockstep = false): sim time runs at real_time_factor, the
+latest command is applied while younger than the timeout, then the brakes.
 
 Topics (relative names): pub /clock, control/joint_state (every step, for the controller), joint_states
 (every node.joint_state_period_s, for everyone else: camera, recorder, viewers), cloth/points, episode;
-sub control/torque_command;
+sub control/torque_command (both lockstep topics can be passed in memory instead: `lockstep_port()`);
 services grasp (std_srvs/SetBool: true closes, false opens), reset_episode (qdp_interfaces/ResetEpisode).
 Parameters: config/sim.yaml (SimConfig) plus `node.*` (SimNodeConfig), e.g. from config/bringup.yaml.
 """
@@ -29,12 +29,18 @@ from std_srvs.srv import SetBool
 
 from qdp_common.ros import qos
 from qdp_common.ros.convert import time_from_ns
+from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.runner import SimNodeConfig, SimRunner, ticks
-from qdp_franka_sim.ros.convert import (WORLD_FRAME, MessageError, cloth_cloud_msg, joint_state_msg,
-                                        torque_command_arrays)
+from qdp_franka_sim.ros.convert import (
+    WORLD_FRAME,
+    MessageError,
+    cloth_cloud_msg,
+    joint_state_msg,
+    torque_command_arrays,
+)
 from qdp_interfaces.msg import EpisodeState
 from qdp_interfaces.srv import ResetEpisode
 
@@ -50,8 +56,10 @@ class SimNode(Node):
         reject_unknown_parameters(self)
         self.runner = SimRunner(self.sim_config)
         dt_ns = self.runner.dt_ns
-        self._every = {"clock": ticks(self.cfg.clock_period_s, dt_ns), "cloth": ticks(self.cfg.cloth_state_period_s, dt_ns),
-                       "episode": ticks(self.cfg.episode_period_s, dt_ns), "joints": ticks(self.cfg.joint_state_period_s, dt_ns)}
+        self._every = {"clock": ticks(self.cfg.clock_period_s, dt_ns),
+                       "cloth": ticks(self.cfg.cloth_state_period_s, dt_ns),
+                       "episode": ticks(self.cfg.episode_period_s, dt_ns),
+                       "joints": ticks(self.cfg.joint_state_period_s, dt_ns)}
         self._idle_steps = ticks(self.cfg.real_time_factor * self.cfg.tick_s, dt_ns)
         self._last_command_wall = -1e9
         self._free_torque: np.ndarray | None = None
@@ -71,6 +79,21 @@ class SimNode(Node):
 
     def close(self) -> None:
         self.runner.close()
+
+    def lockstep_port(self) -> LockstepPort:
+        """The joint-state end of the lockstep, for a container that passes it in memory (arm_container)."""
+        return LockstepPort(self.control_pub.topic_name, self.command_sub.topic_name, self._on_command,
+                            self._lockstep_go_local, self._lockstep_offer)
+
+    def _lockstep_go_local(self, publisher: LockstepPublisher) -> None:
+        self.destroy_publisher(self.control_pub)
+        self.destroy_subscription(self.command_sub)
+        self.control_pub = publisher
+
+    def _lockstep_offer(self) -> None:
+        # The state offered when the episode started went to the DDS publisher that go_local removed.
+        if self.runner.episode is not None:
+            self._publish_control_state()
 
     # --- episodes -------------------------------------------------------------------------------------
     def _start(self, seed: int) -> str:

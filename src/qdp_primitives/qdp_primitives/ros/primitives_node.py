@@ -37,6 +37,7 @@ from std_srvs.srv import SetBool
 
 from qdp_common.ros import qos
 from qdp_common.ros.convert import ns_from_time
+from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_common.workspace import Workspace
@@ -106,6 +107,16 @@ class PrimitivesNode(Node):
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def lockstep_port(self) -> LockstepPort:
+        """The torque end of the lockstep, for a container that passes it in memory (arm_container)."""
+        return LockstepPort(self.torque_pub.topic_name, self.state_sub.topic_name, self._on_joint_state,
+                            self._lockstep_go_local, lambda: None)
+
+    def _lockstep_go_local(self, publisher: LockstepPublisher) -> None:
+        self.destroy_publisher(self.torque_pub)
+        self.destroy_subscription(self.state_sub)
+        self.torque_pub = publisher
 
     # --- goals in -------------------------------------------------------------------------------------------
     def _on_goal_topic(self, msg: GoalMsg, info: dict) -> None:
