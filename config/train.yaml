@@ -1,4 +1,4 @@
-# Training QDP (qdp_policy.train, `qdp_train`): the SDQN's hyper-parameters, the network size, the action the
+# Training QDP (qdp_policy.tools.train, `qdp_train`): the SDQN's hyper-parameters, the network size, the action the
 # theta-net chooses, and the training-time physics. Loaded strictly (qdp_policy.core.train_config); every
 # checkpoint records the config it was trained with. Sized for a 2-core CPU machine; see docs/training.md
 # for the paper-sized settings (config/train_paper.yaml) and why each value was chosen.
