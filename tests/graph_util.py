@@ -31,6 +31,18 @@ def spec(name: str, package: str, yaml_files: list[str], params: list[str] = ())
     return NodeSpec(name, package, name, tuple(cfg / f for f in yaml_files), tuple(params))
 
 
+def stop_popen(popen: subprocess.Popen, sig: int = 2, timeout_s: float = 15.0) -> int:
+    """Send `sig` (default SIGINT) to a running process, SIGKILL it after `timeout_s`; its exit code."""
+    if popen.poll() is None:
+        popen.send_signal(sig)
+        try:
+            popen.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            popen.kill()
+            popen.wait(timeout=timeout_s)
+    return popen.returncode
+
+
 class Proc:
     """A node process with its output in a log file."""
 
@@ -46,13 +58,7 @@ class Proc:
 
     def stop(self, sig: int = 2, timeout_s: float = 15.0) -> int | None:
         self.stopped = True
-        if self.alive():
-            self.popen.send_signal(sig)
-            try:
-                self.popen.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(timeout=timeout_s)
+        stop_popen(self.popen, sig, timeout_s)
         self._fh.close()
         return self.popen.returncode
 

@@ -161,6 +161,10 @@ def _add_topic(sub: argparse._SubParsersAction) -> None:
     echo.add_argument("-f", "--full-length", action="store_true", help="Don't truncate arrays, bytes and strings")
     echo.add_argument("-l", "--truncate-length", type=_nonnegative_int, default=128,
                       help="The length to truncate arrays, bytes and strings to (default: 128)")
+    echo.add_argument("--qos-reliability", choices=["reliable", "best_effort"],
+                      help="Subscribe with this reliability (default: what every publisher offers)")
+    echo.add_argument("--qos-durability", choices=["volatile", "transient_local"],
+                      help="Subscribe with this durability (default: what every publisher offers)")
     echo.set_defaults(func=_lazy("topic", "topic_echo"))
     hz = topic.add_parser("hz", help="Print the average publishing rate to screen")
     hz.add_argument("topic_name")
@@ -181,7 +185,8 @@ def _add_topic(sub: argparse._SubParsersAction) -> None:
                           "else 0)")
     pub.add_argument("--max-wait-time-secs", type=_positive_float, default=30.0,
                      help="Longest wait for the matching subscriptions, in seconds (default: 30)")
-    pub.add_argument("--keep-alive", type=float, default=0.1, help="Keep the publisher alive N s after the last message")
+    pub.add_argument("--keep-alive", type=float, default=0.1,
+                     help="Keep the publisher alive N s after the last message")
     pub.add_argument("--qos-reliability", choices=["reliable", "best_effort"], default="reliable")
     pub.add_argument("--qos-durability", choices=["volatile", "transient_local"], default="volatile")
     pub.add_argument("--qos-depth", type=_nonnegative_int, default=10)

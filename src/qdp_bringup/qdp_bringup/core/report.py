@@ -72,8 +72,8 @@ def read_run(bag: Path) -> Run:
     with open_reader([bag]) as reader:
         for connection, _t, raw in reader.messages():
             topic = connection.topic
-            kind = next((k for k in ("primitive_goal", "primitive_status", "rgb/image_raw", "rgb/camera_info", "episode",
-                                     "camera_pose")
+            kind = next((k for k in ("primitive_goal", "primitive_status", "rgb/image_raw", "rgb/camera_info",
+                                     "episode", "camera_pose")
                          if topic == f"/{k}" or topic.endswith(f"/{k}")), None)
             if kind is None:
                 continue

@@ -48,8 +48,9 @@ def read_metadata(path: Path) -> BagMetadata:
     path = Path(path)
     meta = path / "metadata.yaml"
     if not path.is_dir() or not meta.is_file():
-        raise CliError(f"'{path}' is not a rosbag2 bag: {'no such directory' if not path.is_dir() else 'no metadata.yaml'}"
-                       f" (a bag is a directory with metadata.yaml and its .mcap or .db3 files)")
+        why = "no such directory" if not path.is_dir() else "no metadata.yaml"
+        raise CliError(f"'{path}' is not a rosbag2 bag: {why} "
+                       f"(a bag is a directory with metadata.yaml and its .mcap or .db3 files)")
     try:
         info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
         topics = [TopicCount(t["topic_metadata"]["name"], t["topic_metadata"]["type"], int(t["message_count"]),

@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 from rosidl_parser import definition as idl
 
-from qdp_ros2cli.core.ament import CliError, split_type
+from qdp_ros2cli.core.ament import CliError, interfaces, split_type
 
 INT_RANGES = {f"{sign}int{bits}": ((0, 2**bits - 1) if sign else (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1))
               for sign in ("", "u") for bits in (8, 16, 32, 64)}
@@ -38,7 +38,7 @@ def interface_class(name: str, default_kind: str = "msg") -> type:
                        f"(see `ros2 interface list`)") from None
     cls = getattr(module, type_name, None)
     if not isinstance(cls, type):
-        known = sorted(n for n in dir(module) if not n.startswith("_") and isinstance(getattr(module, n), type))
+        known = [n.split("/")[-1] for n in interfaces()[kind] if n.startswith(f"{package}/")]
         raise CliError(f"The passed type '{name}' is invalid: '{package}/{kind}' has no '{type_name}' "
                        f"(known: {', '.join(known)})")
     return cls
@@ -204,7 +204,8 @@ def _convert(value: Any, slot: Any, truncate_length: int | None, no_arr: bool) -
         text = "".join(chr(c) for c in cut)
         return text + "..." if len(cut) < len(value) else text
     if isinstance(value, str):
-        return value[:truncate_length] + "..." if truncate_length is not None and len(value) > truncate_length else value
+        long = truncate_length is not None and len(value) > truncate_length
+        return value[:truncate_length] + "..." if long else value
     if isinstance(value, (list, tuple, array.array, np.ndarray)):
         if no_arr and slot is not None:
             return _abbreviated(value, slot)

@@ -1,7 +1,8 @@
 """`ros2 bag record | info | play`: rosbag2 bags through qdp's BagWriter (the recorder's core) and rosbags.
 
 record: every topic discovered (`-a`, hidden ones left out as rosbag2 does) or the ones named, subscribed raw
-with a QoS their publishers all match and their publishers' QoS stored in metadata.yaml, each message stamped
+as soon as the topic (its type) is seen, with a QoS its publishers of that moment all match (reliable and
+volatile without any) and their QoS stored in metadata.yaml, each message stamped
 with its receive time (the node's clock: sim time with --use-sim-time); Ctrl-C closes the bag.
 play: the messages in bag-time order at `--rate`, each topic published with the QoS the bag holds for it,
 /clock with the playback time at `--clock` Hz when asked (the recorded /clock is then left out).
@@ -47,17 +48,29 @@ class _Recorder:
         self.node, self.writer, self.topics = node, writer, topics
         self.subscribed: set[str] = set()
         self.skipped: set[str] = set()
+        self.pending: dict[str, str] = {}
+        """Subscribed topics without a publisher yet: {topic: type}, added to the bag with their first message."""
+
+    def _add(self, name: str, msgtype: str) -> None:
+        from qdp_bringup.ros.bag_qos import offered_profiles
+
+        self.writer.offer_qos(name, offered_profiles(self.node.get_publishers_info_by_topic(name)))
+        self.writer.add_topic(name, msgtype)
+        self.pending.pop(name, None)
+
+    def close(self) -> None:
+        """Close the bag; topics that never had a message are listed too (as rosbag2 lists them)."""
+        for name, msgtype in sorted(self.pending.items()):
+            self.writer.add_topic(name, msgtype)
+        self.writer.close()
 
     def discover(self) -> None:
-        from qdp_bringup.ros.bag_qos import offered_profiles
         from qdp_ros2cli.ros.topic import adapted_qos
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self.subscribed or name in self.skipped or not self._wanted(name):
                 continue
             publishers = self.node.get_publishers_info_by_topic(name)
-            if not publishers:
-                continue  # its QoS is known once it has a publisher
             try:
                 if len(types) != 1:
                     raise CliError(f"it has {len(types)} types ({', '.join(types)})")
@@ -66,9 +79,12 @@ class _Recorder:
                 self.skipped.add(name)
                 print(f"[WARN] [rosbag2_recorder]: not recording '{name}': {exc}", flush=True)
                 continue
-            self.writer.offer_qos(name, offered_profiles(publishers))
-            self.writer.add_topic(name, types[0])
-            self.node.create_subscription(cls, name, self._write(name, types[0]), adapted_qos(self.node, name), raw=True)
+            if publishers:
+                self._add(name, types[0])
+            else:
+                self.pending[name] = types[0]
+            self.node.create_subscription(cls, name, self._write(name, types[0]), adapted_qos(self.node, name),
+                                          raw=True)
             self.subscribed.add(name)
             print(LOG.format("recorder") + f"Subscribed to topic '{name}'", flush=True)
 
@@ -77,6 +93,8 @@ class _Recorder:
 
     def _write(self, topic: str, msgtype: str):  # noqa: ANN202 - a subscription callback
         def write(data: bytes) -> None:
+            if topic in self.pending:
+                self._add(topic, msgtype)
             self.writer.write(topic, msgtype, self.node.get_clock().now().nanoseconds, data)
 
         return write
@@ -107,7 +125,7 @@ def bag_record(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
         finally:
-            writer.close()
+            recorder.close()
         print(LOG.format("recorder") + f"Recording stopped: {writer.count} messages on {len(recorder.subscribed)} "
               f"topics in '{out}'", flush=True)
     return 0
@@ -153,7 +171,8 @@ def bag_play(args: argparse.Namespace) -> int:
             wait_until(executor, lambda: False, args.delay)
             count = _play(reader, connections, pubs, executor, args.rate, clock)
             wait_until(executor, lambda: False, 0.2)  # let the last messages reach the wire
-        print(LOG.format("player") + f"Played {count} messages of {len(pubs)} topics from '{args.bag_path}'", flush=True)
+        print(LOG.format("player") + f"Played {count} messages of {len(pubs)} topics from '{args.bag_path}'",
+              flush=True)
     finally:
         reader.close()
     return 0

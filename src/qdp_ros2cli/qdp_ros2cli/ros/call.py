@@ -41,8 +41,8 @@ def action_send_goal(args: argparse.Namespace) -> int:
         client = ActionClient(node, action_type, _absolute(args.action_name))
         print("Waiting for an action server to become available...", flush=True)
         if not wait_until(executor, client.server_is_ready, args.timeout):
-            raise CliError(f"Action server '{_absolute(args.action_name)}' is not available (waited {args.timeout:.0f} s;"
-                           f" see `ros2 node list`)")
+            raise CliError(f"Action server '{_absolute(args.action_name)}' is not available "
+                           f"(waited {args.timeout:.0f} s; see `ros2 node list`)")
         print(f"Sending goal:\n     {_indented(goal)}\n", flush=True)
 
         def on_feedback(message: Any) -> None:

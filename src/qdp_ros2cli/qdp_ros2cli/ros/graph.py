@@ -59,7 +59,8 @@ def param_get(args: argparse.Namespace) -> int:
         value = response.values[0] if response.values else None
         if value is None or value.type not in VALUE_LABELS:
             names = _names(node, executor, target)
-            raise CliError(f"Parameter not set: '{args.parameter_name}' on {target} (its parameters: {', '.join(names)})")
+            raise CliError(f"Parameter not set: '{args.parameter_name}' on {target} "
+                           f"(its parameters: {', '.join(names)})")
         label, attr = VALUE_LABELS[value.type]
         shown = getattr(value, attr)
         shown = list(shown) if value.type >= 5 else shown
@@ -76,8 +77,10 @@ def parameter_value(text: str) -> Any:
     except yaml.YAMLError:
         value = text
     result = ParameterValue()
-    kinds = ((bool, ParameterType.PARAMETER_BOOL, "bool_value"), (int, ParameterType.PARAMETER_INTEGER, "integer_value"),
-             (float, ParameterType.PARAMETER_DOUBLE, "double_value"), (str, ParameterType.PARAMETER_STRING, "string_value"))
+    kinds = ((bool, ParameterType.PARAMETER_BOOL, "bool_value"),
+             (int, ParameterType.PARAMETER_INTEGER, "integer_value"),
+             (float, ParameterType.PARAMETER_DOUBLE, "double_value"),
+             (str, ParameterType.PARAMETER_STRING, "string_value"))
     items = value if isinstance(value, list) else None
     for py_type, kind, attr in kinds:
         if items is None and type(value) is py_type:
@@ -89,7 +92,8 @@ def parameter_value(text: str) -> Any:
             setattr(result, attr.replace("_value", "_array_value"), items)
             return result
     if value is None:
-        raise CliError(f"Parameter value {text!r} is empty; give a bool, integer, double, string or a list of one of them")
+        raise CliError(f"Parameter value {text!r} is empty; give a bool, integer, double, string or a list of "
+                       f"one of them")
     result.type, result.string_value = ParameterType.PARAMETER_STRING, text
     return result
 

@@ -16,11 +16,13 @@ from typing import Any
 
 from qdp_common.dds import ensure_localhost_dds
 
-DISCOVERY_S = 5.0
-"""Longest a command waits for the graph to show what it needs [s] (discovery takes 0.3 s to about 4 s)."""
-QUIET_S = 1.0
+DISCOVERY_ENV = "QDP_ROS2CLI_DISCOVERY_S"
+DISCOVERY_S = float(os.environ.get(DISCOVERY_ENV, "5.0"))
+"""Longest a command waits for the graph to show what it needs [s] (discovery takes 0.3 s to about 4 s);
+$QDP_ROS2CLI_DISCOVERY_S overrides it."""
+QUIET_S = 1.5
 """The graph counts as discovered when nothing new appeared for this long [s]."""
-MIN_SETTLE_S = 2.0
+MIN_SETTLE_S = 3.0
 """Shortest discovery of `topic list` / `node list` [s]: the first remote participants take about that long."""
 
 
@@ -64,8 +66,10 @@ def wait_until(executor: Any, cond: Callable[[], Any], timeout_s: float = DISCOV
 
 
 def graph_snapshot(node: Any) -> tuple:
+    """Nodes, and topics with their types and endpoint counts (endpoints of a known topic arrive one by one)."""
+    topics = sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types())
     return (tuple(sorted(node.get_node_names_and_namespaces())),
-            tuple(sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types())))
+            tuple((n, t, node.count_publishers(n), node.count_subscribers(n)) for n, t in topics))
 
 
 def settle(node: Any, executor: Any, timeout_s: float = DISCOVERY_S) -> None:

@@ -38,7 +38,8 @@ def topic_info(args: argparse.Namespace) -> int:
     topic = _absolute(args.topic_name)
     with cli_node() as (node, executor):
         types = _wait_for_topic(node, executor, topic)
-        wait_until(executor, lambda: False, 0.5)  # the endpoints of a topic just discovered still arrive
+        settle(node, executor)  # the endpoints of a topic just discovered still arrive
+        types = topic_types(node).get(topic, types)
         end = "\n\n" if args.verbose else "\n"
         print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
         print(f"Publisher count: {node.count_publishers(topic)}", end=end)
@@ -65,6 +66,19 @@ def adapted_qos(node: Any, topic: str) -> Any:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def _echo_qos(node: Any, topic: str, args: argparse.Namespace) -> Any:
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    profile = adapted_qos(node, topic)
+    if args.qos_reliability:
+        profile.reliability = ReliabilityPolicy.BEST_EFFORT if args.qos_reliability == "best_effort" \
+            else ReliabilityPolicy.RELIABLE
+    if args.qos_durability:
+        profile.durability = DurabilityPolicy.TRANSIENT_LOCAL if args.qos_durability == "transient_local" \
+            else DurabilityPolicy.VOLATILE
+    return profile
+
+
 def _subscribe_class(node: Any, executor: Any, topic: str, given: str | None) -> type:
     if given:
         return interface_class(given)
@@ -86,7 +100,7 @@ def topic_echo(args: argparse.Namespace) -> int:
             field_of(cls(), args.field)
         wait_until(executor, lambda: node.count_publishers(topic), 1.0)
         received: list[Any] = []
-        node.create_subscription(cls, topic, received.append, adapted_qos(node, topic))
+        node.create_subscription(cls, topic, received.append, _echo_qos(node, topic, args))
         try:
             while True:
                 executor.spin_once(timeout_sec=0.1)
@@ -156,6 +170,21 @@ def build_message(type_text: str, yaml_text: str, now: Any, default_kind: str = 
     return msg
 
 
+MATCH_QUIET_S = 0.5
+MATCH_SETTLE_S = 2.0
+
+
+def _settle_matches(executor: Any, pub: Any) -> None:
+    """Once `-w N` readers matched, wait (at most MATCH_SETTLE_S) until no more are matching: the other readers of
+    a volatile topic that are being discovered at the same moment would miss a single message."""
+    deadline = time.monotonic() + MATCH_SETTLE_S
+    count, since = pub.get_subscription_count(), time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - since < MATCH_QUIET_S:
+        executor.spin_once(timeout_sec=0.05)
+        if pub.get_subscription_count() != count:
+            count, since = pub.get_subscription_count(), time.monotonic()
+
+
 def topic_pub(args: argparse.Namespace) -> int:
     topic = _absolute(args.topic_name)
     times = 1 if args.once else args.times
@@ -174,12 +203,14 @@ def topic_pub(args: argparse.Namespace) -> int:
                 raise CliError(f"Timed out after {args.max_wait_time_secs:.0f} s waiting for {wait_n} matching "
                                f"subscription(s) on '{topic}' ({type_name(msg)}); {pub.get_subscription_count()} "
                                f"matched (check the topic name, its type and QoS)")
+            _settle_matches(executor, pub)
         print("publisher: beginning loop", flush=True)
         count = 0
         next_at = time.monotonic()
         try:
             while times == 0 or count < times:
-                wait_until(executor, lambda: time.monotonic() >= next_at, max(0.0, next_at - time.monotonic()) + 0.1)
+                due = next_at
+                wait_until(executor, lambda due=due: time.monotonic() >= due, max(0.0, due - time.monotonic()) + 0.1)
                 count += 1
                 if args.print and count % args.print == 0:
                     print(f"publishing #{count}: {msg!r}\n", flush=True)

@@ -1,0 +1,180 @@
+"""qdp's `ros2` over DDS, between its own processes and a real qdp node (recorder_node): topic list / info /
+echo / hz / pub, node list, param list / get / set, bag record / info / play with the recorded QoS and /clock,
+and the bad inputs of each (one line on stderr, exit code 1, nothing published or recorded)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+from ros2cli_util import Background, cli_env, ros2
+
+from graph_util import Proc, spec
+
+pytestmark = pytest.mark.ros
+
+STATUS = "qdp_interfaces/msg/PrimitiveStatus"
+STATUS_YAML = "{goal_id: g7, state: 1, reason: place outside the workspace, header: auto}"
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, object]]:
+    """A latched status publisher (`ros2 topic pub`) and a recorder_node (a qdp node with declared parameters)."""
+    tmp = tmp_path_factory.mktemp("ros2cli")
+    env = cli_env()
+    publisher = Background(["topic", "pub", "-r", "10", "-p", "1000", "--qos-durability", "transient_local",
+                            "/primitive_status", STATUS, STATUS_YAML], tmp / "pub.log", env)
+    recorder = Proc(spec("recorder_node", "qdp_bringup", ["recorder.yaml"], [f"bag_path:={tmp / 'recorder_bag'}"]),
+                    tmp, env)
+    try:
+        publisher.wait_for(lambda t: "publisher: beginning loop" in t, 60.0, "the publisher to start")
+        yield {"tmp": tmp, "publisher": publisher, "recorder": recorder}
+    finally:
+        publisher.stop()
+        recorder.stop()
+
+
+def test_topic_list_info_and_node_list(graph: dict[str, object]) -> None:
+    listed = ros2("topic", "list", "-t")
+    assert listed.returncode == 0, listed.stderr
+    assert f"/primitive_status [{STATUS}]" in listed.stdout.splitlines()
+    info = ros2("topic", "info", "/primitive_status", "-v")
+    assert info.stdout.startswith(f"Type: {STATUS}\n\nPublisher count: 1\n\n"), info.stdout
+    assert "Durability: TRANSIENT_LOCAL" in info.stdout and "Endpoint type: PUBLISHER" in info.stdout
+    assert "Subscription count: 1" in info.stdout, "recorder_node subscribes to it"
+    assert "/recorder_node" in ros2("node", "list").stdout.splitlines()
+
+
+def test_echo_once_with_field_and_no_arr(graph: dict[str, object]) -> None:
+    full = ros2("topic", "echo", "/primitive_status", "--once")
+    assert full.returncode == 0, full.stderr
+    doc = yaml.safe_load(full.stdout.split("---")[0])
+    assert full.stdout.endswith("---\n") and list(doc)[:4] == ["header", "goal_id", "state", "reason"]
+    assert doc["goal_id"] == "g7" and doc["reason"] == "place outside the workspace"
+    assert doc["header"]["stamp"]["sec"] > 0, "header: auto stamps it"
+    field = ros2("topic", "echo", "/primitive_status", STATUS, "--once", "--field", "reason")
+    assert field.stdout == "place outside the workspace\n---\n"
+
+
+def test_hz_prints_the_rate(graph: dict[str, object]) -> None:
+    hz = Background(["topic", "hz", "/primitive_status"], Path(graph["tmp"]) / "hz.log")
+    try:
+        text = hz.wait_for(lambda t: "window:" in t, 60.0, "a rate")
+    finally:
+        assert hz.stop() == 0
+    rate = float(text.split("average rate: ")[1].split()[0])
+    assert 5.0 < rate < 20.0, text  # published at 10 Hz; loose on a loaded machine
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("topic", "echo", "/no_such_topic", "--once"), "Unknown topic '/no_such_topic'"),
+    (("topic", "echo", "/primitive_status", "--once", "--field", "header.nope"), "Invalid field 'header.nope'"),
+    (("topic", "info", "/no_such_topic"), "Unknown topic '/no_such_topic'"),
+    (("param", "list", "/no_such_node"), "Node not found: '/no_such_node'"),
+    (("param", "get", "/recorder_node", "no_such_param"), "Parameter not set: 'no_such_param'"),
+    (("param", "set", "/recorder_node", "image_stride", "99"), "Setting parameter failed"),
+    (("topic", "pub", "--once", "--max-wait-time-secs", "3", "/nobody_listens", STATUS, "{}"), "Timed out after 3 s"),
+    (("action", "send_goal", "--timeout", "2", "/no_server", "qdp_interfaces/action/ExecutePrimitive", "{}"),
+     "Action server '/no_server' is not available"),
+    (("service", "call", "--timeout", "2", "/no_service", "qdp_interfaces/srv/ResetEpisode", "{seed: 1}"),
+     "Service '/no_service' is not available"),
+])
+def test_bad_graph_input_is_one_line_and_exit_code_1(graph: dict[str, object], args: tuple[str, ...],
+                                                     message: str) -> None:
+    env = cli_env()
+    env["QDP_ROS2CLI_DISCOVERY_S"] = "3"  # what is not there after 3 s of discovery is not going to be
+    result = ros2(*args, env=env)
+    assert result.returncode == 1, result
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+@pytest.mark.parametrize(("values", "message"), [
+    ("{state: 300}", "out of range [0, 255]"),
+    ("{goal: x}", "has no field 'goal'"),
+    ("{state: [1}", "is not valid YAML"),
+    ("{progress: fast}", "'fast' is a str, expected a number"),
+])
+def test_pub_with_bad_values_publishes_nothing(graph: dict[str, object], values: str, message: str) -> None:
+    result = ros2("topic", "pub", "--once", "/primitive_status", STATUS, values)
+    assert result.returncode == 1 and message in result.stderr and result.stdout == "", "fails before publishing"
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("action", "send_goal", "/execute_primitive", "qdp_interfaces/action/Nope", "{}"),
+     "'qdp_interfaces/action' has no 'Nope' (known: ExecutePrimitive)"),
+    (("action", "send_goal", "/execute_primitive", "qdp_interfaces/action/ExecutePrimitive", "{goal: {pick: 1}}"),
+     "has no field 'goal.pick'"),
+    (("action", "send_goal", "/execute_primitive", "qdp_interfaces/action/ExecutePrimitive", "{goal: {goal_id: [}"),
+     "is not valid YAML"),
+    (("service", "call", "/reset_episode", "qdp_interfaces/srv/ResetEpisode", "{seed: -1}"),
+     "Field 'seed' (uint32): -1 is out of range"),
+    (("service", "call", "/reset_episode", "qdp_interfaces/srv/Nope"), "'qdp_interfaces/srv' has no 'Nope'"),
+    (("param", "set", "/recorder_node", "drain_s", ""), "Parameter value '' is empty"),
+])
+def test_bad_call_input_fails_before_dds(args: tuple[str, ...], message: str) -> None:
+    result = ros2(*args)
+    assert result.returncode == 1 and result.stdout == "", result
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_param_list_get_set(graph: dict[str, object]) -> None:
+    names = ros2("param", "list", "/recorder_node").stdout.splitlines()
+    assert "  image_stride" in names and "  use_sim_time" in names and names == sorted(names)
+    assert ros2("param", "get", "/recorder_node", "storage").stdout == "String value is: mcap\n"
+    result = ros2("param", "set", "/recorder_node", "drain_s", "3.5")
+    assert result.returncode == 0 and result.stdout == "Set parameter successful\n", result.stderr
+    assert ros2("param", "get", "/recorder_node", "drain_s").stdout == "Double value is: 3.5\n"
+
+
+def test_bag_record_info_play_keeps_qos_and_clock(graph: dict[str, object]) -> None:
+    tmp = Path(graph["tmp"])
+    bag = tmp / "cli_bag"
+    recorder = Background(["bag", "record", "/primitive_status", "-o", str(bag), "-s", "sqlite3"], tmp / "rec.log")
+    try:
+        recorder.wait_for(lambda t: "Subscribed to topic '/primitive_status'" in t, 60.0, "the subscription")
+        env = cli_env()
+        echo = Background(["topic", "echo", "/primitive_status", STATUS, "--field", "goal_id"], tmp / "e.log", env)
+        echo.wait_for(lambda t: t.count("g7") >= 5, 60.0, "five statuses")  # recording meanwhile
+        echo.stop()
+    finally:
+        assert recorder.stop() == 0, recorder.output()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["ros_distro"] == "jazzy" and meta["storage_identifier"] == "sqlite3"
+    (topic,) = meta["topics_with_message_count"]
+    assert topic["message_count"] >= 5 and topic["topic_metadata"]["offered_qos_profiles"][0]["durability"] == \
+        "transient_local"
+    info = ros2("bag", "info", str(bag)).stdout
+    assert f"Topic: /primitive_status | Type: {STATUS} | Count: {topic['message_count']} |" in info
+
+    graph["publisher"].stop()  # from here on, only the player publishes statuses
+    # A transient-local subscriber matches only a transient-local publisher: receiving proves the QoS was kept.
+    listener = Background(["topic", "echo", "/primitive_status", STATUS, "--field", "goal_id", "--qos-durability",
+                           "transient_local"], tmp / "listen.log")
+    clock = Background(["topic", "echo", "/clock", "rosgraph_msgs/msg/Clock", "--once"], tmp / "clock.log")
+    try:
+        played = ros2("bag", "play", str(bag), "--clock", "50", "-d", "3", "-r", "4")
+        assert played.returncode == 0 and f"Played {topic['message_count']} messages of 1 topics" in played.stdout, \
+            played
+        listener.wait_for(lambda t: t.count("g7") >= topic["message_count"], 30.0, "every recorded status")
+        clock.wait_for(lambda t: "clock:" in t, 30.0, "a /clock message")
+    finally:
+        listener.stop()
+        clock.stop()
+
+
+def test_bag_record_bad_input_records_nothing(graph: dict[str, object]) -> None:
+    tmp = Path(graph["tmp"])
+    exists = tmp / "exists"
+    exists.mkdir()
+    result = ros2("bag", "record", "-a", "-o", str(exists))
+    assert result.returncode == 1 and result.stderr.strip() == f"Output folder '{exists}' already exists."
+    assert list(exists.iterdir()) == []
+    neither = ros2("bag", "record", "-o", str(tmp / "never"))
+    assert neither.returncode == 1 and "Give either -a / --all or the topics" in neither.stderr
+    assert not (tmp / "never").exists()
+    bag = tmp / "cli_bag"  # recorded by the test before
+    unknown = ros2("bag", "play", str(bag), "--topics", "/nope")
+    assert unknown.returncode == 1 and "Topics ['/nope'] are not in the bag (its topics: /primitive_status)" in \
+        unknown.stderr
