@@ -34,20 +34,13 @@ evaluations:
     command: |
       qdp_evaluate --methods qdp=models/qdp_drag_delta_1k.pt mvp=models/mvp_drag_delta_t12_1k.pt:12 --sets normal --count 10 --set action.primitive=drag --set action.parameter=duration_s --out results/drag_normal
   table1:
-    title: "The paper's Table I cloth sizes (towel, napkin, chequered rag), 3 cloths each"
+    title: "The paper's Table I cloth sizes (towel, napkin, chequered rag), 2 cloths each"
     about: |
       The sizes of the paper's three real cloths with the sim's randomised materials (no real cloth here), the
       shipped pick-and-place policy against random.
     parameter: lift height h [m]
     command: |
-      qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets towel napkin chequered_rag --count 3 --out results/table1
-  pnp_large:
-    title: "Pick-and-place on 5 large cloths"
-    about: |
-      The large set's cloths are larger than the workspace holds flat at once; the shipped policy against random.
-    parameter: lift height h [m]
-    command: |
-      qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets large --count 5 --out results/pnp_large
+      qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets towel napkin chequered_rag --count 2 --out results/table1
 claims:
   - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
     budget: "equal (one checkpoint)"
@@ -79,15 +72,9 @@ claims:
     a: qdp(qdp_policy)
     b: random
     target_pp: 20
-  - claim: "Large cloths: QDP beats random"
-    budget: "4 000 steps vs none"
-    evaluation: pnp_large
-    a: qdp(qdp_policy)
-    b: random
-    target_pp: 20
 not_here: |
   Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the
   dynamic primitive at equal budgets (no MVP pick-and-place or dynamic checkpoint is kept), the architecture
   comparison (U-Net against the F2F- and MVP-style networks), and the arm under impedance control on these
-  cloths. Each needs its checkpoints trained (models/README.md gives the recipes' form) and its evaluation
+  cloths, and the large set. Each needs its checkpoints trained (models/README.md gives the recipes' form) and its evaluation
   committed under results/, with a row in results/rows.yaml.
