@@ -66,6 +66,21 @@ def test_run_errors_are_ros2clis(prefixes: dict[str, str], args: tuple[str, str]
     assert result.stderr.startswith(message), result.stderr
 
 
+def test_every_command_keeps_dds_on_localhost(prefixes: dict[str, str]) -> None:
+    env = dict(prefixes)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    _fake_prefix(Path(env["AMENT_PREFIX_PATH"].split(os.pathsep)[0]), "demo",
+                 {"env": 'echo "$ROS_AUTOMATIC_DISCOVERY_RANGE $FASTRTPS_DEFAULT_PROFILES_FILE"'})
+    range_, profile = ros2("run", "demo", "env", env=env).stdout.split()
+    assert range_ == "LOCALHOST" and profile.endswith("fastdds_localhost.xml"), "what `ros2 run` starts"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    for args in (("topic", "list"), ("run", "demo", "env"), ("bag", "record", "-a")):
+        result = ros2(*args, env=env)
+        assert result.returncode == 1 and "qdp only runs DDS on localhost" in result.stderr, (args, result)
+        assert result.stdout == ""
+
+
 def test_pkg_list_and_executables(prefixes: dict[str, str]) -> None:
     assert ros2("pkg", "list", env=prefixes).stdout == "demo\nother\n"
     assert ros2("pkg", "executables", "demo", env=prefixes).stdout == "demo dup\ndemo hello\ndemo tools/dup\n"
