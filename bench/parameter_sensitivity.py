@@ -33,7 +33,7 @@ from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
-from qdp_policy.compare import standard_error
+from qdp_policy.tools.compare import standard_error
 from qdp_primitives.core.executor import FastExecutor
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal

@@ -32,7 +32,7 @@ from report import table
 
 
 def make_learner(cfg, precision: str):
-    """The learner `cfg.method` trains (`qdp_policy.train.make_learner`) in `precision` on the CPU, with QDP's
+    """The learner `cfg.method` trains (`qdp_policy.tools.train.make_learner`) in `precision` on the CPU, with QDP's
     gradient clipping lifted (MVP has none)."""
     from qdp_policy.core.learner import make_learner as training_learner
 

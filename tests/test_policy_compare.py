@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.compare import load_episodes, main, moves, paired, report, stop_rule
-from qdp_policy.evaluate import EpisodeResult, summarise, write_outputs
+from qdp_policy.tools.compare import load_episodes, main, moves, paired, report, stop_rule
+from qdp_policy.tools.evaluate import EpisodeResult, summarise, write_outputs
 
 
 def _write(out: Path, method: str, improvements: list[float], place_offset_m: float = 0.05,
@@ -118,7 +118,7 @@ def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -
     import torch
 
     from qdp_policy.core.nets import NetConfig, QdpNet
-    from qdp_policy.probe import probe_place
+    from qdp_policy.tools.probe import probe_place
 
     torch.manual_seed(0)
     cfg = NetConfig(image_side_px=64, channels=(4, 8), stem_stride=2, crop_px=8, crop_channels=(4,), theta_hidden=16,
@@ -165,7 +165,7 @@ def _with_moves(out: Path, method: str, first_gain: float, first_place_x: float,
                 failure: str | None = None) -> Path:
     """Two cloths, two interactions each, with moves.csv rows made by move_record from StepInfos."""
     from qdp_policy.core.env import StepInfo
-    from qdp_policy.evaluate import move_record
+    from qdp_policy.tools.evaluate import move_record
     from qdp_primitives.core.primitives import PrimitiveGoal
 
     results = []
@@ -184,7 +184,7 @@ def _with_moves(out: Path, method: str, first_gain: float, first_place_x: float,
 
 
 def test_executor_describes_the_moves_and_pairs_the_first_moves_that_are_the_same(tmp_path: Path) -> None:
-    from qdp_policy.compare import executor_summary, first_moves, load_moves
+    from qdp_policy.tools.compare import executor_summary, first_moves, load_moves
 
     fast = _with_moves(tmp_path / "fast", "qdp(p)", 0.20, 0.6, 0.5)
     arm = _with_moves(tmp_path / "arm", "qdp(p)", 0.15, 0.6, 1.5, failure="lift: tracking error 0.06 m")
@@ -213,7 +213,7 @@ def _write_sets(out: Path, method: str, normal: list[float], large: list[float])
 
 
 def test_pool_averages_each_methods_runs_per_cloth_then_pairs_them(tmp_path: Path) -> None:
-    from qdp_policy.compare import pooled
+    from qdp_policy.tools.compare import pooled
 
     a0 = load_episodes(str(_write_sets(tmp_path / "a0", "qdp(s0)", [0.1, 0.2, 0.3], [0.4])))[1]
     a1 = load_episodes(str(_write_sets(tmp_path / "a1", "qdp(s1)", [0.3, 0.2, 0.1, 0.5], [0.2])))[1]

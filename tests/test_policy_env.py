@@ -145,7 +145,7 @@ def test_bad_config_is_a_config_error_naming_the_field(tmp_path: Path, edit, mes
 
 # --- qdp_train ---------------------------------------------------------------------------------------------
 def test_train_reports_a_bad_config_without_a_traceback(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    from qdp_policy.train import main
+    from qdp_policy.tools.train import main
 
     params = repo_params()
     params["sdqn"] = {**params["sdqn"], "gamma": 2.0}
@@ -154,7 +154,7 @@ def test_train_reports_a_bad_config_without_a_traceback(tmp_path: Path, capsys: 
 
 
 def test_resume_without_a_checkpoint_says_so(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    from qdp_policy.train import main
+    from qdp_policy.tools.train import main
 
     assert main(["--run-dir", str(tmp_path / "run"), "--resume"]) == 2
     err = capsys.readouterr().err
@@ -163,7 +163,7 @@ def test_resume_without_a_checkpoint_says_so(tmp_path: Path, capsys: pytest.Capt
 
 @pytest.mark.slow
 def test_tiny_training_run_and_resume(tmp_path: Path) -> None:
-    from qdp_policy.train import main
+    from qdp_policy.tools.train import main
 
     params = repo_params()
     params.update(total_env_steps=12, workers=1, warmup_env_steps=4, checkpoint_every_env_steps=4, episode_steps=5,

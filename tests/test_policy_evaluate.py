@@ -1,4 +1,4 @@
-"""qdp_evaluate (qdp_policy.evaluate): the paper's protocol is deterministic for a seed and writes its tables."""
+"""qdp_evaluate (qdp_policy.tools.evaluate): the paper's protocol is deterministic for a seed and writes its tables."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.evaluate import EVAL_SETS, evaluate, main
+from qdp_policy.tools.evaluate import EVAL_SETS, evaluate, main
 
 
 def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: Path) -> None:

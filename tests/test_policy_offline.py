@@ -12,7 +12,7 @@ from qdp_common.config import ConfigError
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from qdp_policy.core.replay import ReplayBuffer, Transition
 from qdp_policy.core.train_config import load_train_config
-from qdp_policy.offline import prefix_size, train_offline
+from qdp_policy.tools.offline import prefix_size, train_offline
 
 # --- overrides ----------------------------------------------------------------------------------------------
 
@@ -136,7 +136,7 @@ def test_offline_refuses_a_wrapped_replay(tmp_path: Path, small_cfg) -> None:
 
 
 def test_offline_cli_reports_errors_without_a_traceback(tmp_path: Path, capsys) -> None:
-    from qdp_policy.offline import main
+    from qdp_policy.tools.offline import main
 
     assert main(["--from-run", str(tmp_path / "none"), "--run-dir", str(tmp_path / "out")]) == 2
     assert "replay.npz is missing" in capsys.readouterr().err

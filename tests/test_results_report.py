@@ -63,7 +63,7 @@ def test_verdicts_against_a_target_at_two_standard_errors() -> None:
 
 
 def test_paired_differences_on_hand_made_episodes() -> None:
-    from qdp_policy.compare import Episode
+    from qdp_policy.tools.compare import Episode
     from qdp_policy.tools.results import method_stats, paired_pp
 
     def ep(method: str, index: int, coverages: list[float]) -> Episode:

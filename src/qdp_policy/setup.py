@@ -21,11 +21,11 @@ setup(
         # them into <install>/lib/qdp_policy/ and scripts/setup.sh links them into .venv/bin.
         "console_scripts": [
             "policy_node = qdp_policy.ros.policy_node:main",
-            "qdp_train = qdp_policy.train:main",
-            "qdp_evaluate = qdp_policy.evaluate:main",
-            "qdp_train_offline = qdp_policy.offline:main",
-            "qdp_compare = qdp_policy.compare:main",
-            "qdp_probe_place = qdp_policy.probe:main",
+            "qdp_train = qdp_policy.tools.train:main",
+            "qdp_evaluate = qdp_policy.tools.evaluate:main",
+            "qdp_train_offline = qdp_policy.tools.offline:main",
+            "qdp_compare = qdp_policy.tools.compare:main",
+            "qdp_probe_place = qdp_policy.tools.probe:main",
         ],
     },
 )

@@ -9,7 +9,7 @@ pixels are shown as bare table before deciding (`self_filter`, from the newest `
 was trained on images without the arm; qdp_perception.core.self_filter). The episode
 ends after `max_interactions` goals or at `target_coverage`; with `exit_when_done` the node exits 0.
 The episode ends once an image taken after the last goal has arrived (so a recording holds the final state).
-A restarted node resumes the episode from the status history (see qdp_policy.deploy).
+A restarted node resumes the episode from the status history (see qdp_policy.core.deploy).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from qdp_common.ros.runner import run_node
 from qdp_franka_sim.ros.convert import MessageError, joint_state_arrays
 from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import camera_from_msgs, depth_array, depth_msg, rgb_array
-from qdp_policy.deploy import EpisodeProgress, PolicyNodeConfig
+from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig
 from qdp_primitives.ros.convert import STATE_NAMES, goal_msg, point_msg
 
 

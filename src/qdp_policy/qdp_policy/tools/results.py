@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 from qdp_common.paths import repo_root
-from qdp_policy.compare import Episode, read_episodes, standard_error
+from qdp_policy.tools.compare import Episode, read_episodes, standard_error
 
 COLOURS_BGR = [(40, 160, 40), (200, 80, 30), (30, 30, 200), (150, 60, 150), (0, 150, 200), (90, 90, 90)]
 

@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.nets import QdpNet
     from qdp_policy.core.train_config import load_train_config
-    from qdp_policy.evaluate import EVAL_SETS
+    from qdp_policy.tools.evaluate import EVAL_SETS
 
     torch.set_num_threads(1)
     try:
