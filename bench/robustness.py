@@ -412,10 +412,13 @@ def fault(tmp: Path, grid: int, victim: str) -> dict:
         while time.monotonic() < t_kill + 3.0:
             graph.spin(0.05)
         held = [v for t, v in graph.joints if t_kill + 1.0 <= t <= t_kill + 3.0]
-        row["arm"] = f"max |dq| {max(held):.3f} rad/s 1-3 s after" if held else "no joint states (the sim is gone)"
+        row["arm"] = (f"max |dq| {max(held):.3f} rad/s 1-3 s after the kill" if held
+                      else "gone with the sim (no joint states)")
         owner_died = victim in ("arm_container", "primitives_node")  # no one is left to answer the goal
         final = graph.wait(lambda: graph.final("before") or (owner_died and time.monotonic() - t_kill > 5 and "none"),
                            "the running goal's end", GOAL_TIMEOUT_S)
+        if final != "none" and final.state == 3:
+            row["arm"] = "ran on: its goal went on"
         row["goal"] = "no final status: its node died with it" if final == "none" else (
             {3: "SUCCEEDED", 4: "FAILED"}.get(final.state, "?") + (f": {final.reason}" if final.reason else ""))
         t_restart = time.monotonic()
@@ -523,8 +526,9 @@ def disk_full(tmp: Path, grid: int) -> dict:
         while rec.alive() and "No space left" not in rec.log.read_text() and time.monotonic() < deadline:
             graph.spin(0.1)
         log = rec.log.read_text()
-        row["error"] = next((line.strip()[:160] for line in log.splitlines()
-                             if "No space left" in line or "FATAL" in line), "none within 180 s")
+        line = next((line for line in log.splitlines() if "No space left" in line or "FATAL" in line), "")
+        match = re.search(r"(?:bag \S+: |FATAL: )([^.]*)", line)  # the message without the log prefix and path
+        row["error"] = match[1] if match else "none within 180 s"
         row["recorder alive after the error"] = int(rec.alive())
         graph.pub.publish(valid_goal("after-full"))
         answer = graph.wait(lambda: graph.final("after-full"), "a goal with the disk full", GOAL_TIMEOUT_S)
