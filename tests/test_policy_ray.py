@@ -231,3 +231,25 @@ def test_a_two_node_namespace_cluster_trains_through_the_death_of_one_nodes_work
     assert c["env_steps"] == total == report["replay"] == sum(report["by_node"].values())
     assert set(report["by_node"]) == {"node_0", "node_1"} and min(report["by_node"].values()) >= 1
     assert c["worker_restarts"] == 1 and c["dropped_episodes"] == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("recipe", ["train_8x8.yaml", "train_mvp.yaml"])
+def test_the_shipped_recipes_still_train_on_ray(recipe: str, tmp_path) -> None:
+    """qdp_train with a shipped recipe (a few steps, one worker, updates from the second step) writes a checkpoint
+    whose counters show the steps collected and the updates done, and whose config is the recipe's."""
+    from qdp_policy.core.checkpoint import load_checkpoint
+    from qdp_policy.core.train_config import load_train_config
+    from qdp_policy.tools.train import main
+
+    config = REPO / "config" / recipe
+    run = tmp_path / "run"
+    sets = ["total_env_steps=4", "workers=1", "warmup_env_steps=2", "episode_steps=2", "sdqn.batch_size=2",
+            "updates_per_env_step=1", "device=cpu"]
+    assert main(["--run-dir", str(run), "--config", str(config), *[a for s in sets for a in ("--set", s)]]) == 0
+    payload = load_checkpoint(run / "checkpoint.pt")
+    c = payload["counters"]
+    assert c["env_steps"] == 4 and c["updates"] >= 2 and c["episodes"] + c["failed_episodes"] >= 1
+    recorded, shipped = payload["train_config"], load_train_config(config).to_dict()
+    assert recorded["method"] == shipped["method"] and recorded["net"] == shipped["net"]
+    assert recorded["action"] == shipped["action"] and recorded["sim"] == shipped["sim"]
