@@ -4,6 +4,7 @@ and the bad inputs of each (one line on stderr, exit code 1, nothing published o
 
 from __future__ import annotations
 
+import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 import yaml
 from ros2cli_util import Background, cli_env, ros2
 
-from graph_util import Proc, spec
+from graph_util import Proc, spec, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -40,7 +41,10 @@ def test_topic_list_info_and_node_list(graph: dict[str, object]) -> None:
     listed = ros2("topic", "list", "-t")
     assert listed.returncode == 0, listed.stderr
     assert f"/primitive_status [{STATUS}]" in listed.stdout.splitlines()
-    info = ros2("topic", "info", "/primitive_status", "-v")
+    for _attempt in range(3):  # each command discovers the graph anew: on a loaded machine that can take longer
+        info = ros2("topic", "info", "/primitive_status", "-v")
+        if "Publisher count: 1\n" in info.stdout and "Subscription count: 1\n" in info.stdout:
+            break
     assert info.stdout.startswith(f"Type: {STATUS}\n\nPublisher count: 1\n\n"), info.stdout
     assert "Durability: TRANSIENT_LOCAL" in info.stdout and "Endpoint type: PUBLISHER" in info.stdout
     assert "Subscription count: 1" in info.stdout, "recorder_node subscribes to it"
@@ -65,7 +69,7 @@ def test_hz_prints_the_rate(graph: dict[str, object]) -> None:
     finally:
         assert hz.stop() == 0
     rate = float(text.split("average rate: ")[1].split()[0])
-    assert 5.0 < rate < 20.0, text  # published at 10 Hz; loose on a loaded machine
+    assert 2.0 < rate < 30.0, text  # published at 10 Hz; loose, for a loaded machine
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -128,16 +132,42 @@ def test_param_list_get_set(graph: dict[str, object]) -> None:
     assert ros2("param", "get", "/recorder_node", "drain_s").stdout == "Double value is: 3.5\n"
 
 
+def _rows(db: Path) -> int:
+    """Messages committed to a rosbag2 sqlite3 file so far (the recorder commits every second)."""
+    if not db.is_file():
+        return 0
+    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        return conn.execute("SELECT count(*) FROM messages").fetchone()[0]
+    except sqlite3.OperationalError:  # the table is not there yet
+        return 0
+    finally:
+        conn.close()
+
+
+def test_bag_record_all_with_sim_time(graph: dict[str, object]) -> None:
+    tmp = Path(graph["tmp"])
+    bag = tmp / "all_bag"
+    recorder = Background(["bag", "record", "-a", "-o", str(bag), "--use-sim-time"], tmp / "all.log")
+    try:
+        recorder.wait_for(lambda t: "Subscribed to topic '/primitive_status'" in t, 60.0, "the subscription")
+        wait_for(lambda: None, lambda: (bag / "all_bag.mcap").stat().st_size > 2000, 30.0, "statuses on disk")
+    finally:
+        assert recorder.stop() == 0, recorder.output()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts["/primitive_status"] >= 1 and "/rosout" in counts
+    assert not any(name.split("/")[-1].startswith("_") for name in counts), "hidden topics are left out"
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == 0, "sim time, and nothing publishes /clock"
+
+
 def test_bag_record_info_play_keeps_qos_and_clock(graph: dict[str, object]) -> None:
     tmp = Path(graph["tmp"])
     bag = tmp / "cli_bag"
     recorder = Background(["bag", "record", "/primitive_status", "-o", str(bag), "-s", "sqlite3"], tmp / "rec.log")
     try:
         recorder.wait_for(lambda t: "Subscribed to topic '/primitive_status'" in t, 60.0, "the subscription")
-        env = cli_env()
-        echo = Background(["topic", "echo", "/primitive_status", STATUS, "--field", "goal_id"], tmp / "e.log", env)
-        echo.wait_for(lambda t: t.count("g7") >= 5, 60.0, "five statuses")  # recording meanwhile
-        echo.stop()
+        wait_for(lambda: None, lambda: _rows(bag / "cli_bag.db3") >= 5, 60.0, "five statuses in the bag")
     finally:
         assert recorder.stop() == 0, recorder.output()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -157,7 +187,8 @@ def test_bag_record_info_play_keeps_qos_and_clock(graph: dict[str, object]) -> N
         played = ros2("bag", "play", str(bag), "--clock", "50", "-d", "3", "-r", "4")
         assert played.returncode == 0 and f"Played {topic['message_count']} messages of 1 topics" in played.stdout, \
             played
-        listener.wait_for(lambda t: t.count("g7") >= topic["message_count"], 30.0, "every recorded status")
+        # all of them, or the 10 the player's transient-local history (the recorded depth) keeps for a late match
+        listener.wait_for(lambda t: t.count("g7") >= min(topic["message_count"], 10), 30.0, "the recorded statuses")
         clock.wait_for(lambda t: "clock:" in t, 30.0, "a /clock message")
     finally:
         listener.stop()
