@@ -218,10 +218,19 @@ def test_the_how_to_runs_as_written(tmp_path: Path) -> None:
                 flow.last = None
                 if block.mode == "background":
                     flow.start(block.shell, command)
-                else:
-                    timeout = 900.0 if "policy_node" in command or "send_goal" in command else 300.0
+                    _expect(flow, command)
+                    continue
+                timeout = 900.0 if "policy_node" in command or "send_goal" in command else 300.0
+                # a list is what one process discovered in a few seconds: on a loaded machine it may need another go
+                tries = 3 if command.endswith((" list", " list -t")) else 1
+                for attempt in range(tries):
                     flow.run(command, timeout)
-                _expect(flow, command)
+                    try:
+                        _expect(flow, command)
+                        break
+                    except AssertionError:
+                        if attempt == tries - 1:
+                            raise
         assert (tmp_path / "runs/ros2_demo/report.png").is_file()
     finally:
         logs = {s: sh.output()[-2000:] for s, sh in flow.shells.items()}
