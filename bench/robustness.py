@@ -412,7 +412,7 @@ def fault(tmp: Path, grid: int, victim: str) -> dict:
         while time.monotonic() < t_kill + 3.0:
             graph.spin(0.05)
         held = [v for t, v in graph.joints if t_kill + 1.0 <= t <= t_kill + 3.0]
-        row["arm"] = (f"max |dq| {max(held):.3f} rad/s 1-3 s after the kill" if held
+        row["arm"] = (f"max joint speed {max(held):.3f} rad/s 1-3 s after the kill" if held
                       else "gone with the sim (no joint states)")
         owner_died = victim in ("arm_container", "primitives_node")  # no one is left to answer the goal
         final = graph.wait(lambda: graph.final("before") or (owner_died and time.monotonic() - t_kill > 5 and "none"),

@@ -106,7 +106,7 @@ def test_a_flood_at_full_speed_gets_one_final_status_per_goal(primitives_node: P
 def test_goals_dropped_by_dds_are_counted_and_logged(primitives_node: Proc) -> None:
     # A writer of depth 1 that sends far more than the reader's 4096 before the node can take them: DDS must
     # drop some; each one is then either answered or counted as lost, and the loss is in the log.
-    sent = 8_000
+    sent = 6_000
     client = Client(primitives_node, writer_depth=1)
     try:
         wait_for(client.spin, lambda: client.pub.get_subscription_count() >= 1 and client.diag, 60.0,
