@@ -26,6 +26,7 @@ setup(
             "qdp_train_offline = qdp_policy.tools.offline:main",
             "qdp_compare = qdp_policy.tools.compare:main",
             "qdp_probe_place = qdp_policy.tools.probe:main",
+            "qdp_report = qdp_policy.tools.results:main",
         ],
     },
 )
