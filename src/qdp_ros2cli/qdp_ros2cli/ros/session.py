@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from qdp_common.dds import ensure_localhost_dds
+from qdp_common.ros.client import private_node
 
 DISCOVERY_ENV = "QDP_ROS2CLI_DISCOVERY_S"
 DISCOVERY_S = float(os.environ.get(DISCOVERY_ENV, "5.0"))
@@ -28,31 +28,13 @@ MIN_SETTLE_S = 3.0
 
 @contextmanager
 def cli_node(use_sim_time: bool = False) -> Iterator[tuple[Any, Any]]:
-    """(node, executor) named like ros2cli's hidden nodes, in a private context; all shut down on exit.
+    """(node, executor) named like ros2cli's hidden nodes, in a private context on localhost DDS.
 
     Ctrl-C raises KeyboardInterrupt in the spin loop (rclpy's own handler is off: it would shut the context down
     before a recorder could close its bag)."""
-    ensure_localhost_dds()  # before rclpy.init: the middleware reads it when the context starts
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
-
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    context = Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    overrides = [Parameter("use_sim_time", value=True)] if use_sim_time else []
-    node = rclpy.create_node(f"_ros2cli_{os.getpid()}", context=context, parameter_overrides=overrides,
-                             start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
+    with private_node(f"_ros2cli_{os.getpid()}", use_sim_time=use_sim_time, handle_signals=False) as pair:
+        yield pair
 
 
 def wait_until(executor: Any, cond: Callable[[], Any], timeout_s: float = DISCOVERY_S) -> Any:
