@@ -1,6 +1,6 @@
 """The node graph's speed: the 1 kHz impedance loop closed over DDS against sim_node in lockstep, and in one
-arm_container process, against the same loop in-process; image latency at 1280 x 720; one interaction broken down. Prints markdown tables;
-the last line is `RESULT key=value ...`.
+arm_container process, against the same loop in-process; image latency at 1280 x 720; one interaction broken down.
+Prints markdown tables; the last line is `RESULT key=value ...`.
 
     .venv/bin/python bench/graph.py [--quick] [--grid N --grasp-radius-m R]
 
@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from report import table  # noqa: E402
-
 from qdp_bringup.core.launch import NodeSpec  # noqa: E402
 from qdp_common.dds import ensure_localhost_dds  # noqa: E402
 from qdp_common.paths import config_dir  # noqa: E402
+
+from report import table  # noqa: E402
 
 ensure_localhost_dds()
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 160)))
@@ -92,7 +92,8 @@ def make_goal(runner, quick: bool):  # noqa: ANN001 - SimRunner -> PrimitiveGoal
 
     v = runner.vertices()
     ws = runner.config.workspace
-    inside = v[(v[:, 0] > ws.x_min_m + 0.02) & (v[:, 0] < ws.x_max_m - 0.02) & (np.abs(v[:, 1]) < ws.y_abs_max_m - 0.02)]
+    inside = v[(v[:, 0] > ws.x_min_m + 0.02) & (v[:, 0] < ws.x_max_m - 0.02)
+               & (np.abs(v[:, 1]) < ws.y_abs_max_m - 0.02)]
     centre = inside[:, :2].mean(axis=0)
     pick = inside[np.argmax(np.linalg.norm(inside[:, :2] - centre, axis=1))].copy()
     pick[2] = 0.0
@@ -123,8 +124,8 @@ def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
     steps = runner.world.step_count - steps0
     coverage = runner.coverage()
     runner.close()
-    return {"wall_s": wall, "steps": steps, "sim_s": steps * 1e-3, "plan_s": plan_s, "failure": stats.failure, "resyncs": 0,
-            "settle_steps": run.settle_steps, "coverage": coverage}
+    return {"wall_s": wall, "steps": steps, "sim_s": steps * 1e-3, "plan_s": plan_s, "failure": stats.failure,
+            "resyncs": 0, "settle_steps": run.settle_steps, "coverage": coverage}
 
 
 def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:  # noqa: ANN001
@@ -183,7 +184,8 @@ def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = Fa
             fh.close()
     # primitives_node logs the run's own span: control steps, sim time and wall time from start to end.
     text = (tmp / f"{specs[0 if composed else 1].name}_{tag}.log").read_text()
-    match = re.search(r"(\d+) control steps over ([\d.]+) s of sim time in ([\d.]+) s of wall time, (\d+) resyncs", text)
+    match = re.search(r"(\d+) control steps over ([\d.]+) s of sim time in ([\d.]+) s of wall time, (\d+) resyncs",
+                      text)
     if match is None:
         raise RuntimeError(f"primitives_node did not report the run:\n{text[-3000:]}")
     steps, sim_s, wall_s, resyncs = int(match[1]), float(match[2]), float(match[3]), int(match[4])
@@ -252,7 +254,8 @@ def render_and_decide(cfg) -> dict[str, float]:  # noqa: ANN001
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a short dynamic primitive, fewer frames")
-    parser.add_argument("--grid", type=int, default=None, help="cloth vertices per edge (default: the bring-up profile's)")
+    parser.add_argument("--grid", type=int, default=None,
+                        help="cloth vertices per edge (default: the bring-up profile's)")
     parser.add_argument("--grasp-radius-m", type=float, default=None,
                         help="grasp radius [m] (default: the bring-up profile's; 0.03 with --grid 12)")
     args = parser.parse_args()
@@ -324,7 +327,8 @@ def main() -> None:
           f"control_rate_sim_hz={dds['steps'] / dds['sim_s']:.0f} wall_rtf_dds={dds['sim_s'] / dds['wall_s']:.3f} "
           f"wall_rtf_loaded={loaded['sim_s'] / loaded['wall_s']:.3f} image_p50_ms={np.percentile(lat, 50):.1f} "
           f"image_p99_ms={p99:.1f} decide_s={parts['decide_s']:.2f} render_s={parts['render_s']:.2f} "
-          f"overhead_ok={int(overhead <= TARGET_OVERHEAD)} composed_overhead_ok={int(composed_overhead <= TARGET_OVERHEAD)} "
+          f"overhead_ok={int(overhead <= TARGET_OVERHEAD)} "
+          f"composed_overhead_ok={int(composed_overhead <= TARGET_OVERHEAD)} "
           f"latency_ok={int(p99 <= TARGET_LATENCY_P99_MS)}")
 
 

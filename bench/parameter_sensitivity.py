@@ -76,7 +76,8 @@ def print_sweep(primitive: str, name: str, per_value: dict[float, dict[int, floa
     print("|-------|-----------------------|----------|------|")
     for v, d in per_value.items():
         vals = list(d.values())
-        print(f"| {v:g} | {np.mean(vals):+.1f} | {np.std(vals):.1f} | {len(vals)} |" if vals else f"| {v:g} | - | - | 0 |")
+        print(f"| {v:g} | {np.mean(vals):+.1f} | {np.std(vals):.1f} | {len(vals)} |" if vals
+              else f"| {v:g} | - | - | 0 |")
     print(f"best - worst: {spread:.1f} pp", end="")
     if len(means) >= 2:
         best, worst = max(means, key=means.get), min(means, key=means.get)
@@ -130,7 +131,8 @@ def main() -> None:
     start = time.perf_counter()
     ranges = dataclasses.replace(sim.cloth, size_preset="normal", width_m=None, length_m=None)
     print(f"parameter_sensitivity: {count} cloths crumpled in place anew for every run; "
-          f"mass {sim.cloth.mass_kg[0]:.3g}-{sim.cloth.mass_kg[1]:.3g} kg, grid {sim.physics.grid_per_edge}^2, dt {sim.physics.time_step_s * 1e3:.2g} ms, fast gripper", flush=True)
+          f"mass {sim.cloth.mass_kg[0]:.3g}-{sim.cloth.mass_kg[1]:.3g} kg, grid {sim.physics.grid_per_edge}^2, "
+          f"dt {sim.physics.time_step_s * 1e3:.2g} ms, fast gripper", flush=True)
     spreads: dict[str, float] = {}
     failures = 0
     chosen = [s for s in sweeps(prim, args.quick) if args.sweeps is None or f"{s[0]}.{s[1]}" in args.sweeps]

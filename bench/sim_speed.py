@@ -89,12 +89,14 @@ def bench_classic(grids: list[int], duration_s: float) -> tuple[list[list[str]],
             for stiffness in (5.0, 300.0):
                 cloth = pb.loadSoftBody(str(obj), basePosition=[0.51, 0, 0.004], mass=CLOTH.mass_kg, useMassSpring=1,
                                         useBendingSprings=1, springElasticStiffness=stiffness,
-                                        springDampingStiffness=CLOTH.damping, springBendingStiffness=CLOTH.bend_stiffness,
-                                        frictionCoeff=CLOTH.friction, collisionMargin=0.004, physicsClientId=client)
+                                        springDampingStiffness=CLOTH.damping,
+                                        springBendingStiffness=CLOTH.bend_stiffness, frictionCoeff=CLOTH.friction,
+                                        collisionMargin=0.004, physicsClientId=client)
                 verts = lambda c=cloth: np.array(pb.getMeshData(c, -1, flags=pb.MESH_DATA_SIMULATION_MESH,  # noqa: E731
-                                                                physicsClientId=client)[1])
+                                                                physicsClientId=client)[1])  # noqa: B023 - called within this iteration
                 start = verts()[0].copy()
-                grip = pb.createMultiBody(1.0, -1, -1, start.tolist(), useMaximalCoordinates=True, physicsClientId=client)
+                grip = pb.createMultiBody(1.0, -1, -1, start.tolist(), useMaximalCoordinates=True,
+                                          physicsClientId=client)
                 anchor = pb.createSoftBodyAnchor(cloth, 0, grip, -1, physicsClientId=client)
                 steps = round(duration_s / dt)
                 t0 = time.perf_counter()
@@ -103,7 +105,8 @@ def bench_classic(grids: list[int], duration_s: float) -> tuple[list[list[str]],
                     pb.resetBasePositionAndOrientation(grip, pos.tolist(), [0, 0, 0, 1], physicsClientId=client)
                     pb.stepSimulation(physicsClientId=client)
                 step_s = (time.perf_counter() - t0) / steps
-                # Hang from a fixed point high up, then release: does stiffness matter, does the cloth stay on the table?
+                # Hang from a fixed point high up, then release: does stiffness matter,
+                # does the cloth stay on the table?
                 top = start + np.array([0.0, 0.0, 0.85])
                 for _ in range(round(1.5 / dt)):
                     pb.resetBasePositionAndOrientation(grip, top.tolist(), [0, 0, 0, 1], physicsClientId=client)
@@ -153,17 +156,17 @@ def bench_arm(grids: list[int], duration_s: float) -> list[list[str]]:
             def command(_i: int) -> None:
                 nonlocal ctrl_s
                 c0 = time.perf_counter()
-                js = panda.joint_state()
-                tau = gravity_torques(model, data, js.q_rad) + HOLD_KP * (q0 - js.q_rad) - HOLD_KD * js.dq_rad_s
+                js = panda.joint_state()  # noqa: B023 - called within this iteration
+                tau = gravity_torques(model, data, js.q_rad) + HOLD_KP * (q0 - js.q_rad) - HOLD_KD * js.dq_rad_s  # noqa: B023 - called within this iteration
                 ctrl_s += time.perf_counter() - c0
-                panda.apply_torques(np.clip(tau, -87.0, 87.0))
+                panda.apply_torques(np.clip(tau, -87.0, 87.0))  # noqa: B023 - called within this iteration
 
             t0 = time.perf_counter()
             world.step(steps, command)
             step_s = (time.perf_counter() - t0) / steps
             drift = float(np.abs(panda.joint_state().q_rad - q0).max())
-        rows.append(["none (4x4 token)" if n == 4 else f"{n}x{n} held", f"{step_s * 1e3:.2f}", f"{ctrl_s / steps * 1e3:.3f}",
-                     f"{cfg.physics.time_step_s / step_s:.2f}", f"{drift * 1e3:.2f}"])
+        rows.append(["none (4x4 token)" if n == 4 else f"{n}x{n} held", f"{step_s * 1e3:.2f}",
+                     f"{ctrl_s / steps * 1e3:.3f}", f"{cfg.physics.time_step_s / step_s:.2f}", f"{drift * 1e3:.2f}"])
     return rows
 
 
@@ -174,7 +177,8 @@ def bench_render_and_coverage(repeats: int) -> list[list[str]]:
         world.reset(CLOTH)
         base = cfg.camera
         for w, h in ((128, 128), (400, 400), (640, 360), (1280, 720)):
-            cam_cfg = dataclasses.replace(base, width_px=w, height_px=h, fx_px=base.fx_px * h / 720, fy_px=base.fy_px * h / 720)
+            cam_cfg = dataclasses.replace(base, width_px=w, height_px=h, fx_px=base.fx_px * h / 720,
+                                          fy_px=base.fy_px * h / 720)
             cam = cam_cfg.camera(cfg.workspace.centre_xy_m)
             t0 = time.perf_counter()
             for _ in range(repeats):
@@ -224,7 +228,8 @@ def main() -> None:
     rows = bench_deformable(grids, [0.001, 0.0015, 0.002, 0.003], duration)
     classic_rows, checks = bench_classic(grids, duration)
     table("Cloth physics, fast gripper lifting and dragging a corner (0.5 x 0.5 m, 0.2 kg)",
-          ["world", "grid", "dt [ms]", "k dt^2/m_node", "ms/step", "real-time factor", "fps (1/60 s frames)"], rows + classic_rows)
+          ["world", "grid", "dt [ms]", "k dt^2/m_node", "ms/step", "real-time factor", "fps (1/60 s frames)"],
+          rows + classic_rows)
     print(f"(anchor, not measured here: SoftGym/FleX about {SOFTGYM_FPS_RTX3080:.0f} fps on an RTX 3080)")
     table("Classic world: does it honour the inputs? (hang by a corner, then release)",
           ["grid", "hang extent k=5 [m]", "hang extent k=300 [m]", "stiffness used", "lowest z after drop [m]",

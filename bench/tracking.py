@@ -38,6 +38,7 @@ from qdp_primitives.core.impedance import (
     panda_arm_model,
 )
 from qdp_primitives.core.trajectory import Segment, line_segment
+
 from report import table  # bench/report.py (the script directory is on sys.path)
 
 DT_S = 0.001

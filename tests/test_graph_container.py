@@ -66,7 +66,8 @@ def test_a_goal_runs_to_success_through_the_in_memory_lockstep(container: dict) 
     pick = np.array([0.50, 0.0, 0.0])  # the seed-3 cloth lies around the workspace's centre (0.5, 0)
     goal = PrimitiveGoal("dynamic", pick, pick + np.array([0.15, 0.0, 0.0]), mid_speed_mps=0.5)
     container["pub"].publish(goal_msg(goal, "in-memory", 0))
-    done = wait_for(spin, lambda: next((s for s in statuses if s.goal_id == "in-memory" and s.state in (1, 3, 4)), None),
+    done = wait_for(spin,
+                    lambda: next((s for s in statuses if s.goal_id == "in-memory" and s.state in (1, 3, 4)), None),
                     GOAL_TIMEOUT_S, "the goal to end")
     assert done.state == 3, done.reason  # SUCCEEDED
     assert done.progress == pytest.approx(1.0) and done.tracking_max_m < 0.02

@@ -52,7 +52,8 @@ def test_this_test_process_runs_with_localhost_dds() -> None:
 
 def test_profile_whitelists_only_loopback_and_disables_builtin_transports() -> None:
     root = ET.parse(fastdds_profile_path()).getroot()
-    descriptors = {d.findtext("f:transport_id", namespaces=NS): d for d in root.iterfind(".//f:transport_descriptor", NS)}
+    descriptors = {d.findtext("f:transport_id", namespaces=NS): d
+                   for d in root.iterfind(".//f:transport_descriptor", NS)}
     kinds = {tid: d.findtext("f:type", namespaces=NS) for tid, d in descriptors.items()}
     assert sorted(kinds.values()) == ["SHM", "UDPv4"]
     for tid, desc in descriptors.items():

@@ -67,7 +67,8 @@ def run_without_ros(modules: list[str], extra_paths: tuple[Path, ...] = ()) -> d
 @pytest.mark.parametrize("pkg", ["qdp_interfaces", *PY_PACKAGES])
 def test_package_imports(pkg: str) -> None:
     module = importlib.import_module(pkg)
-    assert Path(module.__file__).resolve().is_relative_to(REPO), f"{pkg} imported from outside the repo: {module.__file__}"
+    assert Path(module.__file__).resolve().is_relative_to(REPO), (f"{pkg} imported from outside the repo: "
+                                                                  f"{module.__file__}")
 
 
 @pytest.mark.parametrize("sub", ["core", "ros"])

@@ -113,5 +113,6 @@ def test_action_parts_have_the_contract_types_and_round_trip() -> None:
 def test_interface_files_are_listed_in_cmake() -> None:
     cmake = (IFACE_DIR / "CMakeLists.txt").read_text()
     listed = set(re.findall(r'"((?:msg|srv|action)/\w+\.(?:msg|srv|action))"', cmake))
-    on_disk = {p.relative_to(IFACE_DIR).as_posix() for p in IFACE_DIR.glob("*/*") if p.suffix in {".msg", ".srv", ".action"}}
+    on_disk = {p.relative_to(IFACE_DIR).as_posix() for p in IFACE_DIR.glob("*/*")
+               if p.suffix in {".msg", ".srv", ".action"}}
     assert listed == on_disk

@@ -138,8 +138,10 @@ def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -
 
 def test_the_stop_rule_cuts_each_episode_before_its_first_low_q_move(tmp_path: Path) -> None:
     act = (0.5, 0.0, 0.6, 0.0)
-    results = [EpisodeResult("qdp(x)", "normal", 0, [0.3, 0.5, 0.8, 0.4], [0.1] * 3, 3, 1.0, [act] * 3, [1.0, 0.6, -0.2]),
-               EpisodeResult("qdp(x)", "normal", 1, [0.2, 0.6, 0.7, 0.9], [0.1] * 3, 3, 1.0, [act] * 3, [2.0, 0.1, 0.5])]
+    results = [EpisodeResult("qdp(x)", "normal", 0, [0.3, 0.5, 0.8, 0.4], [0.1] * 3, 3, 1.0, [act] * 3,
+                             [1.0, 0.6, -0.2]),
+               EpisodeResult("qdp(x)", "normal", 1, [0.2, 0.6, 0.7, 0.9], [0.1] * 3, 3, 1.0, [act] * 3,
+                             [2.0, 0.1, 0.5])]
     write_outputs(tmp_path / "e", results, summarise(results), "# q")
     eps = load_episodes(str(tmp_path / "e"))[1]
     assert eps[0].q_values.tolist() == [1.0, 0.6, -0.2]

@@ -7,11 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-
-from qdp_policy.core.mvp import (MvpConfig, MvpNet, MvpPolicy, NoValidAction, downsample, theta_index, unwarp_pixel,
-                                 warp)
-from qdp_policy.core.train_config import TrainConfig
 from test_policy_observation import scene_observation
+
+from qdp_policy.core.mvp import MvpConfig, MvpNet, MvpPolicy, NoValidAction, downsample, theta_index, unwarp_pixel, warp
+from qdp_policy.core.train_config import TrainConfig
 
 CFG = MvpConfig(channels=(4, 8), rotations=4, scales=(1.0, 2.0))
 

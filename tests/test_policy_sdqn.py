@@ -13,8 +13,15 @@ from qdp_common.workspace import Workspace
 from qdp_policy.core.actions import ActionSpec, median_value
 from qdp_policy.core.nets import NetConfig, QdpNet
 from qdp_policy.core.replay import Batch, ReplayBuffer, Transition
-from qdp_policy.core.sdqn import (SdqnConfig, SdqnLearner, cpu_flags, epsilon_at, greedy, learner_autocast,
-                                  precision_warnings)
+from qdp_policy.core.sdqn import (
+    SdqnConfig,
+    SdqnLearner,
+    cpu_flags,
+    epsilon_at,
+    greedy,
+    learner_autocast,
+    precision_warnings,
+)
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, validate
 

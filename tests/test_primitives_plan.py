@@ -80,7 +80,8 @@ def test_pick_and_place_passes_pick_and_place_and_reaches_height(height: float) 
     assert descend.event_at_end is Event.GRASP and lower.event_at_end is Event.RELEASE
     np.testing.assert_allclose(descend.sample(descend.duration_s)[0], PICK, atol=1e-9)
     np.testing.assert_allclose(lower.sample(lower.duration_s)[0], [PLACE[0], PLACE[1], CFG.grasp_height_m], atol=1e-9)
-    carried = np.array([segment(traj, "carry").sample(t)[0] for t in np.linspace(0, segment(traj, "carry").duration_s, 20)])
+    carried = np.array([segment(traj, "carry").sample(t)[0]
+                        for t in np.linspace(0, segment(traj, "carry").duration_s, 20)])
     np.testing.assert_allclose(carried[:, 2], height, atol=1e-9)
     transfer = sum(segment(traj, n).duration_s for n in ("lift", "carry", "lower"))
     assert transfer == pytest.approx(12.0)

@@ -151,7 +151,8 @@ def _declared_names(module: str, cls: str) -> set[str]:
     import typing
 
     configs = {
-        "SimNode": [("", "qdp_franka_sim.core.config:SimConfig"), ("node.", "qdp_franka_sim.core.runner:SimNodeConfig")],
+        "SimNode": [("", "qdp_franka_sim.core.config:SimConfig"),
+                    ("node.", "qdp_franka_sim.core.runner:SimNodeConfig")],
         "PrimitivesNode": [("", "qdp_primitives.core.load:PrimitivesNodeConfig"),
                            ("workspace.", "qdp_common.workspace:Workspace"),
                            ("node.", "qdp_primitives.core.stepper:ExecutionConfig")],

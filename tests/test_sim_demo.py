@@ -21,4 +21,5 @@ def test_demo_episode_prints_coverage_and_writes_images(tmp_path: Path, capsys: 
             for kind in ("rgb", "depth"):
                 image = cv2.imread(str(tmp_path / f"{tag}_{view}_{kind}.png"), cv2.IMREAD_UNCHANGED)
                 assert image is not None and image.shape[:2] == shape
-                assert len(np.unique(image.reshape(-1, image.shape[-1] if image.ndim == 3 else 1), axis=0)) >= 2  # table and cloth
+                # table and cloth
+                assert len(np.unique(image.reshape(-1, image.shape[-1] if image.ndim == 3 else 1), axis=0)) >= 2

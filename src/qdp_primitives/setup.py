@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="qdp maintainers",
     maintainer_email="qdp@example.com",
-    description="Pick-and-place, drag and dynamic cloth primitives under Cartesian impedance control, with their ROS action server.",
+    description=("Pick-and-place, drag and dynamic cloth primitives under Cartesian impedance control, with their "
+                 "ROS action server."),
     license="Apache-2.0",
     entry_points={
         # Executables are "<role>_node = qdp_primitives.ros.<role>_node:main" (house style); colcon installs

@@ -13,7 +13,7 @@ import dataclasses
 import inspect
 import math
 import textwrap
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 RANGE_KEY = "qdp_range"
@@ -44,7 +44,7 @@ def check_bounds(obj: Any, prefix: str = "") -> None:
                 raise ValueError(f"{prefix}{f.name} = {value!r} must be within [{low}, {high}]")
 
 
-@lru_cache(maxsize=None)
+@cache
 def field_docs(cls: type) -> dict[str, str]:
     """{field name: the docstring written under it} for a dataclass defined in a source file."""
     try:

@@ -73,9 +73,11 @@ class Workspace:
             return f"point {p.tolist()} is not finite"
         t = tol_m
         checks = (
-            (self.x_min_m - t <= p[0] <= self.x_max_m + t, f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
+            (self.x_min_m - t <= p[0] <= self.x_max_m + t,
+             f"x = {p[0]:.3f} m outside [{self.x_min_m}, {self.x_max_m}]"),
             (abs(p[1]) <= self.y_abs_max_m + t, f"|y| = {abs(p[1]):.3f} m above {self.y_abs_max_m}"),
-            (self.z_min_m - t <= p[2] <= self.z_max_m + t, f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
+            (self.z_min_m - t <= p[2] <= self.z_max_m + t,
+             f"z = {p[2]:.3f} m outside [{self.z_min_m}, {self.z_max_m}]"),
             (math.hypot(p[0], p[1]) <= self.max_reach_m + t,
              f"{math.hypot(p[0], p[1]):.3f} m from the base axis, beyond max_reach_m = {self.max_reach_m}"),
         )

@@ -67,7 +67,8 @@ def declare_config(node: Node, cls: type[T], prefix: str = "", default: T | None
     """Declare the fields of dataclass `cls` under `prefix` on `node` and return the configured instance."""
     instance = default if default is not None else cls()
     values = _declare(node, cls, instance, prefix)
-    return dataclass_from_dict(cls, values, where=f"node {node.get_name()!r} parameters{' ' + prefix if prefix else ''}")
+    return dataclass_from_dict(cls, values,
+                               where=f"node {node.get_name()!r} parameters{' ' + prefix if prefix else ''}")
 
 
 def _declare(node: Node, cls: type, instance: Any, prefix: str) -> dict[str, Any]:

@@ -39,7 +39,7 @@ def crumple(world: ClothWorld, gripper: FastGripper, rng: np.random.Generator) -
         top = np.array([drop_xy[0], drop_xy[1], lift])
         gripper.travel(above, cfg.lift_speed_mps)  # straight up until the cloth hangs free
         gripper.travel(top, 0.5 * cfg.lift_speed_mps)
-        world.run_for(1.0, lambda _i: gripper.move(top))  # let the swing die down
+        world.run_for(1.0, lambda _i, top=top: gripper.move(top))  # let the swing die down
         # Lay it down while moving sideways, so it lands in folds around the drop point, then let go.
         heading = rng.uniform(0.0, 2.0 * np.pi)
         drape = 0.5 * cfg.drape_m * np.array([np.cos(heading), np.sin(heading), 0.0])

@@ -5,9 +5,9 @@ ROS-free; `qdp_franka_sim.ros.sim_node` wraps it. Sim time is an integer count o
 
 Episode: the cloth is drawn and crumpled with the episode's seed in the arm world before the arm is added
 (`tasks.crumple_fresh`, as training's and the task files' cloths are, redrawing cloths that leave the table
-or the robot's reach), then the Panda is added at its ready posture, braked. The cloth is not crumpled in a second world and laid
-in by its vertex positions: PyBullet would take those as the springs' rest shape and the cloth would keep its
-folds (ClothWorld.set_vertices).
+or the robot's reach), then the Panda is added at its ready posture, braked. The cloth is not crumpled in a second
+world and laid in by its vertex positions: PyBullet would take those as the springs' rest shape and the cloth would
+keep its folds (ClothWorld.set_vertices).
 
 Each step either applies a torque command (the brakes are released) or, with none, holds the arm with its
 brakes (position motors at the posture where the commands stopped): the arm never runs on stale torques.

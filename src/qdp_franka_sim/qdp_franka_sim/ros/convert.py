@@ -30,7 +30,8 @@ def joint_state_arrays(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
     """(stamp [ns], (7,) q [rad], (7,) dq [rad/s]) of a joint state of the arm."""
     _check_names(msg)
     if len(msg.position) != 7 or len(msg.velocity) != 7:
-        raise MessageError(f"joint state needs 7 positions and velocities, got {len(msg.position)} and {len(msg.velocity)}")
+        raise MessageError(f"joint state needs 7 positions and velocities, got {len(msg.position)} and "
+                           f"{len(msg.velocity)}")
     return ns_from_time(msg.header.stamp), np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
 
 

@@ -22,7 +22,8 @@ class CameraStreamConfig:
     """Images per second of sim time (the Kinect offers 5, 15 and 30; rendering on the CPU costs 0.2-0.3 s
     per 1280 x 720 frame, so the default is lower)."""
     image_scale: float = bounded(1.0, 0.1, 2.0)
-    """Resolution as a multiple of the sim camera's (1280 x 720 at 1.0; 0.5 gives 640 x 360), focal lengths scaled alike."""
+    """Resolution as a multiple of the sim camera's (1280 x 720 at 1.0; 0.5 gives 640 x 360), focal lengths scaled
+    alike."""
     render_arm: bool = True
     """Draw the Panda in the images, as a real camera would see it."""
     depth_encoding: Literal["32FC1", "16UC1"] = "32FC1"
@@ -40,5 +41,6 @@ class CameraStreamConfig:
 
 def scaled(camera: CameraConfig, scale: float) -> CameraConfig:
     """`camera` at `scale` times its resolution, focal lengths scaled alike (same field of view)."""
-    return dataclasses.replace(camera, width_px=round(camera.width_px * scale), height_px=round(camera.height_px * scale),
-                               fx_px=camera.fx_px * scale, fy_px=camera.fy_px * scale)
+    return dataclasses.replace(camera, width_px=round(camera.width_px * scale),
+                               height_px=round(camera.height_px * scale), fx_px=camera.fx_px * scale,
+                               fy_px=camera.fy_px * scale)

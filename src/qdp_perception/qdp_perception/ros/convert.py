@@ -34,7 +34,8 @@ def colour_msg(rgb: np.ndarray, stamp_ns: int, frame_id: str) -> Image:
 
 
 def depth_msg(depth_m: np.ndarray, stamp_ns: int, frame_id: str, encoding: str = "32FC1") -> Image:
-    """Depth Image of (H, W) float32 depth [m]: 32FC1 in metres (NaN = no reading) or 16UC1 in millimetres (0 = none)."""
+    """Depth Image of (H, W) float32 depth [m]: 32FC1 in metres (NaN = no reading) or 16UC1 in millimetres
+    (0 = none)."""
     depth = np.asarray(depth_m, dtype=np.float32)
     h, w = depth.shape
     if encoding == "32FC1":

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -242,7 +242,8 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
         "standard error over the cloths; A better on k of n). Verdicts against the target, at two standard errors,",
         "as the module docstring of `qdp_policy.tools.results` defines them.",
         "",
-        "| claim | budget | A | B | cloths | A improvement | B improvement | A - B [pp] | A better | target | verdict |",
+        "| claim | budget | A | B | cloths | A improvement | B improvement | A - B [pp] | A better | target "
+        "| verdict |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in claims(spec, data):
@@ -261,9 +262,9 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
             for method in sorted({e.method for e in episodes if e.cloth_set == cloth_set}):
                 eps = [e for e in episodes if e.method == method and e.cloth_set == cloth_set]
                 s = method_stats(method, cloth_set, eps)
-                lines.append(f"| {cloth_set} | {method} | {s.cloths} | {s.start:.3f} | {_pm(s.max_mean, s.max_se, '.3f')} "
-                             f"| {_pm(s.improvement_mean, s.improvement_se)} | {s.final_mean:.3f} | "
-                             f"{s.moves_to_max:.1f} |")
+                lines.append(f"| {cloth_set} | {method} | {s.cloths} | {s.start:.3f} | "
+                             f"{_pm(s.max_mean, s.max_se, '.3f')} | {_pm(s.improvement_mean, s.improvement_se)} | "
+                             f"{s.final_mean:.3f} | {s.moves_to_max:.1f} |")
                 groups.append((f"{method} / {cloth_set}", eps))
         cov = f"results_{name}_coverage.png"
         plots[cov] = lambda path, g=groups, t=ev["title"]: plot_coverage(path, g, f"coverage per interaction: {t}")

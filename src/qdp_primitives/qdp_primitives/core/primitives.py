@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qdp_common.workspace import Workspace
-from qdp_primitives.core.trajectory import RestToRestProfile, CartesianTrajectory, Event, Segment, line_segment
+from qdp_primitives.core.trajectory import CartesianTrajectory, Event, RestToRestProfile, Segment, line_segment
 
 PRIMITIVES = ("pick_and_place", "drag", "dynamic")
 
@@ -61,14 +61,16 @@ class PrimitiveConfig:
                 raise ValueError(f"primitives.{name} = {value!r} must be within [{low}, {high}]")
 
     def parameter_values(self, primitive: str) -> tuple[float, ...]:
-        """The discrete values of the primitive's learnt parameter (height for P-n-P, time for drag, speed for dynamic)."""
+        """The discrete values of the primitive's learnt parameter (height for P-n-P, time for drag, speed for
+        dynamic)."""
         return {"pick_and_place": self.lift_heights_m, "drag": self.durations_s,
                 "dynamic": self.mid_speeds_mps}[_check_kind(primitive)]
 
 
 def _check_set(name: str, values: tuple[float, ...], low: float, high: float) -> None:
     if len(values) == 0 or not all(math.isfinite(v) and low <= v <= high for v in values):
-        raise ValueError(f"primitives.{name} = {list(values)} must be a non-empty list of values within [{low}, {high}]")
+        raise ValueError(f"primitives.{name} = {list(values)} must be a non-empty list of values within "
+                         f"[{low}, {high}]")
     if list(values) != sorted(set(values)):
         raise ValueError(f"primitives.{name} = {list(values)} must be strictly increasing")
 

@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 
-class Event(str, Enum):
+class Event(StrEnum):
     """What the gripper does at the end of a segment."""
 
     NONE = "none"
