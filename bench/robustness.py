@@ -16,7 +16,9 @@ soak: arm_container + camera + recorder + policy_node for several episodes (Rese
 memory of each process at start and end, control rate, resyncs, errors.
 disk: recorder_node on a 2 MiB tmpfs that fills up mid-run (root only; skipped otherwise).
 
-`--quick` uses an 8 x 8 cloth and fewer goals (a few minutes); the full mode the bring-up profile's 12 x 12 cloth.
+`--quick` uses an 8 x 8 cloth, 100 goals per flood, 60 fuzzed goals and a 2 x 2 soak: flood and fuzz take a few
+minutes, all rows about 25 minutes on a 2-core machine. The full mode uses the bring-up profile's 12 x 12 cloth,
+300 goals per flood, 300 fuzzed goals and a 5 x 10 soak.
 """
 
 from __future__ import annotations
