@@ -44,10 +44,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from report import table
-
 from qdp_policy.core.train_config import TrainConfig, load_train_config
 
+from report import table
 
 # name -> (grid per edge, time step [s], grasp radius [m]); None = config/train.yaml's own
 COARSE = (10, 0.0032, 0.055)  # 7.2 cm between vertices of a 0.65 m cloth: the radius grows with the spacing
@@ -240,8 +239,8 @@ def network_costs(cfg, repeats: int, channels_last: bool = True, stem_maps: bool
     rng = np.random.default_rng(0)
     masks = np.ones((b, d, d), bool)
     batch = Batch(rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.integers(0, d, (b, 2)),
-                  rng.integers(0, cfg.num_theta, b), rng.random(b, dtype=np.float32), rng.random((b, d, d), dtype=np.float32),
-                  masks, masks, np.zeros(b, np.float32))
+                  rng.integers(0, cfg.num_theta, b), rng.random(b, dtype=np.float32),
+                  rng.random((b, d, d), dtype=np.float32), masks, masks, np.zeros(b, np.float32))
     update_ms = _ms_per_call(lambda: learner.update(batch), repeats)
     images = torch.rand(13, 1, d, d)
     m = torch.ones(13, d, d, dtype=torch.bool)
@@ -401,8 +400,8 @@ def network_tables(cfg: TrainConfig, repeats: int, paper_repeats: int) -> tuple[
            "update b32 [ms]", "13-rot inference [ms]"], net_rows)
     mvp_ms = {key: mvp_update_ms(cfg.mvp, repeats, *key) for key in ((True, "fp32"), (False, "fp32"), (True, "bf16"))}
     base = mvp_ms[(False, "fp32")]
-    table("MVP update (batch 32, its target over {} of the {} warped copies of each s'), one core".format(
-              cfg.mvp.target_transforms, len(cfg.mvp.transforms)),
+    table(f"MVP update (batch 32, its target over {cfg.mvp.target_transforms} of the {len(cfg.mvp.transforms)} "
+          "warped copies of each s'), one core",
           ["learner layout", "learner precision", "update b32 [ms]", "vs contiguous fp32"],
           [["channels-last", "fp32", f"{mvp_ms[(True, 'fp32')]:.0f}", f"{base / mvp_ms[(True, 'fp32')]:.2f}x faster"],
            ["channels-last", "bf16", f"{mvp_ms[(True, 'bf16')]:.0f}", f"{base / mvp_ms[(True, 'bf16')]:.2f}x faster"],

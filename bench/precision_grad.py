@@ -8,11 +8,12 @@ bf16), and each takes the update training runs on the same N batches of its repl
 (the weights stay where the run left them) and gradient clipping lifted (so the two are compared before any
 rescaling). For each module of the network the bench prints the cosine between the bf16 and the fp32 gradient and
 the bf16 one's relative error (per batch, and of the batches' mean gradient), how coherent the bf16 errors are
-over the batches (a bias stays when they are averaged, rounding noise does not), next to the yardstick: the cosine between the fp32 gradients of two different
-batches (how much one batch's direction differs from another's, the noise SGD lives with). Rounding that is small
-against the yardstick does not change where the updates go on average; a module whose cosine falls towards the
-yardstick's is where bfloat16 changes the learning. Also the loss in both, the update's time on one core, and for
-QDP how often rounding changes the TD target's greedy sub-actions on s' and by how much it moves the target.
+over the batches (a bias stays when they are averaged, rounding noise does not), next to the yardstick: the cosine
+between the fp32 gradients of two different batches (how much one batch's direction differs from another's, the
+noise SGD lives with). Rounding that is small against the yardstick does not change where the updates go on average;
+a module whose cosine falls towards the yardstick's is where bfloat16 changes the learning. Also the loss in both,
+the update's time on one core, and for QDP how often rounding changes the TD target's greedy sub-actions on s' and
+by how much it moves the target.
 
 The last line is `RESULT key=value ...`.
 """
@@ -128,9 +129,9 @@ def compare(fp32: list[dict], bf16: list[dict]) -> dict[str, dict[str, float]]:
 
 def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.checkpoint import load_checkpoint, load_net_state
+    from qdp_policy.core.learner import replay_side_px
     from qdp_policy.core.replay import ReplayBuffer
     from qdp_policy.core.train_config import recorded_train_config
-    from qdp_policy.core.learner import replay_side_px
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from-run", type=Path, required=True, help="a qdp_train run dir (checkpoint.pt, replay.npz)")

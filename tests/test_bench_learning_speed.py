@@ -4,6 +4,7 @@ measuring itself is the bench's)."""
 from __future__ import annotations
 
 import pytest
+
 from bench_util import load_bench
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
 from bench_util import load_bench
 
 MVP_YAML = Path(__file__).resolve().parents[1] / "config" / "train_mvp.yaml"
@@ -46,8 +47,8 @@ def test_a_run_dir_without_a_replay_or_a_bad_batch_count_is_refused(pg, tmp_path
 
 def _small_run(tmp_path: Path, config: Path | None, overrides: list[str]) -> Path:
     """A qdp_train run dir (checkpoint.pt, replay.npz) of a small network with 12 random transitions."""
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer, replay_side_px
+    from qdp_policy.core.train_config import load_train_config
 
     cfg = load_train_config(config, [*overrides, "sdqn.batch_size=4"])
     trainer = Trainer(cfg, tmp_path / "run", config, resume=False)

@@ -28,7 +28,8 @@ def graph(tmp_path: Path) -> Iterator[dict]:
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     checkpoint = write_untrained_checkpoint(tmp_path / "untrained.pt", "dynamic", seed=1)
-    procs = [Proc(spec("sim_node", "qdp_franka_sim", ["sim.yaml", "bringup.yaml"], ["physics.grid_per_edge:=8", "seed:=5"]),
+    procs = [Proc(spec("sim_node", "qdp_franka_sim", ["sim.yaml", "bringup.yaml"],
+                       ["physics.grid_per_edge:=8", "seed:=5"]),
                   tmp_path, env),
              Proc(spec("primitives_node", "qdp_primitives", ["primitives.yaml", "bringup.yaml"]), tmp_path, env),
              Proc(spec("camera_node", "qdp_perception", ["camera.yaml"], ["image_scale:=0.25", "rate_hz:=5.0"]),
@@ -57,7 +58,8 @@ def test_restarted_policy_node_resumes_the_episode(graph: dict) -> None:
     first_log.mkdir()
     first = Proc(graph["policy_spec"], first_log, graph["env"])
     try:
-        running = wait_for(graph["spin"], lambda: _ids(graph["statuses"], S.RUNNING), TIMEOUT_S, "the policy's first goal")
+        running = wait_for(graph["spin"], lambda: _ids(graph["statuses"], S.RUNNING), TIMEOUT_S,
+                           "the policy's first goal")
     finally:
         first.stop(signal.SIGKILL)  # killed mid-primitive
     goal0 = running[0]

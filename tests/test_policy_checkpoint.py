@@ -226,8 +226,8 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
     """`qdp_train --init-from models/qdp_policy.pt`: both networks get its weights and the counters go on."""
     import torch
 
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer
+    from qdp_policy.core.train_config import load_train_config
 
     cfg = load_train_config()
     shipped = Path(__file__).resolve().parents[1] / "models" / "qdp_policy.pt"
@@ -259,8 +259,8 @@ def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_n
     """`qdp_train --config config/train_mvp.yaml --init-from models/mvp_drag_delta_t12_1k.pt` (how the MVP drag
     checkpoints were continued): both MVP networks get its weights. A QDP run refuses the MVP
     checkpoint, and an MVP run refuses one whose copies were rotated otherwise, each saying why."""
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer
+    from qdp_policy.core.train_config import load_train_config
 
     models = Path(__file__).resolve().parents[1] / "models"
     mvp_yaml = Path(__file__).resolve().parents[1] / "config" / "train_mvp.yaml"
@@ -386,8 +386,8 @@ def _trainer_transition(side_px: int, before: float, after: float) -> dict:
 @pytest.mark.parametrize(("reward", "expected"), [("coverage", 0.55), ("coverage_change", 0.55 - 0.4)])
 def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_path, reward, expected) -> None:
     """sdqn.reward picks what replay stores; resuming with the other reward would mix two kinds: refused."""
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer
+    from qdp_policy.core.train_config import load_train_config
 
     cfg = load_train_config(None, [*SMALL_NET, f"sdqn.reward={reward}"])
     trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
@@ -404,8 +404,8 @@ def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_pat
 
 def test_a_bf16_trainer_warns_before_it_trains_and_an_fp32_one_does_not(tmp_path, capsys) -> None:
     """`sdqn.precision=bf16` starts with the warning `precision_warnings` gives (its online result); fp32 is silent."""
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer
+    from qdp_policy.core.train_config import load_train_config
 
     for precision in ("fp32", "bf16"):
         trainer = Trainer(load_train_config(None, [*SMALL_NET, f"sdqn.precision={precision}"]), tmp_path / precision,
@@ -422,8 +422,8 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
     """`qdp_train --resume` without --config continues with the recorded config (sim physics included), --set
     on top; a policy-only export records none and says so."""
     from qdp_common.config import ConfigError
-    from qdp_policy.core.train_config import load_train_config, recorded_train_config
     from qdp_policy.core.learner import Trainer
+    from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
     small = [*SMALL_NET, "sdqn.reward=coverage_change", "sim.grid_per_edge=8", "sim.time_step_s=0.004", "seed=3"]
     cfg = load_train_config(None, small)
@@ -444,8 +444,8 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
 
 def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp_path) -> None:
     """`updates_per_env_step` is what the learner owes; with too little CPU it does fewer, and the run says so."""
-    from qdp_policy.core.train_config import load_train_config
     from qdp_policy.core.learner import Trainer, update_shortfall
+    from qdp_policy.core.train_config import load_train_config
 
     cfg = load_train_config(overrides=["updates_per_env_step=2", "warmup_env_steps=64"])
     trainer = Trainer(cfg, tmp_path / "run", None, resume=False)

@@ -82,7 +82,8 @@ class Trainer:
         stored = recorded_reward(payload.get("train_config"))
         if stored != self.cfg.sdqn.reward:
             raise CheckpointError(f"{self.checkpoint_path}'s replay holds {stored!r} rewards, the config asks for "
-                                  f"{self.cfg.sdqn.reward!r} (sdqn.reward); use a new --run-dir or the reward it records")
+                                  f"{self.cfg.sdqn.reward!r} (sdqn.reward); "
+                                  f"use a new --run-dir or the reward it records")
         load_net_state(self.learner.net, payload["net"], self.checkpoint_path)
         load_net_state(self.learner.target, payload["target"], self.checkpoint_path)
         self.learner.optimizer.load_state_dict(payload["optimizer"])

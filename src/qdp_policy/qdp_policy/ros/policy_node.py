@@ -166,11 +166,13 @@ class PolicyNode(Node):
         now = self.get_clock().now().nanoseconds
         self.goal_pub.publish(goal_msg(decision.goal(), goal_id, now, stamp, decision.pick_uv, decision.place_uv))
         self._publish_views(decision, stamp)
+        unfiltered = ("" if arm_q is not None else
+                      f" (arm not filtered out: {'off' if not self.cfg.self_filter else 'no joint_states'})")
         self.get_logger().info(
             f"{goal_id}: {decision.primitive} pick {np.round(decision.pick_m, 3).tolist()} -> place "
             f"{np.round(decision.place_m, 3).tolist()} (h {decision.lift_height_m}, t {decision.duration_s}, "
-            f"v {decision.mid_speed_mps}); decided in {self.decisions[-1]:.2f} s on the image of t = {stamp / 1e9:.2f} s"
-            f"{'' if arm_q is not None else ' (arm not filtered out: ' + ('off' if not self.cfg.self_filter else 'no joint_states') + ')'}")
+            f"v {decision.mid_speed_mps}); decided in {self.decisions[-1]:.2f} s on the image of t = "
+            f"{stamp / 1e9:.2f} s{unfiltered}")
 
     def _publish_views(self, decision, stamp: int) -> None:  # noqa: ANN001 - Decision
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):
@@ -186,7 +188,8 @@ class PolicyNode(Node):
         p = self.progress
         if p is None:
             return False
-        coverage = self.coverage_after if not math.isnan(self.coverage_after) else (self.episode.coverage if p.done else 0.0)
+        coverage = (self.coverage_after if not math.isnan(self.coverage_after)
+                    else (self.episode.coverage if p.done else 0.0))
         return p.done >= self.cfg.max_interactions or (p.done > 0 and coverage >= self.cfg.target_coverage)
 
     def _maybe_stop(self) -> None:

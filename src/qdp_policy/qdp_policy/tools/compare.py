@@ -243,9 +243,9 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
     diff = np.array(finals) - np.array(full)
     se = standard_error(diff)
     return {"threshold": threshold, "episodes": len(finals), "stopped": stopped, "moves_mean": float(np.mean(made)),
-            "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)), "full_final_mean": float(np.mean(full)),
-            "final_diff_mean": float(diff.mean()), "final_diff_se": se, "better": int((diff > 1e-9).sum()),
-            "worse": int((diff < -1e-9).sum())}
+            "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)),
+            "full_final_mean": float(np.mean(full)), "final_diff_mean": float(diff.mean()), "final_diff_se": se,
+            "better": int((diff > 1e-9).sum()), "worse": int((diff < -1e-9).sum())}
 
 
 def load_moves(spec: str) -> list[dict]:
@@ -286,7 +286,8 @@ def executor_summary(rows: list[dict]) -> dict:
             "grasp_p90_m": stat("grasp_distance_m", np.percentile, 90),
             "tcp_error_median_m": stat("grasp_tcp_error_m", np.median),
             "release_median_m": stat("release_error_m", np.median),
-            "tracking_rms_median_m": stat("tracking_rms_m", np.median), "tracking_max_m": stat("tracking_max_m", np.max),
+            "tracking_rms_median_m": stat("tracking_rms_m", np.median),
+            "tracking_max_m": stat("tracking_max_m", np.max),
             "aborted": sum(bool(r["failure"]) for r in rows), "home_failed": sum(bool(r["home_failure"]) for r in rows),
             "rejected": sum(bool(r["rejected"]) for r in rows)}
 

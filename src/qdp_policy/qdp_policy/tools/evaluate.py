@@ -268,7 +268,8 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
             for m in r.moves:
                 writer.writerow([r.method, r.cloth_set, r.index,
                                  *(f"{m[k]:.6f}" if isinstance(m[k], float) else m[k] for k in MOVE_COLUMNS)])
-    lines = [header, "", "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
+    lines = [header, "",
+             "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
              "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['set']} | {row['method']} | {row['episodes']} | {row['start_mean']:.3f} | "
@@ -462,7 +463,8 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_policy.core.train_config import add_override_argument
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--methods", nargs="+", required=True, help="qdp=CKPT | mvp=CKPT[:VALUE] | fixed=CKPT:VALUE | random | scripted")
+    parser.add_argument("--methods", nargs="+", required=True,
+                        help="qdp=CKPT | mvp=CKPT[:VALUE] | fixed=CKPT:VALUE | random | scripted")
     parser.add_argument("--sets", nargs="+", default=["normal"], help=f"of {sorted(EVAL_SETS)}")
     parser.add_argument("--count", type=int, default=10, help="cloths per set")
     parser.add_argument("--first-index", type=int, default=0, help="first cloth index (to split a run)")

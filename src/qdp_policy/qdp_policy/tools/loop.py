@@ -143,7 +143,8 @@ def _loop(cfg, trainer, sim_config_path: Path | None, worker_cls: type | None,
             if worker.died_at and worker.reviving is None and time.perf_counter() >= worker.revive_at:
                 worker.reviving = worker.handle.reseed.remote(worker.seed)
                 reviving[worker.reviving] = w
-            while worker.reviving is None and not worker.died_at and queued[w] < PIPELINE_DEPTH and trainer.counters["env_steps"] + len(pending) < cfg.total_env_steps:
+            while (worker.reviving is None and not worker.died_at and queued[w] < PIPELINE_DEPTH
+                    and trainer.counters["env_steps"] + len(pending) < cfg.total_env_steps):
                 pending[worker.handle.step.remote(weights, version, trainer.epsilon())] = (w, worker.incarnation)
                 queued[w] += 1
 
@@ -273,8 +274,9 @@ def _report(cfg, trainer) -> None:
     rate = trainer.update_rate()
     print(f"[train] {c['env_steps']} env steps, {c['updates']} updates, {c['episodes']} episodes "
           f"({c['failed_episodes']} failed, {c.get('dropped_episodes', 0)} dropped, "
-          f"{c.get('worker_restarts', 0)} worker restarts); checkpoint {trainer.checkpoint_path}; {c['wall_s'] / 60:.1f} "
-          f"min in all; {rate:.2f} updates per env step after the warm-up ({cfg.updates_per_env_step:g} asked)",
+          f"{c.get('worker_restarts', 0)} worker restarts); checkpoint {trainer.checkpoint_path}; "
+          f"{c['wall_s'] / 60:.1f} min in all; {rate:.2f} updates per env step after the warm-up "
+          f"({cfg.updates_per_env_step:g} asked)",
           flush=True)
     shortfall = update_shortfall(rate, cfg.updates_per_env_step, trainer.steps_after_warmup())
     if shortfall:

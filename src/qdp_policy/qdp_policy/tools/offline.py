@@ -84,7 +84,8 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
         if (k + 1) % log_every == 0 or k + 1 == total:
             rate = (k + 1) / (time.perf_counter() - t0)
             print(f"[offline] {cfg.net.architecture}: update {k + 1}/{total} on {n} transitions, mean loss "
-                  f"{np.mean(losses[-log_every:]):.3f}, {rate:.1f} updates/s, ETA {(total - k - 1) / rate / 60:.1f} min",
+                  f"{np.mean(losses[-log_every:]):.3f}, {rate:.1f} updates/s, "
+                  f"ETA {(total - k - 1) / rate / 60:.1f} min",
                   flush=True)
     counters = {"env_steps": len(buffer), "updates": learner.updates, "episodes": int(source["counters"].get(
         "episodes", 0)), "wall_s": int(time.perf_counter() - t0)}
@@ -101,11 +102,12 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
 def main(argv: list[str] | None = None) -> int:
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
-    from qdp_policy.core.train_config import add_override_argument, load_train_config
     from qdp_policy.core.learner import export_policy
+    from qdp_policy.core.train_config import add_override_argument, load_train_config
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--from-run", type=Path, required=True, help="training run dir with checkpoint.pt and replay.npz")
+    parser.add_argument("--from-run", type=Path, required=True,
+                        help="training run dir with checkpoint.pt and replay.npz")
     parser.add_argument("--run-dir", type=Path, required=True, help="where this network's checkpoint goes")
     parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
     add_override_argument(parser)

@@ -37,7 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run-dir", type=Path, required=True, help="where checkpoints and TensorBoard logs go")
     parser.add_argument("--config", type=Path, default=None,
-                        help="training YAML (default config/train.yaml; with --resume, the config the checkpoint records)")
+                        help="training YAML (default config/train.yaml; "
+                             "with --resume, the config the checkpoint records)")
     parser.add_argument("--sim-config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
     parser.add_argument("--resume", action="store_true", help="continue from <run-dir>/checkpoint.pt")
     add_override_argument(parser)
