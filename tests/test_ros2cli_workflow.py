@@ -84,6 +84,8 @@ class Workflow:
         self.prelude = " && ".join((f"cd {shlex.quote(str(REPO))}", *prelude, f"cd {shlex.quote(str(tmp))}"))
         self.shells: dict[str, Background] = {}
         self.last: subprocess.CompletedProcess | None = None
+        self.echoed_before = 0
+        """How many statuses shell 4 had shown before the last command."""
 
     def _argv(self, command: str) -> list[str]:
         return ["bash", "-c", f"{self.prelude} && exec {command}"]
@@ -157,7 +159,7 @@ def _expect(flow: Workflow, command: str) -> None:
         ("ros2 bag info runs/ros2_demo/graph_bag", lambda: (
             _bag_info(out, "graph_bag", "/rgb/image_raw"),
             _check_camera_info_scaled(flow.tmp / "runs/ros2_demo/graph_bag"))),
-        ("ros2 bag play runs/ros2_demo/cli_bag", lambda: _replayed(out, echo)),
+        ("ros2 bag play runs/ros2_demo/cli_bag", lambda: _replayed(out, echo, flow.echoed_before)),
         ("qdp_bag_report", lambda: _has_all(out, ["step 0:"]) or None),
     ]
     for prefix, check in checks:
@@ -199,11 +201,15 @@ def _bag_info(out: str, name: str, topic: str) -> None:
     _has_all(out, ["\nStorage id:        mcap\n", "\nROS Distro:        jazzy\n", f"Topic: {topic} | Type: "])
 
 
-def _replayed(out: str, echo: Background) -> None:
+def _replayed(out: str, echo: Background, before: int) -> None:
+    """The player published the bag's statuses, and shell 4's echo (transient-local, as primitives_node publishes
+    them) received replayed ones: the recorded QoS was kept. The first few may go before the echo matched."""
     played = int(re.search(r"Played (\d+) messages", out).group(1))
     assert played > 0
-    echo.wait_for(lambda t: sum(d["goal_id"] == "by-hand" and d["state"] == 3 for d in _statuses(t)) >= 2, 60.0,
-                  "the replayed SUCCEEDED status of by-hand")
+    echo.wait_for(lambda t: len(_statuses(t)) > before, 60.0, "replayed statuses")
+    replayed = _statuses(echo.output())[before:]
+    recorded = {"by-hand", "outside"} | {d["goal_id"] for d in _statuses(echo.output())[:before]}
+    assert {d["goal_id"] for d in replayed} <= recorded, "only statuses that were recorded come back"
 
 
 def test_the_how_to_runs_as_written(tmp_path: Path) -> None:
@@ -223,6 +229,7 @@ def test_the_how_to_runs_as_written(tmp_path: Path) -> None:
                 timeout = 900.0 if "policy_node" in command or "send_goal" in command else 300.0
                 # a list is what one process discovered in a few seconds: on a loaded machine it may need another go
                 tries = 3 if command.endswith((" list", " list -t")) else 1
+                flow.echoed_before = len(_statuses(flow.shells["4"].output())) if "4" in flow.shells else 0
                 for attempt in range(tries):
                     flow.run(command, timeout)
                     try:
