@@ -55,8 +55,10 @@ class Graph:
         self.latest: dict[str, Any] = {}
         self.node.create_subscription(JointState, "joint_states", self._on_js, qos.SENSOR)
         self.node.create_subscription(PrimitiveStatus, "primitive_status", self.statuses.append, qos.EVENTS)
-        self.node.create_subscription(EpisodeState, "episode", lambda m: self.latest.__setitem__("episode", m), qos.LATCHED)
-        for topic, cls in (("rgb/image_raw", Image), ("depth_to_rgb/image_raw", Image), ("rgb/camera_info", CameraInfo)):
+        self.node.create_subscription(EpisodeState, "episode", lambda m: self.latest.__setitem__("episode", m),
+                                      qos.LATCHED)
+        for topic, cls in (("rgb/image_raw", Image), ("depth_to_rgb/image_raw", Image),
+                           ("rgb/camera_info", CameraInfo)):
             self.node.create_subscription(cls, topic, lambda m, t=topic: self.latest.__setitem__(t, m), qos.SENSOR)
         self.goal_pub = self.node.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)
 
@@ -200,8 +202,8 @@ def test_sigkilled_recorder_leaves_a_bag_that_repairs(graph: Graph) -> None:
     from qdp_bringup.core.bag import is_complete, open_reader, repair
 
     bag = graph.tmp / "killed_bag"
-    proc = Proc(spec("recorder_node", "qdp_bringup", ["recorder.yaml"], [f"bag_path:={bag}", "checkpoint_period_s:=0.2"]),
-                graph.tmp, graph.env)
+    proc = Proc(spec("recorder_node", "qdp_bringup", ["recorder.yaml"],
+                     [f"bag_path:={bag}", "checkpoint_period_s:=0.2"]), graph.tmp, graph.env)
     try:
         graph.wait(lambda: (bag / "killed_bag.mcap").is_file() and (bag / "killed_bag.mcap").stat().st_size > 300_000,
                    "the recorder to write", 60.0)

@@ -29,9 +29,9 @@ def goal_from_msg(msg: GoalMsg) -> PrimitiveGoal:
     (Everything else, finiteness, workspace and parameter sets, is checked by primitives.validate.)"""
     if msg.header.frame_id not in ("", WORLD_FRAME):
         raise GoalError(f"header.frame_id {msg.header.frame_id!r} is not {WORLD_FRAME!r}: goals are in the world frame")
-    return PrimitiveGoal(primitive=msg.primitive, pick_m=point_array(msg.pick_world), place_m=point_array(msg.place_world),
-                         lift_height_m=float(msg.lift_height_m), duration_s=float(msg.duration_s),
-                         mid_speed_mps=float(msg.mid_speed_mps))
+    return PrimitiveGoal(primitive=msg.primitive, pick_m=point_array(msg.pick_world),
+                         place_m=point_array(msg.place_world), lift_height_m=float(msg.lift_height_m),
+                         duration_s=float(msg.duration_s), mid_speed_mps=float(msg.mid_speed_mps))
 
 
 def goal_msg(goal: PrimitiveGoal, goal_id: str, stamp_ns: int, image_stamp_ns: int = 0,
@@ -48,8 +48,8 @@ def goal_msg(goal: PrimitiveGoal, goal_id: str, stamp_ns: int, image_stamp_ns: i
 
 
 def status_msg(goal_id: str, state: int, stamp_ns: int, reason: str = "", progress: float = 0.0,
-               coverage: tuple[float, float] = (float("nan"), float("nan")), tracking_m: tuple[float, float] = (0.0, 0.0),
-               grasp_success: bool = False) -> PrimitiveStatus:
+               coverage: tuple[float, float] = (float("nan"), float("nan")),
+               tracking_m: tuple[float, float] = (0.0, 0.0), grasp_success: bool = False) -> PrimitiveStatus:
     """A PrimitiveStatus; coverage = (before, after), tracking_m = (rms, max)."""
     msg = PrimitiveStatus(goal_id=goal_id, state=state, reason=reason, progress=float(progress),
                           coverage_before=float(coverage[0]), coverage_after=float(coverage[1]),

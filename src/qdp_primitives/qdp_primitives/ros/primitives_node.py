@@ -163,7 +163,8 @@ class PrimitivesNode(Node):
                 raise GoalError(f"the sim steps {self.episode.physics_time_step_s * 1e3:g} ms per command but "
                                 f"node.control_period_s is {self.exec.control_period_s * 1e3:g} ms: run the sim at "
                                 "physics.time_step_s = node.control_period_s")
-            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller, self.state[1])
+            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller,
+                               self.state[1])
         except GoalError as exc:
             done.set_result(self._publish(goal_id, S.REJECTED, str(exc)))
             self.get_logger().warning(f"goal {goal_id} REJECTED: {exc}")
@@ -264,7 +265,8 @@ class PrimitivesNode(Node):
         status = self._publish(a.goal_id, state, reason, stats.progress, (a.coverage_before, coverage_after),
                                (stats.tracking_rms_m, stats.tracking_max_m), stats.grasp_success)
         text = (f"goal {a.goal_id} {'SUCCEEDED' if state == S.SUCCEEDED else 'FAILED'}: coverage "
-                f"{a.coverage_before:.3f} -> {coverage_after:.3f}, grasp {'held' if stats.grasp_success else 'missed'}, "
+                f"{a.coverage_before:.3f} -> {coverage_after:.3f}, "
+                f"grasp {'held' if stats.grasp_success else 'missed'}, "
                 f"tracking rms {stats.tracking_rms_m * 1e3:.2f} mm{', ' + reason if reason else ''}; "
                 f"{stats.steps_done} control steps over {((a.end_ns or a.start_ns) - a.start_ns) / 1e9:.3f} s of sim "
                 f"time in {max(0.0, a.end_wall - a.start_wall):.2f} s of wall time, {a.resyncs} resyncs")
