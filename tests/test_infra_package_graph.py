@@ -19,7 +19,7 @@ ROS_PACKAGES = {"rclpy", "rosidl_parser", "rosidl_runtime_py", "rosbag2_py", "la
 """Python packages that come from ROS packages (a package.xml must name them), besides the message packages."""
 ROS_MESSAGE_PACKAGE = re.compile(r"^[a-z0-9_]+_(msgs|srvs|interfaces)$")
 DEPEND_TAGS = ("depend", "exec_depend")
-REASONS_PENDING = {"qdp_policy", "qdp_ros2cli"}
+REASONS_PENDING = {"qdp_ros2cli"}
 """Packages whose function-local imports of other qdp packages are not yet all annotated (their modules are being
 reorganised); a test fails once one of them is clean, so that it leaves this set."""
 

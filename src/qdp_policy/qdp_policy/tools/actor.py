@@ -39,6 +39,7 @@ class EnvWorker:
     """One ClothEnv and a CPU copy of the policy network (torch on one thread)."""
 
     def __init__(self, worker_id: int, cfg_dict: dict, sim_config_path: str | None, seed_seq: list[int]) -> None:
+        # deferred: imported in the actor's own process once Ray has placed it (torch and the sim are heavy)
         import torch
 
         from qdp_common.config import dataclass_from_dict

@@ -110,6 +110,7 @@ def make_actor(kind: str, path: str | None, value: float | None, spec_default, w
     from qdp_policy.core.policy import QdpPolicy
 
     if kind == "mvp":
+        # deferred: only an MVP method needs these
         from qdp_common.config import dataclass_from_dict
         from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
         from qdp_policy.core.mvp import MvpConfig, MvpNet, MvpPolicy, theta_index

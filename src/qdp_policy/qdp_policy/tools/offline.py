@@ -100,6 +100,7 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
 
 
 def main(argv: list[str] | None = None) -> int:
+    # deferred: --help and a bad argument answer without importing torch
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
     from qdp_policy.core.learner import export_policy

@@ -27,6 +27,7 @@ from qdp_policy.tools.loop import train
 
 
 def main(argv: list[str] | None = None) -> int:
+    # deferred: --help and a bad argument answer without importing torch or starting DDS settings
     from qdp_common.config import ConfigError
     from qdp_common.dds import ensure_localhost_dds
     from qdp_policy.core.checkpoint import CheckpointError
