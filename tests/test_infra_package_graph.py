@@ -19,11 +19,6 @@ ROS_PACKAGES = {"rclpy", "rosidl_parser", "rosidl_runtime_py", "rosbag2_py", "la
 """Python packages that come from ROS packages (a package.xml must name them), besides the message packages."""
 ROS_MESSAGE_PACKAGE = re.compile(r"^[a-z0-9_]+_(msgs|srvs|interfaces)$")
 DEPEND_TAGS = ("depend", "exec_depend")
-REASONS_PENDING = {"qdp_ros2cli"}
-"""Packages whose function-local imports of other qdp packages are not yet all annotated (their modules are being
-reorganised); a test fails once one of them is clean, so that it leaves this set."""
-
-
 @dataclass(frozen=True)
 class Import:
     path: Path
@@ -151,15 +146,9 @@ def silent_local_imports(name: str) -> list[str]:
 def test_every_function_local_import_of_another_qdp_package_says_why() -> None:
     # An import inside a function hides a dependency between packages from the module's top (where a cycle would
     # show); each one that stays says why (a heavy import deferred, a process that must not load it).
-    silent = [line for name in sorted(set(packages()) - REASONS_PENDING) for line in silent_local_imports(name)]
+    silent = [line for name in sorted(packages()) for line in silent_local_imports(name)]
     assert not silent, ("function-local imports of other qdp packages without a comment (on the line or above the "
                         "block) saying why they are not at the module's top:\n" + "\n".join(silent))
-
-
-@pytest.mark.parametrize("name", sorted(REASONS_PENDING))
-def test_a_package_pending_annotation_still_has_silent_imports(name: str) -> None:
-    if name in packages():
-        assert silent_local_imports(name), f"{name}'s function-local imports all say why: drop it from REASONS_PENDING"
 
 
 def test_the_reason_rule_reads_comments_above_a_block() -> None:

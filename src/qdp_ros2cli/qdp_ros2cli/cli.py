@@ -46,6 +46,7 @@ def real_ros2(env: dict[str, str] | os._Environ = os.environ) -> Path | None:
 
 def run_verb(args: argparse.Namespace) -> int:
     path = ament.resolve_executable(args.package_name, args.executable_name)
+    # deferred: `ros2 --help` and the verbs that start no DDS import nothing of qdp's ROS side
     from qdp_common.dds import ensure_localhost_dds
 
     env = dict(os.environ)
@@ -281,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         os.execv(str(real), [str(real), *argv])
     args = parser().parse_args(argv)
+    # deferred: parsing (and a handed-over real ros2cli) must not need the bag and DDS modules
     from qdp_bringup.core.bag import BagError
     from qdp_common.dds import DdsEnvironmentError
 

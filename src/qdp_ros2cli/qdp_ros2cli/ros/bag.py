@@ -52,6 +52,7 @@ class _Recorder:
         """Subscribed topics without a publisher yet: {topic: type}, added to the bag with their first message."""
 
     def _add(self, name: str, msgtype: str) -> None:
+        # deferred: rclpy (which bag_qos imports) is initialised by the verb, after the localhost DDS settings
         from qdp_bringup.ros.bag_qos import offered_profiles
 
         self.writer.offer_qos(name, offered_profiles(self.node.get_publishers_info_by_topic(name)))
@@ -101,6 +102,7 @@ class _Recorder:
 
 
 def bag_record(args: argparse.Namespace) -> int:
+    # deferred: rosbags is imported only by the bag verbs
     from qdp_bringup.core.bag import BagWriter
 
     topics = sorted({_absolute(t) for t in args.topics})
@@ -156,6 +158,7 @@ def _selected(reader: Any, args: argparse.Namespace) -> list[Any]:
 
 
 def bag_play(args: argparse.Namespace) -> int:
+    # deferred: rclpy (which bag_qos imports) is initialised by the verb, after the localhost DDS settings
     from qdp_bringup.ros.bag_qos import from_bag_qos
 
     if args.rate <= 0 or (args.clock is not None and args.clock <= 0):
