@@ -32,7 +32,8 @@ def episode_cdr(i: int) -> bytes:
     """A serialised EpisodeState whose physics_steps is `i`."""
     store = typestore()
     types = store.types
-    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=i, nanosec=0), frame_id="world")
+    stamp = types["builtin_interfaces/msg/Time"](sec=i, nanosec=0)
+    header = types["std_msgs/msg/Header"](stamp=stamp, frame_id="world")
     msg = types[EPISODE](header=header, episode_id="e", seed=1, coverage=0.5, initial_coverage=0.2, cloth_width_m=0.5,
                          cloth_length_m=0.5, physics_steps=i, physics_time_step_s=0.001)
     return store.serialize_cdr(msg, EPISODE)

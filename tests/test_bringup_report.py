@@ -24,7 +24,8 @@ def _write_bag(path: Path) -> None:
 
     writer = BagWriter(path)
     camera = CameraConfig(width_px=128, height_px=72, fx_px=60.5, fy_px=60.5).camera((0.51, 0.0))
-    writer.write("/rgb/camera_info", "sensor_msgs/msg/CameraInfo", 0, serialize_message(camera_info_msg(camera, 0, "f")))
+    writer.write("/rgb/camera_info", "sensor_msgs/msg/CameraInfo", 0,
+                 serialize_message(camera_info_msg(camera, 0, "f")))
     for k, t in enumerate((1, 5, 9)):
         frame = np.full((72, 128, 3), 40 * k, np.uint8)
         stamp = t * 10**9

@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="qdp maintainers",
     maintainer_email="qdp@example.com",
-    description="Bring-up of the qdp node graph as processes, the rosbag2 recorder (rosbags), bag repair and the run report.",
+    description="Bring-up of the qdp node graph as processes, the rosbag2 recorder (rosbags), bag repair and the "
+                "run report.",
     license="Apache-2.0",
     entry_points={
         # colcon installs these into <install>/lib/qdp_bringup/ and scripts/setup.sh links them into .venv/bin.

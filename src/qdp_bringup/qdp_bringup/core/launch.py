@@ -210,7 +210,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0, help="episode seed (sim_node's `seed`)")
     parser.add_argument("--bag", default="", help="record into this new bag directory (default: no recording)")
     parser.add_argument("--profile", default=str(config_dir() / "bringup.yaml"),
-                        help="extra params file applied to every node after its own (default config/bringup.yaml; '' none)")
+                        help="extra params file applied to every node after its own "
+                             "(default config/bringup.yaml; '' none)")
     parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
                         help="override one of sim_node's parameters after the profile, e.g. "
                              "physics.grid_per_edge:=12 (repeatable; checked by sim_node like its YAML)")

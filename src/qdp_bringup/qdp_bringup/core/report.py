@@ -208,8 +208,9 @@ def _caption(k: int, step: Step) -> str:
     g, f = step.goal, step.final
     params = {"pick_and_place": f"h={g.lift_height_m:g} m t={g.duration_s:g} s", "drag": f"t={g.duration_s:g} s",
               "dynamic": f"v={g.mid_speed_mps:g} m/s"}.get(g.primitive, "")
+    reason = f" ({f.reason[:60]})" if f is not None and f.reason else ""
     outcome = "no final status" if f is None else (
-        f"{STATE_NAMES[f.state]} {f.coverage_before:.3f} -> {f.coverage_after:.3f}" + (f" ({f.reason[:60]})" if f.reason else ""))
+        f"{STATE_NAMES[f.state]} {f.coverage_before:.3f} -> {f.coverage_after:.3f}{reason}")
     return f"{k}. {g.goal_id}: {g.primitive} {params}; {outcome}"
 
 

@@ -178,7 +178,8 @@ class RecorderNode(Node):
         self.write_error: OSError | None = None
         """Why writing stopped (the disk is full): the node stays up, writes nothing more and exits 1."""
         self.exit_code = 0
-        periods = {IMAGE: self.cfg.image_period_s, JOINTS: self.cfg.joint_state_period_s, CLOTH: self.cfg.cloth_period_s}
+        periods = {IMAGE: self.cfg.image_period_s, JOINTS: self.cfg.joint_state_period_s,
+                   CLOTH: self.cfg.cloth_period_s}
         self._next: dict[str, int] = {}
         self._held: dict[str, tuple[str, str, int, bytes]] = {}
         """Per image topic: the newest frame the period skipped (written if a goal comes before the next one)."""
