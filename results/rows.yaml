@@ -19,7 +19,9 @@ evaluations:
       `qdp(qdp_policy)` is the shipped policy (4 000 environment steps on the 8 x 8 training physics, choosing
       the lift height h of 0.1-0.5 m; t fixed at 10 s). `fixed(V)` is the same checkpoint's pick and place with
       h forced to V m: 0.5 m is the sub-optimal value of the paper's comparison, 0.1 m the policy's own median.
-      `random` picks uniformly on the cloth, places uniformly in the workspace and draws h uniformly.
+      `random` picks uniformly on the cloth, places uniformly in the workspace and draws h uniformly. The policy
+      chose h = 0.1 m for every move of these episodes (the parameter table below), so its episodes are those of
+      `fixed(0.1)`: it learnt the best fixed height, not a height per state.
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_policy.pt fixed=models/qdp_policy.pt:0.5 fixed=models/qdp_policy.pt:0.1 random --sets normal --count 10 --out results/pnp_normal

@@ -60,6 +60,7 @@ def test_verdicts_against_a_target_at_two_standard_errors() -> None:
     assert verdict(-1.6, 1.1, 0) == "level (within 2 SE of zero)"
     assert verdict(1.0, 3.0, 5) == "level (within 2 SE of zero), below target"
     assert verdict(-9.0, 2.0, 5) == "below zero at 2 SE"
+    assert verdict(0.0, 0.0, 0) == "identical on every cloth"
 
 
 def test_paired_differences_on_hand_made_episodes() -> None:

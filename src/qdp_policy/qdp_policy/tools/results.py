@@ -14,7 +14,7 @@ the same crumpled cloth), mean ± standard error of the per-cloth differences. V
 "cleared" when the difference minus two standard errors is at least T; "mean above target, not cleared at 2 SE"
 when only the mean is; "above zero at 2 SE, below target" when the difference minus two standard errors is above
 zero but the mean is below T; "level" when the difference is within two standard errors of zero; "below zero at
-2 SE" otherwise.
+2 SE" otherwise; "identical on every cloth" when the two methods made the same episodes.
 """
 
 from __future__ import annotations
@@ -72,6 +72,8 @@ def paired_pp(a: list[Episode], b: list[Episode]) -> tuple[float, float, int, in
 
 def verdict(mean: float, se: float, target: float) -> str:
     low, level = mean - 2 * se, abs(mean) <= 2 * se
+    if mean == 0 and se == 0:
+        return "identical on every cloth"
     if low >= target:
         return "cleared"
     if level and target <= 0:
