@@ -8,8 +8,8 @@ intro: |
   held-out cloths (normal: seeds 2 000 000 + i, large: 3 000 000 + i, Table I sizes: 4-6 000 000 + i; training
   uses other seeds), crumpled afresh from their seed so every method starts from the same cloth, 10
   interactions, coverage over the cloth's flat area. Improvement = max coverage - start coverage. The
-  evaluations ran the fast gripper (the kinematic gripper follows the planned Cartesian path; its gap to the
-  arm under impedance control is in docs/benchmarks.md) on the evaluation physics of config/train.yaml
+  evaluations ran the fast gripper (the kinematic gripper follows the planned Cartesian path) unless they say
+  they ran the arm, on the evaluation physics of config/train.yaml
   (12 x 12 cloth, dt 2.5 ms), on a 2-core x86_64 CPU machine (Debian 12, torch 2.13.0 CPU).
 set_order: [normal, large, towel, napkin, chequered_rag]
 evaluations:
@@ -43,6 +43,18 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_policy.pt random --sets towel napkin chequered_rag --count 2 --out results/table1
+  pnp_arm:
+    title: "The shipped policy executed by the arm, on normal cloths 0-6"
+    about: |
+      The same policy and cloths as the pick-and-place evaluation above, each move executed by the Panda under
+      Cartesian impedance control at 1 kHz (physics at 1 ms) through `ArmExecutor`, which drives the
+      `PrimitiveRun` primitives_node executes in the graph. Each cloth is crumpled in place with the fast
+      gripper's physics step before the arm is added, so both executors start from the same cloth; the policy
+      sees the arm filtered out of its images, as policy_node does. The episodes are independent of how they are
+      split over processes (tested), and this folder joins cloths 0-2 and 3-6 run separately.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --count 7 --with-arm --workers 2 --out results/pnp_arm
 claims:
   - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
     budget: "equal (one checkpoint)"
@@ -74,9 +86,16 @@ claims:
     a: qdp(qdp_policy)
     b: random
     target_pp: 20
+  - claim: "The arm is no more than 5 pp below the fast gripper (same policy, same starts)"
+    budget: "one checkpoint"
+    evaluation: pnp_arm
+    a: qdp(qdp_policy)
+    evaluation_b: pnp_normal
+    b: qdp(qdp_policy)
+    target_pp: -5
 not_here: |
   Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the
   dynamic primitive at equal budgets (no MVP pick-and-place or dynamic checkpoint is kept), the architecture
-  comparison (U-Net against the F2F- and MVP-style networks), and the arm under impedance control on these
-  cloths, and the large set. Each needs its checkpoints trained (models/README.md gives the recipes' form) and its evaluation
-  committed under results/, with a row in results/rows.yaml.
+  comparison (U-Net against the F2F- and MVP-style networks), and the large set. Each needs its checkpoints
+  trained (models/README.md gives the recipes' form) and its evaluation committed under results/, with a row in
+  results/rows.yaml.

@@ -57,7 +57,9 @@ def test_verdicts_against_a_target_at_two_standard_errors() -> None:
     assert verdict(6.5, 3.2, 5) == "mean above target, not cleared at 2 SE"  # 2 SE above zero, not above 5
     assert verdict(6.0, 3.2, 5) == "mean above target, not cleared at 2 SE; level with zero at 2 SE"
     assert verdict(4.0, 1.0, 5) == "above zero at 2 SE, below target"
-    assert verdict(-1.6, 1.1, 0) == "level (within 2 SE of zero)"
+    assert verdict(1.6, 1.1, 0) == "level (within 2 SE of zero)"
+    assert verdict(-1.6, 1.1, 0) == "level (within 2 SE of zero), mean below target"
+    assert verdict(-7.3, 5.2, -5) == "level (within 2 SE of zero), mean below target"
     assert verdict(1.0, 3.0, 5) == "level (within 2 SE of zero), below target"
     assert verdict(-9.0, 2.0, 5) == "below zero at 2 SE"
     assert verdict(0.0, 0.0, 0) == "identical on every cloth"

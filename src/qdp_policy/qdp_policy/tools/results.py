@@ -3,7 +3,8 @@
     qdp_report results [--results DIR] [--out PAGE] [--check]
 
 `results/rows.yaml` names each evaluation (the `qdp_evaluate` command that wrote its folder, the checkpoints it
-ran) and each claim (two methods of one evaluation, paired per cloth, and the claim's target). This program reads
+ran) and each claim (two methods, of one evaluation or of `evaluation` and `evaluation_b`, paired per cloth, and
+the claim's target). This program reads
 the per-episode `episodes.csv` of each folder and writes the page and its plots (`docs/img/results_*.png`); it
 holds no number of its own. `--check` writes nothing and exits 1 when the page or a plot differs from what the
 CSVs give (tests/test_results_report.py runs it).
@@ -77,7 +78,7 @@ def verdict(mean: float, se: float, target: float) -> str:
     if low >= target:
         return "cleared"
     if level and target <= 0:
-        return "level (within 2 SE of zero)"
+        return "level (within 2 SE of zero)" + ("" if mean >= target else ", mean below target")
     if mean >= target:
         return "mean above target, not cleared at 2 SE" + ("" if low > 0 else "; level with zero at 2 SE")
     if low > 0:
@@ -187,18 +188,22 @@ def claims(spec: dict, data: dict[str, list[Episode]]) -> list[Claim]:
     """Each claim of rows.yaml: its two methods' statistics and their paired difference against the target."""
     out = []
     for row in spec["claims"]:
-        if row["evaluation"] not in data:
-            raise ValueError(f"claim {row['claim']!r} names the evaluation {row['evaluation']!r}, which rows.yaml "
-                             f"does not list ({sorted(data)})")
-        episodes = data[row["evaluation"]]
-        a, b = select(episodes, row["a"]), select(episodes, row["b"])
+        names = (row["evaluation"], row.get("evaluation_b", row["evaluation"]))  # B may come from another one
+        for name in names:
+            if name not in data:
+                raise ValueError(f"claim {row['claim']!r} names the evaluation {name!r}, which rows.yaml does not "
+                                 f"list ({sorted(data)})")
+        a, b = select(data[names[0]], row["a"]), select(data[names[1]], row["b"])
         sets = list(row.get("sets", sorted({e.cloth_set for e in a}, key=list(spec["set_order"]).index)))
         a = [e for e in a if e.cloth_set in sets]
         b = [e for e in b if e.cloth_set in sets]
         mean, se, better, n = paired_pp(a, b)
         label = ", ".join(sets)
-        out.append(Claim(row["claim"], row["budget"], label, method_stats(row["a"], label, a),
-                         method_stats(row["b"], label, b), n, mean, se, better, float(row["target_pp"]),
+        la, lb = row["a"], row["b"]
+        if names[0] != names[1]:  # the same method may be in both: name its evaluation
+            la, lb = f"{la} [{names[0]}]", f"{lb} [{names[1]}]"
+        out.append(Claim(row["claim"], row["budget"], label, method_stats(la, label, a),
+                         method_stats(lb, label, b), n, mean, se, better, float(row["target_pp"]),
                          verdict(mean, se, float(row["target_pp"]))))
     return out
 
