@@ -47,7 +47,10 @@ def cluster_script(command: list[str], nodes: int = 2, cpus_per_node: int = 1) -
               f"--node-ip-address=127.0.0.1 --disable-usage-stats")
     env = " ".join(f"{k}={shlex.quote(v)}" for k, v in LOOPBACK_ENV.items()
                    if k != "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER")  # that one would refuse the second node
-    lines = ["set -euo pipefail", "ip link set lo up", f"export {env} RAY_AUTH_MODE=token",
+    # Unset, not only left out: a process that ran an embedded instance exports it as 0, which refuses the second
+    # node; inside this private namespace every node is on loopback anyway.
+    lines = ["set -euo pipefail", "ip link set lo up", "unset RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER",
+             f"export {env} RAY_AUTH_MODE=token",
              f"trap '{ray} stop --force >/dev/null 2>&1 || true' EXIT",
              f"{ray} start --head --port={HEAD_PORT} --include-dashboard=false {common} "
              f"--resources={shlex.quote(json.dumps({node_resource(0): 1}))} >/dev/null"]
