@@ -31,9 +31,11 @@ def test_the_embedded_ray_refuses_more_workers_than_cores_and_says_what_to_do() 
     assert not ray.is_initialized()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def embedded_ray():
-    """One embedded instance for the module (ray.init takes seconds); the loop uses it as it finds it."""
+    """An embedded instance for one test; the loop uses it as it finds it. Not shared across the module: the
+    namespace-cluster test's `ray stop --force` stops every Ray process of the machine, a live embedded one (and
+    so its driver, this process) included."""
     from qdp_policy.tools.ray_runtime import ray_session
 
     with ray_session(None, workers=2, num_cpus=2) as mode:
