@@ -122,7 +122,7 @@ def physics_layers(interactions: int) -> dict[str, dict]:
         spec = cfg.action.spec(prims)
         for name, kind, path in (("episode random", "random", None), ("episode qdp", "qdp", str(CHECKPOINT))):
             act, _ = make_actor(kind, path, None, spec, sim.workspace)
-            covs, _thetas, _grasps, actions, _qs, _moves = run_episode(env, act, seed, interactions)
+            covs, _thetas, _grasps, actions, _qs, _moves, _stop = run_episode(env, act, seed, interactions)
             out[name] = layer(digest(np.array(covs), np.array(actions)), covs, "coverage")
     return out
 

@@ -5,6 +5,8 @@ policy_node:
     device: ""                         # "" = cuda if available, else cpu
     max_interactions: 10
     target_coverage: 0.95              # stop early once the ground-truth coverage reaches this
+    stop_on_value: true                # stop when no move is expected to help: the decided move's Q3 < threshold
+    stop_q_threshold: -2.06            # chosen for models/qdp_policy.pt on training cloths (models/README.md)
     history_wait_s: 1.0                # wall time for the status history to arrive (resuming after a restart)
     exit_when_done: true               # exit 0 at the end of the episode (ends a bring-up run)
     min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none

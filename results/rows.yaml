@@ -11,7 +11,7 @@ intro: |
   evaluations ran the fast gripper (the kinematic gripper follows the planned Cartesian path) unless they say
   they ran the arm, on the evaluation physics of config/train.yaml
   (12 x 12 cloth, dt 2.5 ms), on a 2-core x86_64 CPU machine (Debian 12, torch 2.13.0 CPU).
-set_order: [normal, large, towel, napkin, chequered_rag]
+set_order: [train, normal, large, towel, napkin, chequered_rag]
 evaluations:
   pnp_normal:
     title: "Pick-and-place on 10 normal cloths: the shipped policy, its h fixed, random"
@@ -55,6 +55,51 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --count 7 --with-arm --workers 2 --out results/pnp_arm
+  stop_tuning:
+    title: "The stop rule's threshold: the shipped policy on 8 training cloths, deployed as the graph runs it"
+    about: |
+      Cloths from the training distribution that no evaluation uses (the `train` set, seeds 1 000 000 + i), on the
+      graph's physics (config/bringup.yaml over config/sim.yaml: a 12 x 12 cloth at dt 1 ms, crumpled at 1 ms,
+      a 3 cm grasp radius), each move executed by the arm, every move made. `qdp_compare results/stop_tuning
+      --choose-stop-q --target-coverage 0.95` chooses the threshold on these episodes: every threshold that
+      stops any move lowers their mean final coverage (0.851 with none; the next candidate, -0.89, gives 0.846), so
+      the one chosen, -2.06, stops none of them. It is policy_node's `stop_q_threshold`.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt --sets train --count 8 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --out results/stop_tuning
+  deploy_shipped:
+    title: "Deployed: the shipped policy on the graph's physics, executed by the arm, every move made"
+    about: |
+      What the node graph does, on 10 normal evaluation cloths: the graph's physics (a 12 x 12 cloth at dt 1 ms,
+      crumpled at 1 ms before the arm is added, a 3 cm grasp radius), each move executed by the Panda under
+      Cartesian impedance control at 1 kHz through `ArmExecutor`, which drives the `PrimitiveRun` primitives_node
+      executes in the graph, and the policy seeing the arm filtered out of its images, as policy_node does. No
+      stop rule: all 10 moves are made.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --out results/deploy_shipped
+  deploy_shipped_stop:
+    title: "Deployed with policy_node's stop rule: target coverage 0.95, stop before a move whose Q3 < -2.06"
+    derived_from: deploy_shipped
+    stop: {max_interactions: 10, target_coverage: 0.95, q_threshold: -2.06}
+    about: |
+      The episodes above ended by the rule policy_node applies (config/policy.yaml): once a move has brought the
+      coverage to 0.95, or before a move whose Q3 is below the threshold chosen on training cloths. The moves
+      before a stop are the same moves, so `qdp_report results` cuts the episodes above where the rule ends them
+      (qdp_policy.core.stop.truncate); the command below runs the rule live, and its run on cloths 3 and 4 (the
+      two the rule ends early, results/deploy_stop_check) gives these episodes (tests/test_policy_stop.py).
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --stop-q -2.06 --target-coverage 0.95 --out results/deploy_shipped_stop
+  deploy_stop_check:
+    title: "The stop rule run live on the arm: deployed cloths 3 and 4"
+    about: |
+      policy_node's rule in `qdp_evaluate`, on the two deployed cloths it ends early (both at the target coverage):
+      the same moves as with every move made, up to the stop (tests/test_policy_stop.py compares them with the
+      deployment row above).
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --first-index 3 --count 2 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --stop-q -2.06 --target-coverage 0.95 --out results/deploy_stop_check
 claims:
   - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
     budget: "equal (one checkpoint)"
@@ -93,6 +138,32 @@ claims:
     evaluation_b: pnp_normal
     b: qdp(qdp_policy)
     target_pp: -5
+  - claim: "Stop rule: the final coverage kept, against every move made"
+    budget: "one checkpoint"
+    evaluation: deploy_shipped_stop
+    a: qdp(qdp_policy, stop Q3 < -2.06, target 0.95)
+    evaluation_b: deploy_shipped
+    b: qdp(qdp_policy)
+    metric: final
+    target_pp: 0
+  - claim: "Stop rule: the max coverage no lower than with every move made"
+    budget: "one checkpoint"
+    evaluation: deploy_shipped_stop
+    a: qdp(qdp_policy, stop Q3 < -2.06, target 0.95)
+    evaluation_b: deploy_shipped
+    b: qdp(qdp_policy)
+    metric: max
+    target_pp: 0
+deployment:
+  title: "Deployment: what the graph's episodes keep"
+  about: |
+    The deployed system as users run it: the shipped policy on the graph's physics with the arm (the evaluations
+    `deploy_*` below), per episode the start, the maximum and the final coverage, the moves made, the moves until
+    the maximum and the moves that lost coverage, with and without policy_node's stop rule. A person running the
+    robot keeps the cloth as the episode ends it, so the final coverage is what counts here; the paper's tables
+    report the maximum.
+  evaluations: [deploy_shipped, deploy_shipped_stop]
+  final_gap_target_pp: 5
 not_here: |
   Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the
   dynamic primitive at equal budgets (no MVP pick-and-place or dynamic checkpoint is kept), the architecture

@@ -32,6 +32,14 @@ def test_sim_params_reach_sim_node_alone_with_separate_arm() -> None:
     assert specs["primitives_node"].params == ()
 
 
+def test_policy_params_reach_policy_node_after_the_interactions_and_checkpoint() -> None:
+    specs = _specs(["--interactions", "3", "--checkpoint", "m.pt", "--policy-param", "stop_on_value:=false",
+                    "--policy-param", "target_coverage:=0.9"])
+    assert specs["policy_node"].params == ("max_interactions:=3", "checkpoint:=m.pt", "stop_on_value:=false",
+                                           "target_coverage:=0.9")
+    assert specs["arm_container"].options == ("--sim-param=seed:=0",)
+
+
 @pytest.mark.parametrize("bad", ["physics.grid_per_edge=12", ":=12", "a b:=1"])
 def test_a_malformed_sim_param_is_a_usage_error_naming_it(bad: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:

@@ -11,13 +11,13 @@ import pytest
 pytestmark = pytest.mark.ros
 
 
-def _write_bag(path: Path) -> None:
+def _write_bag(path: Path, end: bool = True) -> None:
     from rclpy.serialization import serialize_message
 
     from qdp_bringup.core.bag import BagWriter
     from qdp_common.core.camera import CameraConfig
     from qdp_common.ros.convert import time_from_ns
-    from qdp_interfaces.msg import PrimitiveStatus
+    from qdp_interfaces.msg import PolicyEpisodeEnd, PrimitiveStatus
     from qdp_perception.ros.convert import camera_info_msg, colour_msg
     from qdp_primitives.core.primitives import PrimitiveGoal
     from qdp_primitives.ros.convert import goal_msg, status_msg
@@ -36,6 +36,12 @@ def _write_bag(path: Path) -> None:
     done = status_msg("ep/000", PrimitiveStatus.SUCCEEDED, 4 * 10**9, coverage=(0.25, 0.5))
     done.header.stamp = time_from_ns(4 * 10**9)
     writer.write("/primitive_status", "qdp_interfaces/msg/PrimitiveStatus", 4 * 10**9, serialize_message(done))
+    if end:
+        msg = PolicyEpisodeEnd(episode_id="ep", reason=PolicyEpisodeEnd.NO_GAIN_EXPECTED, interactions=1,
+                               detail="no move is expected to help (the greedy move's Q3 0.010 < 0.2)",
+                               coverage_start=0.25, coverage_final=0.5, q_greedy=0.01, q_threshold=0.2)
+        msg.header.stamp = time_from_ns(6 * 10**9)
+        writer.write("/policy/episode_end", "qdp_interfaces/msg/PolicyEpisodeEnd", 6 * 10**9, serialize_message(msg))
     writer.close()
 
 
@@ -54,5 +60,15 @@ def test_report_pairs_each_goal_with_its_frames_and_prints_coverage(tmp_path: Pa
     assert main([str(bag), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "step 0: coverage 0.250" in text and "SUCCEEDED 0.250 -> 0.500" in text
+    assert "ended after 1 interactions: no move is expected to help (the greedy move's Q3 0.010 < 0.2)" in text
+    assert run.end.reason == "no_gain_expected"
     image = cv2.imread(str(out))
     assert image is not None and image.shape[1] == 960 and image.shape[0] > 400
+
+
+def test_a_bag_without_the_policys_end_says_so(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from qdp_bringup.core.report import main
+
+    _write_bag(tmp_path / "bag", end=False)
+    assert main([str(tmp_path / "bag"), "--out", str(tmp_path / "r.png")]) == 0
+    assert "the bag holds no policy/episode_end" in capsys.readouterr().out

@@ -67,7 +67,10 @@ def test_each_checkpoint_records_the_config_of_its_training_command(row: dict[st
     assert recorded_train_config(path) == cfg
     steps, updates = (int(part.replace(" ", "")) for part in row["env steps / updates"].split("/"))
     counters = load_checkpoint(path)["counters"]
-    assert (counters["env_steps"], counters["updates"]) == (steps, updates) and cfg.total_env_steps == steps
+    assert (counters["env_steps"], counters["updates"]) == (steps, updates)
+    # a run stopped before its total says so in the manifest (`stopped at N of its M steps`)
+    stopped = f"stopped at {steps:,} of its {cfg.total_env_steps:,} steps".replace(",", " ")
+    assert cfg.total_env_steps == steps or stopped in row["training commands"], stopped
     assert row["method"].lower() == cfg.method
     assert row["primitive: learnt parameter"].startswith(f"{cfg.action.primitive}:")
     grid = re.match(r"(\d+) x \1, ([\d.]+) ms, ([\d.]+) cm", row["training physics (grid, dt, grasp radius)"])

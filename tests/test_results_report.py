@@ -82,3 +82,30 @@ def test_paired_differences_on_hand_made_episodes() -> None:
     assert (stats.start, stats.final_mean, stats.moves_to_max) == pytest.approx((0.2, 0.4667, 5 / 3), abs=1e-4)
     with pytest.raises(ValueError, match="two or more cloths"):
         paired_pp(a[:1], b[:1])
+
+
+def test_the_deployment_summary_on_hand_made_episodes() -> None:
+    """Start, max, final, max - final, moves, moves to max, moves that lost more than 1 pp, and why each ended."""
+    from qdp_policy.tools.compare import Episode
+    from qdp_policy.tools.results import deployment_rows, gap_verdict, paired_pp, render_deployment
+
+    def ep(index: int, coverages: list[float], stop: str) -> Episode:
+        return Episode("qdp(x)", "normal", index, np.array(coverages), None, stop=stop)
+
+    data = {"d": [ep(0, [0.2, 0.6, 0.5, 0.7], "max_interactions"), ep(1, [0.3, 0.96], "target_coverage")]}
+    spec = {"deployment": {"title": "Deployed", "about": "x", "evaluations": ["d"], "final_gap_target_pp": 5}}
+    (row,) = deployment_rows(spec, data)
+    assert row.cloths == 2 and row.start.startswith("0.250") and row.final.startswith("0.830")
+    assert row.gap == "0.0 ± 0.0" and row.moves.startswith("2.0") and row.to_max.startswith("2.0")
+    assert row.lost.startswith("0.5")  # 0.6 -> 0.5 lost 10 pp; nothing else lost
+    assert row.ended == "max_interactions 1, target_coverage 1" and row.verdict == "met at 2 SE"
+    lines, plots = render_deployment(spec, data, "img")
+    assert "| normal 1 | 0.300 | 0.960 | 0.960 | 0.0 | 1 | 1 | 0 | target_coverage |" in lines
+    assert list(plots) == ["results_deployment_coverage.png"]
+    assert gap_verdict(4.0, 1.0, 5) == "mean within target, not at 2 SE" and gap_verdict(6.0, 0.1, 5) == "not met"
+    final = [ep(0, [0.2, 0.6, 0.5], "x"), ep(1, [0.3, 0.5, 0.6], "x")]
+    kept = [ep(0, [0.2, 0.6], "x"), ep(1, [0.3, 0.5], "x")]
+    mean, _se, better, n = paired_pp(kept, final, "final")  # per cloth (0.6 - 0.5, 0.5 - 0.6) x 100
+    assert (mean, better, n) == (pytest.approx(0.0), 1, 2)
+    with pytest.raises(ValueError, match="unknown claim metric"):
+        paired_pp(kept, final, "best")

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PrimitiveGoal.msg"
   "msg/PrimitiveStatus.msg"
   "msg/EpisodeState.msg"
+  "msg/PolicyEpisodeEnd.msg"
   "srv/ResetEpisode.srv"
   "action/ExecutePrimitive.action"
   DEPENDENCIES action_msgs builtin_interfaces geometry_msgs std_msgs

@@ -191,13 +191,15 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
         params = [f"max_interactions:={args.interactions}"] if args.interactions is not None else []
         if args.checkpoint:
             params.append(f"checkpoint:={args.checkpoint}")
+        params += args.policy_param
         specs.append(NodeSpec("policy_node", "qdp_policy", "policy_node", (cfg / "policy.yaml", *profile),
                               tuple(params), ends_episode=True))
     return specs
 
 
 def _param(text: str) -> str:
-    """argparse type of `--sim-param`: `key:=value` with a non-empty key (the value is sim_node's to check)."""
+    """argparse type of `--sim-param` and `--policy-param`: `key:=value` with a non-empty key (the value is the
+    node's to check)."""
     key, sep, _value = text.partition(":=")
     if not sep or not key.strip() or " " in key:
         raise argparse.ArgumentTypeError(f"{text!r} is not KEY:=VALUE (e.g. physics.grid_per_edge:=12)")
@@ -215,6 +217,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
                         help="override one of sim_node's parameters after the profile, e.g. "
                              "physics.grid_per_edge:=12 (repeatable; checked by sim_node like its YAML)")
+    parser.add_argument("--policy-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
+                        help="override one of policy_node's parameters, e.g. stop_on_value:=false (repeatable; "
+                             "checked by policy_node like its YAML)")
     parser.add_argument("--no-policy", action="store_true", help="no policy_node: goals come from elsewhere")
     parser.add_argument("--separate-arm", action="store_true",
                         help="sim_node and primitives_node as two processes, the 1 kHz lockstep over DDS (default: "

@@ -5,8 +5,10 @@
 Per goal of the bag (primitive_goal), in order: the colour image it was decided on (the recorded frame with
 the goal's image stamp, else the last one before the goal) and the first frame after its final status,
 with the pick (circle) and place (cross) drawn and an arrow between them; above them, coverage per step
-(the statuses' coverage before / after, and the sim's ground-truth coverage over time). Prints one line per
-step. A bag whose recorder was killed is repaired first (a copy is kept, see qdp_bringup.core.bag).
+(the statuses' coverage before / after, and the sim's ground-truth coverage over time), and why the episode
+ended (policy_node's `policy/episode_end`: the budget, the target coverage, or no move expected to help). Prints
+one line per step and the end. A bag whose recorder was killed is repaired first (a copy is kept, see
+qdp_bringup.core.bag).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ class Run:
     """(3, 3) K of the recorded images (camera_info: scaled with the images when the recorder strides them)."""
     T_world_cam: np.ndarray | None = None
     """(4, 4) pose of the camera's optical frame (camera_pose), if recorded."""
+    end: object | None = None
+    """policy_node's PolicyEpisodeEnd (why the episode ended), if recorded."""
 
 
 def _ns(stamp: object) -> int:
@@ -73,7 +77,7 @@ def read_run(bag: Path) -> Run:
         for connection, _t, raw in reader.messages():
             topic = connection.topic
             kind = next((k for k in ("primitive_goal", "primitive_status", "rgb/image_raw", "rgb/camera_info",
-                                     "episode", "camera_pose")
+                                     "episode", "camera_pose", "policy/episode_end")
                          if topic == f"/{k}" or topic.endswith(f"/{k}")), None)
             if kind is None:
                 continue
@@ -90,6 +94,8 @@ def read_run(bag: Path) -> Run:
                 run.coverage.append((_ns(msg.header.stamp), float(msg.coverage)))
             elif kind == "camera_pose":
                 run.T_world_cam = _pose_matrix(msg.pose)
+            elif kind == "policy/episode_end":
+                run.end = msg
             else:
                 run.full_width_px = int(msg.width)
                 run.k = np.asarray(msg.k, float).reshape(3, 3)
@@ -180,7 +186,16 @@ def _plot(run: Run, width: int) -> np.ndarray:
         cv2.putText(plot, str(i), (p[0] - 4, PLOT_H - pad + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
     cv2.putText(plot, "coverage per step (step 0: crumpled start)", (pad, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
                 (0, 0, 0), 1)
+    if run.end is not None:
+        cv2.putText(plot, end_line(run)[:110], (pad, 45), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 120), 1)
     return plot
+
+
+def end_line(run: Run) -> str:
+    """Why the recorded episode ended, as policy_node said it; a note when the bag does not hold it."""
+    if run.end is None:
+        return "the bag holds no policy/episode_end: the episode did not end by the policy's rule (stopped early?)"
+    return f"ended after {run.end.interactions} interactions: {run.end.detail}"
 
 
 def _first_coverage(run: Run) -> float:
@@ -234,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[report] step 0: coverage {_first_coverage(run):.3f} (crumpled start)")
     for k, step in enumerate(run.steps, start=1):
         print(f"[report] step {k}: {_caption(k, step)}")
+    print(f"[report] {end_line(run)}")
     print(f"[report] {len(run.steps)} steps, {len(run.frames)} colour frames; wrote {out}")
     return 0
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.paths import repo_root
 from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M
+from qdp_policy.core.stop import StopRule
 
 ACCEPTED, REJECTED, RUNNING, SUCCEEDED, FAILED = range(5)
 FINAL = (REJECTED, SUCCEEDED, FAILED)
@@ -31,6 +32,13 @@ class PolicyNodeConfig:
     """The episode ends after this many primitives (rejected ones count: the robot had its turn)."""
     target_coverage: float = bounded(0.95, 0.0, 1.01)
     """The episode ends early once the ground-truth coverage reaches this."""
+    stop_on_value: bool = True
+    """End the episode when no move is expected to help: before a move whose Q3 (the greedy move's value under
+    the coverage-change reward) is below `stop_q_threshold` (qdp_policy.core.stop). Needs a policy trained on
+    the coverage-change reward."""
+    stop_q_threshold: float = bounded(-2.06, -100.0, 100.0)
+    """The value rule's threshold, in the training's scaled reward units; chosen for the shipped policy on training
+    cloths (models/README.md: `qdp_compare results/stop_tuning --choose-stop-q`)."""
     history_wait_s: float = bounded(1.0, 0.0, 30.0)
     """Wall time given to the status history (transient local) to arrive before the first decision [s]."""
     exit_when_done: bool = True
@@ -46,6 +54,11 @@ class PolicyNodeConfig:
 
     def __post_init__(self) -> None:
         check_bounds(self)
+
+    def stop_rule(self) -> StopRule:
+        """The episode's end: the budget, the target, the value rule when on."""
+        return StopRule(self.max_interactions, self.target_coverage,
+                        self.stop_q_threshold if self.stop_on_value else None)
 
     def checkpoint_path(self) -> Path:
         """The checkpoint as an absolute path."""

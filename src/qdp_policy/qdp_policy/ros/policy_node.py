@@ -7,7 +7,10 @@ Q-maps on `policy/q_pick` / `policy/q_place` (32FC1 in the policy's view, masked
 and place on `policy/decision` (PoseArray in the world); then wait for the goal's final status. The arm's
 pixels are shown as bare table before deciding (`self_filter`, from the newest `joint_states`: the policy
 was trained on images without the arm; qdp_perception.core.self_filter). The episode
-ends after `max_interactions` goals or at `target_coverage`; with `exit_when_done` the node exits 0.
+ends after `max_interactions` goals, at `target_coverage`, or, with `stop_on_value`, when the decided move's Q3
+is below `stop_q_threshold` (no move is expected to help; the move is not sent): qdp_policy.core.stop.StopRule,
+the evaluator's rule. The end is logged with its reason and published once on `policy/episode_end`
+(PolicyEpisodeEnd, transient local); with `exit_when_done` the node exits 0.
 The episode ends once an image taken after the last goal has arrived (so a recording holds the final state).
 A restarted node resumes the episode from the status history (see qdp_policy.core.deploy).
 """
@@ -19,6 +22,7 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -29,10 +33,14 @@ from qdp_common.ros.convert import ns_from_time, time_from_ns
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.ros.convert import MessageError, joint_state_arrays
-from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
+from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import camera_from_msgs, depth_array, depth_msg, rgb_array
 from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig
+from qdp_policy.core.stop import NO_GAIN_EXPECTED
 from qdp_primitives.ros.convert import STATE_NAMES, goal_msg, point_msg
+
+END_LINGER_S = 0.5
+"""Wall time between publishing the episode's end and exiting [s]."""
 
 
 class PolicyNode(Node):
@@ -42,6 +50,7 @@ class PolicyNode(Node):
         super().__init__("policy_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.cfg = declare_config(self, PolicyNodeConfig)
         reject_unknown_parameters(self)
+        self.rule = self.cfg.stop_rule()
         self.runner = self._load()
         self.exit_code = 0
         self.progress: EpisodeProgress | None = None
@@ -52,12 +61,15 @@ class PolicyNode(Node):
         self.coverage_after: float = math.nan
         self.history_since: float | None = None
         self.decisions: list[float] = []
+        self.value_stop_q: float | None = None
+        """The Q3 of the decided move that the value rule did not send (the episode ends on it)."""
         self._announced = False
         self._resumed_logged = False
         self.goal_pub = self.create_publisher(PrimitiveGoal, "primitive_goal", qos.GOALS)
         self.q_pick_pub = self.create_publisher(Image, "policy/q_pick", qos.EVENTS)
         self.q_place_pub = self.create_publisher(Image, "policy/q_place", qos.EVENTS)
         self.decision_pub = self.create_publisher(PoseArray, "policy/decision", qos.EVENTS)
+        self.end_pub = self.create_publisher(PolicyEpisodeEnd, "policy/episode_end", qos.LATCHED)
         self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image("rgb", m), qos.SENSOR)
         self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image("depth", m), qos.SENSOR)
         self.create_subscription(CameraInfo, "rgb/camera_info", self._on_info, qos.SENSOR)
@@ -85,7 +97,16 @@ class PolicyNode(Node):
         except CheckpointError as exc:
             raise RuntimeError(f"policy checkpoint {path} cannot be used: {exc}") from exc
         runner.check_with(load_primitives_config().primitives)  # the primitives' rules: config/primitives.yaml
-        self.get_logger().info(f"loaded {path} ({runner.spec.primitive})")
+        if self.rule.q_threshold is not None:
+            from qdp_policy.core.stop import checkpoint_value_stop_problem
+
+            problem = checkpoint_value_stop_problem(path)
+            if problem:
+                raise RuntimeError(f"{problem} (`-p stop_on_value:=false`)")
+        self.get_logger().info(f"loaded {path} ({runner.spec.primitive}); the episode ends after "
+                               f"{self.rule.max_interactions} interactions, at coverage {self.rule.target_coverage:g}"
+                               + (f" or before a move whose Q3 < {self.rule.q_threshold:g}"
+                                  if self.rule.q_threshold is not None else ""))
         return runner
 
     # --- inputs ---------------------------------------------------------------------------------------
@@ -100,6 +121,7 @@ class PolicyNode(Node):
         if self.progress is None or self.progress.episode_id != msg.episode_id:
             self.progress = EpisodeProgress(msg.episode_id)
             self.coverage_after = math.nan
+            self.value_stop_q = None
             for status in self._pending_statuses:
                 self._on_status(status)
             self.get_logger().info(f"episode {msg.episode_id}: coverage {msg.coverage:.3f}")
@@ -161,6 +183,13 @@ class PolicyNode(Node):
         t0 = time.perf_counter()
         decision = self.runner.decide(rgb_array(rgb), depth_array(depth), camera, arm_q)
         self.decisions.append(time.perf_counter() - t0)
+        q_greedy = (float(decision.q_theta[decision.theta_index]) if decision.q_theta is not None else math.nan)
+        if self.rule.before_moving(q_greedy) is not None:
+            self.value_stop_q = q_greedy
+            why = self.rule.describe(NO_GAIN_EXPECTED, q_greedy)
+            self.get_logger().info(f"{self.progress.next_goal_id()} not sent: {why}")
+            self._maybe_stop()
+            return
         goal_id = self.progress.next_goal_id()
         self.progress.in_flight = goal_id
         now = self.get_clock().now().nanoseconds
@@ -184,26 +213,46 @@ class PolicyNode(Node):
         self.decision_pub.publish(poses)
 
     # --- ending -----------------------------------------------------------------------------------------------
-    def _finished(self) -> bool:
+    def _coverage_now(self) -> float:
+        p = self.progress
+        return (self.coverage_after if not math.isnan(self.coverage_after)
+                else (self.episode.coverage if p.done and self.episode is not None else 0.0))
+
+    def _end_reason(self) -> str | None:
+        """Why the episode is over (qdp_policy.core.stop), or None while it goes on."""
         p = self.progress
         if p is None:
-            return False
-        coverage = (self.coverage_after if not math.isnan(self.coverage_after)
-                    else (self.episode.coverage if p.done else 0.0))
-        return p.done >= self.cfg.max_interactions or (p.done > 0 and coverage >= self.cfg.target_coverage)
+            return None
+        if self.value_stop_q is not None:
+            return NO_GAIN_EXPECTED
+        return self.rule.before_deciding(p.done, self._coverage_now())
+
+    def _finished(self) -> bool:
+        return self._end_reason() is not None
 
     def _maybe_stop(self) -> None:
-        if self._announced or not self._finished() or self.progress.in_flight:
+        reason = self._end_reason()
+        if self._announced or reason is None or self.progress.in_flight:
             return
         p = self.progress
         rgb = self.images.get("rgb")
         if rgb is None or ns_from_time(rgb.header.stamp) <= p.last_final_ns:
             return  # the end is after an image of the final state (for the record: the run's last picture)
         self._announced = True
-        self.get_logger().info(f"episode {p.episode_id} done: {p.done} interactions, coverage "
-                               f"{self.episode.initial_coverage:.3f} -> {self.coverage_after:.3f}")
-        if self.cfg.exit_when_done:
-            self.context.try_shutdown()
+        q = self.value_stop_q if self.value_stop_q is not None else math.nan
+        final = self._coverage_now() if p.done else (self.episode.coverage if self.episode else math.nan)
+        start = self.episode.initial_coverage if self.episode is not None else math.nan
+        detail = self.rule.describe(reason, q, final)
+        end = PolicyEpisodeEnd(episode_id=p.episode_id, reason=reason, detail=detail, interactions=p.done,
+                               coverage_start=start, coverage_final=final, q_greedy=q,
+                               q_threshold=math.nan if self.rule.q_threshold is None else self.rule.q_threshold)
+        end.header.stamp = self.get_clock().now().to_msg()
+        self.end_pub.publish(end)
+        self.get_logger().info(f"episode {p.episode_id} done after {p.done} interactions: {detail}; coverage "
+                               f"{start:.3f} -> {final:.3f}")
+        if self.cfg.exit_when_done:  # after a moment of wall time: the reliable end message reaches the recorder
+            self._exit_timer = self.create_timer(END_LINGER_S, self.context.try_shutdown,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,7 +26,9 @@ episodes' paths part.
 
 `--stop-q T1,T2,...` cuts the base's episodes before the first move whose Q3 (recorded by qdp_evaluate in the
 `q_values` column) is below each threshold, and reports the final and max coverage against making every move:
-a stop rule read off the policy's own value, tried without a new run.
+a stop rule read off the policy's own value, tried without a new run. `--choose-stop-q [--target-coverage C]`
+chooses the threshold on training-cloth episodes (`qdp_evaluate --sets train`, every move made): the one with
+the highest mean final coverage (qdp_policy.core.stop.choose_threshold); other sets are refused.
 
 `--pool A1 A2 ... vs B1 B2 ...` pools runs (training seeds) of two methods: per cloth that every run evaluated,
 the mean improvement over A's runs minus the mean over B's, then the mean and standard error of that over the
@@ -49,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from qdp_common.workspace import Workspace
+from qdp_policy.core.stop import StopRule, truncate
 
 
 class MissingActions(ValueError):
@@ -67,6 +70,8 @@ class Episode:
     """(n,) Q3 of each move made (NaN for a method without one); None for files from before the column."""
     thetas: np.ndarray | None = None
     """(n,) the primitive parameter of each move made (its unit is the learnt parameter's)."""
+    stop: str = "max_interactions"
+    """Why the episode ended (qdp_policy.core.stop.STOP_REASONS; files without the column: the budget)."""
 
     @property
     def improvement(self) -> float:
@@ -125,7 +130,7 @@ def _read(path: Path, prefix: str) -> list[Episode]:
             if coverages.size == 0 or not np.isfinite(coverages).all():
                 raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
             episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values,
-                                    thetas))
+                                    thetas, row.get("stop") or "max_interactions"))
     return episodes
 
 
@@ -231,12 +236,11 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
             raise ValueError(f"{e.method} cloth {e.index} has no Q-values of its moves (a method without them, or "
                              "an evaluation from before the q_values column)")
         n = min(len(e.q_values), len(e.coverages) - 1)
-        below = np.flatnonzero(e.q_values[:n] < threshold)
-        k = int(below[0]) if below.size else n
-        stopped += int(k < n)
-        finals.append(e.coverages[k])
-        maxes.append(e.coverages[:k + 1].max())
-        made.append(k)
+        cut = truncate(e.coverages, e.q_values, StopRule(max(n, 1), None, threshold))
+        stopped += int(cut.moves < n)
+        finals.append(cut.coverages[-1])
+        maxes.append(cut.coverages.max())
+        made.append(cut.moves)
         full.append(e.coverages[n])
     if not finals:
         raise ValueError("no episodes for the stop rule")
@@ -246,6 +250,31 @@ def stop_rule(episodes: list[Episode], threshold: float) -> dict:
             "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)),
             "full_final_mean": float(np.mean(full)), "final_diff_mean": float(diff.mean()), "final_diff_se": se,
             "better": int((diff > 1e-9).sum()), "worse": int((diff < -1e-9).sum())}
+
+
+def choose_stop_report(spec: str, target_coverage: float | None = None) -> str:
+    """`--choose-stop-q`: the candidates' table and the chosen threshold of the episodes `spec` selects."""
+    from qdp_policy.core.stop import choose_threshold
+
+    label, episodes = load_episodes(spec)
+    foreign = sorted({e.cloth_set for e in episodes} - {"train"})
+    if foreign:
+        raise ValueError(f"{spec}: the stop threshold is chosen on training cloths only (qdp_evaluate --sets train); "
+                         f"these episodes include the evaluation sets {foreign}")
+    early = [e.index for e in episodes if e.stop != "max_interactions"]
+    if early:
+        raise ValueError(f"{spec}: cloths {early} ended before their budget: choose on episodes made with every move")
+    if any(e.q_values is None for e in episodes):
+        raise ValueError(f"{spec} has no q_values column: re-run it with qdp_evaluate")
+    max_moves = max(len(e.coverages) - 1 for e in episodes)
+    choice = choose_threshold([(e.coverages, e.q_values) for e in episodes], max_moves, target_coverage)
+    lines = [f"# Stop threshold for {label}: {len(episodes)} training cloths, {max_moves} interactions"
+             + (f", target coverage {target_coverage:g}" if target_coverage is not None else ""), "",
+             "| Q3 threshold | final coverage | max coverage | moves made |", "|---|---|---|---|"]
+    lines += [f"| {t:g} | {f:.4f} | {m:.4f} | {n:.2f} |" for t, f, m, n in choice.table]
+    lines += ["", f"RESULT stop_q_threshold={choice.threshold:g} final={choice.final_mean:.4f} "
+                  f"max={choice.max_mean:.4f} moves={choice.moves_mean:.2f}"]
+    return "\n".join(lines) + "\n"
 
 
 def load_moves(spec: str) -> list[dict]:
@@ -397,6 +426,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stop-q", type=lambda t: [float(x) for x in t.split(",")], default=None,
                         metavar="T1,T2,...", help="also cut the base's episodes before the first move whose Q3 is "
                                                   "below each threshold (its episodes.csv must have q_values)")
+    parser.add_argument("--choose-stop-q", action="store_true",
+                        help="choose the stop rule's Q3 threshold on the base's episodes, which must be training "
+                             "cloths (qdp_evaluate --sets train) made with every move: the threshold with the highest "
+                             "mean final coverage (qdp_policy.core.stop.choose_threshold)")
+    parser.add_argument("--target-coverage", type=float, default=None,
+                        help="with --choose-stop-q: the target coverage the rule also stops at (policy_node's)")
     parser.add_argument("--executor", action="store_true",
                         help="also describe what the executor saw (moves.csv: grasp distance, tracking, aborts) and "
                              "pair the first moves that are the base's")
@@ -412,6 +447,13 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 < args.edge_m < 0.5:
         print(f"qdp_compare: --edge-m {args.edge_m} must be in (0, 0.5) m", file=sys.stderr)
         return 2
+    if args.choose_stop_q:
+        try:
+            print(choose_stop_report(args.evaluations[0], args.target_coverage), end="")
+        except ValueError as exc:
+            print(f"qdp_compare: {exc}", file=sys.stderr)
+            return 2
+        return 0
     if args.pool:
         if args.moves or args.stop_q or args.executor:
             print("qdp_compare: --pool does not combine with --moves, --stop-q or --executor", file=sys.stderr)

@@ -10,10 +10,12 @@ flat area, mean and std over the cloths. QDP acts greedily on 13 rotations (0-18
 correction of the pick; a greedy place whose planned motion the primitives would reject gives way to the
 next-best valid one (qdp_policy.core.policy). Writes `results.md`, `results.csv`, `episodes.csv` (per
 episode the coverages, thetas, grasps, each interaction's pick and place xy and the Q3 of each move, for
-`qdp` and `fixed`), `moves.csv` (per interaction what the executor saw: grasp distance, TCP error at the
-grasp, release error, tracking error, aborts) and `coverage.png` to --out. `--workers N` runs the episodes as Ray
-tasks, N at a time, on an embedded Ray (this machine's cores, loopback only) or a cluster (`--ray-address`), with
-the same results (`run_jobs_in_parallel`).
+`qdp` and `fixed`, and why the episode ended), `moves.csv` (per interaction what the executor saw: grasp
+distance, TCP error at the grasp, release error, tracking error, aborts) and `coverage.png` to --out.
+`--workers N` runs the episodes as Ray tasks, N at a time, on an embedded Ray (this machine's cores, loopback
+only) or a cluster (`--ray-address`), with the same results (`run_jobs_in_parallel`). `--target-coverage C`
+and `--stop-q T` end an episode as policy_node does (qdp_policy.core.stop): once a move has brought the
+coverage to C, or before a move whose Q3 is below T.
 
 Methods:
 - `qdp=CKPT`: the SDQN policy;
@@ -41,11 +43,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-EVAL_SETS: dict[str, tuple[str, int]] = {"normal": ("normal", 2000), "large": ("large", 3000),
-                                         "towel": ("towel", 4000), "napkin": ("napkin", 5000),
+from qdp_policy.core.stop import FAILED, MAX_INTERACTIONS, StopRule, rule_label
+
+EVAL_SETS: dict[str, tuple[str, int]] = {"train": ("normal", 1000), "normal": ("normal", 2000),
+                                         "large": ("large", 3000), "towel": ("towel", 4000), "napkin": ("napkin", 5000),
                                          "chequered_rag": ("chequered_rag", 6000)}
 """Evaluation set name -> (cloth size preset, seed); training uses other seeds. The last three are the sizes of
-the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised materials."""
+the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised materials. `train`
+holds normal cloths from the training distribution that no evaluation uses, for choosing deployment settings (the
+stop rule's threshold) on cloths other than the evaluation's."""
 INTERACTIONS = 10
 
 
@@ -66,6 +72,8 @@ class EpisodeResult:
     moves: list[dict] = field(default_factory=list)
     """Per interaction what the executor saw (MOVE_COLUMNS): the grasp's distances, the release's error, the
     tracking error and any abort; written to moves.csv."""
+    stop: str = MAX_INTERACTIONS
+    """Why the episode ended (qdp_policy.core.stop.STOP_REASONS)."""
 
     @property
     def start(self) -> float:
@@ -194,24 +202,34 @@ def move_record(step: int, theta: float, goal, info) -> dict:
             "failure": info.failure or "", "home_failure": info.home_failure or "", "rejected": info.rejected or ""}
 
 
-def run_episode(env, act, rng_seed: int, interactions: int
+def run_episode(env, act, rng_seed: int, interactions: int | StopRule
                 ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]], list[float],
-                           list[dict]]:
+                           list[dict], str]:
     """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction, Q3 of
-    each move or NaN, each interaction's move_record)."""
+    each move or NaN, each interaction's move_record, why it ended). `interactions`: the budget, or the StopRule
+    that ends the episode (the budget, the target coverage, the greedy move's Q3)."""
     from qdp_policy.core.env import EpisodeFailed
     from qdp_policy.core.mvp import NoValidAction
 
+    rule = interactions if isinstance(interactions, StopRule) else StopRule(interactions)
     rng = np.random.default_rng(rng_seed)
     obs = env.reset(rng)
     coverages, thetas, grasps, actions, q_values, moves = [env.start_coverage], [], 0, [], [], []
     act_rng = np.random.default_rng(rng_seed + 1)
-    for _ in range(interactions):
+    stop = None
+    while stop is None:
+        stop = rule.before_deciding(len(moves), coverages[-1])
+        if stop is not None:
+            break
         try:
             goal, theta, q = act(obs, env, act_rng)
+            stop = rule.before_moving(q)
+            if stop is not None:
+                break
             obs, reward, info = env.step(goal)
         except (EpisodeFailed, NoValidAction) as exc:
             print(f"[eval] episode failed ({exc}); counting the coverage so far", flush=True)
+            stop = FAILED
             break
         coverages.append(reward)
         thetas.append(float(theta))
@@ -219,7 +237,7 @@ def run_episode(env, act, rng_seed: int, interactions: int
         grasps += int(info.grasp_success)
         actions.append((float(goal.pick_m[0]), float(goal.pick_m[1]), float(goal.place_m[0]), float(goal.place_m[1])))
         moves.append(move_record(len(moves) + 1, theta, goal, info))
-    return coverages, thetas, grasps, actions, q_values, moves
+    return coverages, thetas, grasps, actions, q_values, moves, stop
 
 
 def _moves_summary(moves: list[dict]) -> str:
@@ -244,6 +262,7 @@ def summarise(results: list[EpisodeResult]) -> list[dict]:
                      "improvement_mean": imp.mean(), "improvement_std": imp.std(),
                      "final_coverage_mean": final.mean(), "start_mean": np.mean([r.start for r in sel]),
                      "theta_median": float(np.median(thetas)) if thetas else float("nan"),
+                     "moves_mean": float(np.mean([len(r.thetas) for r in sel])),
                      "grasp_rate": sum(r.grasps for r in sel) / max(1, sum(len(r.thetas) for r in sel))})
     return rows
 
@@ -256,12 +275,13 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
         writer.writerows(rows)
     with (out / "episodes.csv").open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s", "actions", "q_values"])
+        writer.writerow(["method", "set", "index", "coverages", "thetas", "grasps", "wall_s", "actions", "q_values",
+                         "stop"])
         for r in results:
             writer.writerow([r.method, r.cloth_set, r.index, " ".join(f"{c:.4f}" for c in r.coverages),
                              " ".join(f"{t:g}" for t in r.thetas), r.grasps, f"{r.wall_s:.1f}",
                              " ".join(",".join(f"{v:.4f}" for v in a) for a in r.actions),
-                             " ".join(f"{q:.4f}" for q in r.q_values)])
+                             " ".join(f"{q:.4f}" for q in r.q_values), r.stop])
     with (out / "moves.csv").open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["method", "set", "index", *MOVE_COLUMNS])
@@ -270,13 +290,14 @@ def write_outputs(out: Path, results: list[EpisodeResult], rows: list[dict], hea
                 writer.writerow([r.method, r.cloth_set, r.index,
                                  *(f"{m[k]:.6f}" if isinstance(m[k], float) else m[k] for k in MOVE_COLUMNS)])
     lines = [header, "",
-             "| set | method | episodes | start | max coverage | improvement | final | median theta | grasps |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| set | method | episodes | start | max coverage | improvement | final | moves | median theta | grasps |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['set']} | {row['method']} | {row['episodes']} | {row['start_mean']:.3f} | "
                      f"{row['max_coverage_mean']:.3f} ± {row['max_coverage_std']:.3f} | "
                      f"{row['improvement_mean']:+.3f} ± {row['improvement_std']:.3f} | "
-                     f"{row['final_coverage_mean']:.3f} | {row['theta_median']:g} | {row['grasp_rate']:.2f} |")
+                     f"{row['final_coverage_mean']:.3f} | {row['moves_mean']:.1f} | {row['theta_median']:g} | "
+                     f"{row['grasp_rate']:.2f} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     plot_curves(out / "coverage.png", results)
 
@@ -317,6 +338,13 @@ class EvalSetup:
     place_margin_m: float = 0.0
     with_arm: bool = False
     self_filter: bool = True
+    target_coverage: float | None = None
+    """End an episode once a move has brought the coverage to this (None: no target)."""
+    stop_q: float | None = None
+    """End an episode before a move whose Q3 is below this (`qdp` and `fixed` only; None: no value rule)."""
+
+    def rule(self) -> StopRule:
+        return StopRule(self.interactions, self.target_coverage, self.stop_q)
 
     def config(self):
         from qdp_policy.core.train_config import load_train_config
@@ -368,15 +396,16 @@ def run_jobs(setup: EvalSetup, jobs: list[tuple[str, str, int]]) -> list[Episode
                         label = f"{label[:-1]}, move >= {setup.min_move_m:g} m)"
                     if setup.place_margin_m > 0.0 and kind in ("qdp", "fixed"):
                         label = f"{label[:-1]}, edge >= {setup.place_margin_m:g} m)"
+                    label = rule_label(label, setup.rule(), kind in ("qdp", "fixed"))
                     actors[text] = (label, act)
                 label, act = actors[text]
                 t0 = time.perf_counter()
-                covs, thetas, grasps, actions, qs, moves = run_episode(env, act, seed * 1000 + i, setup.interactions)
+                covs, thetas, grasps, actions, qs, moves, stop = run_episode(env, act, seed * 1000 + i, setup.rule())
                 results[k] = EpisodeResult(label, cloth_set, i, covs, thetas, grasps, time.perf_counter() - t0,
-                                           actions, qs, moves)
+                                           actions, qs, moves, stop)
                 print(f"[eval] {cloth_set} {label} cloth {i}: coverage {covs[0]:.3f} -> max {max(covs):.3f} "
-                      f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s; {_moves_summary(moves)}",
-                      flush=True)
+                      f"(final {covs[-1]:.3f}) in {time.perf_counter() - t0:.0f} s; {_moves_summary(moves)}; "
+                      f"ended: {stop}", flush=True)
     return [results[k] for k in range(len(jobs))]
 
 
@@ -429,17 +458,30 @@ EPISODE_WAIT_S = 3600.0
 def evaluate(methods: list[str], sets: list[str], count: int, interactions: int, out: Path,
              train_config: Path | None = None, first_index: int = 0, overrides: tuple[str, ...] = (),
              min_move_m: float = 0.0, place_margin_m: float = 0.0, with_arm: bool = False,
-             self_filter: bool = True, workers: int = 1, ray_address: str | None = None) -> list[dict]:
+             self_filter: bool = True, workers: int = 1, ray_address: str | None = None,
+             target_coverage: float | None = None, stop_q: float | None = None) -> list[dict]:
     """`with_arm`: execute with the Panda under Cartesian impedance control at 1 kHz (ArmExecutor, the physics
     at 1 ms) instead of the fast gripper, on the same starts (crumpled in the arm's world before the arm is
     added, with the fast gripper's physics step), so each cloth pairs with the fast evaluation's. `self_filter`
     (with the arm): the policies see the arm's pixels as bare table (RobotSelfFilter), as in training.
     `workers`: episodes run as Ray tasks, this many at a time (`run_jobs_in_parallel`, on the cluster at
-    `ray_address` if given); the results are the same."""
+    `ray_address` if given); the results are the same. `target_coverage`, `stop_q`: the stop rule
+    (qdp_policy.core.stop): end an episode at this coverage, or before a move whose Q3 is below `stop_q` (a QDP
+    policy trained on the coverage-change reward); each episode records why it ended."""
+    from qdp_policy.core.stop import checkpoint_value_stop_problem
     from qdp_primitives.core.executor import ARM_TIME_STEP_S  # deferred: brings pinocchio
 
     setup = EvalSetup(interactions, train_config, tuple(overrides), min_move_m, place_margin_m, with_arm,
-                      self_filter)
+                      self_filter, target_coverage, stop_q)
+    rule = setup.rule()  # refuses a bad target or threshold before anything runs
+    if stop_q is not None:
+        valued = [_parse_method(text) for text in methods if _parse_method(text)[1] in ("qdp", "fixed")]
+        if not valued:
+            raise ValueError("--stop-q applies to qdp=CKPT and fixed=CKPT:VALUE methods (they have a Q3); none given")
+        for _label, _kind, path, _value in valued:
+            problem = checkpoint_value_stop_problem(Path(path))
+            if problem:
+                raise ValueError(problem)
     cfg = setup.config()
     sim_base = cfg.sim_config()
     jobs = episode_jobs(methods, sets, count, first_index)
@@ -455,7 +497,9 @@ def evaluate(methods: list[str], sets: list[str], count: int, interactions: int,
               f"{sim_base.physics.time_step_s} s, "
               + (f"the arm (impedance control, physics at {ARM_TIME_STEP_S} s, "
                  f"{'arm filtered out of the images' if self_filter else 'arm in view'})" if with_arm
-                 else "fast gripper"))
+                 else "fast gripper")
+              + (f"; stop rule: target coverage {rule.target_coverage}" if rule.target_coverage is not None else "")
+              + (f"; stop before a move whose Q3 < {rule.q_threshold:g}" if rule.q_threshold is not None else ""))
     write_outputs(out, results, rows, header)
     return rows
 
@@ -488,6 +532,12 @@ def main(argv: list[str] | None = None) -> int:
                              "cluster's with --ray-address); the same results as 1 (1: in this process)")
     parser.add_argument("--ray-address", default=None,
                         help="run the episodes on this running Ray cluster (HOST:PORT; default RAY_ADDRESS)")
+    parser.add_argument("--target-coverage", type=float, default=None,
+                        help="end an episode once a move has brought the coverage to this (default: no target)")
+    parser.add_argument("--stop-q", type=float, default=None,
+                        help="qdp and fixed: end an episode before a move whose Q3 (the greedy move's value under the "
+                             "coverage-change reward) is below this; choose it on training cloths with "
+                             "`qdp_compare DIR --choose-stop-q` (default: no value rule)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval"))
     args = parser.parse_args(argv)
     if args.workers < 1:
@@ -498,7 +548,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rows = evaluate(args.methods, args.sets, args.count, args.interactions, args.out, args.train_config,
                         args.first_index, tuple(args.overrides), args.min_move_m, args.place_margin_m,
-                        args.with_arm, not args.no_self_filter, args.workers, args.ray_address)
+                        args.with_arm, not args.no_self_filter, args.workers, args.ray_address,
+                        args.target_coverage, args.stop_q)
     except (CheckpointError, ValueError, RayPlacementError) as exc:
         print(f"qdp_evaluate: {exc}", file=sys.stderr)
         return 2

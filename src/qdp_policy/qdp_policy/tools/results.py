@@ -15,7 +15,12 @@ the same crumpled cloth), mean ± standard error of the per-cloth differences. V
 "cleared" when the difference minus two standard errors is at least T; "mean above target, not cleared at 2 SE"
 when only the mean is; "above zero at 2 SE, below target" when the difference minus two standard errors is above
 zero but the mean is below T; "level" when the difference is within two standard errors of zero; "below zero at
-2 SE" otherwise; "identical on every cloth" when the two methods made the same episodes.
+2 SE" otherwise; "identical on every cloth" when the two methods made the same episodes. A claim compares the
+improvement unless its `metric` says `final` (the coverage the episode ends with) or `max`.
+
+`deployment` in rows.yaml lists the evaluations of the deployed system (the arm on the graph's physics): per
+episode the start, max and final coverage, the moves made, the moves until the max and the moves that lost
+coverage, and why it ended; summarised against the target on max - final (`gap_verdict`), with a plot.
 """
 
 from __future__ import annotations
@@ -60,10 +65,21 @@ def method_stats(method: str, cloth_set: str, episodes: list[Episode]) -> Method
                        float(finals.mean()), float(to_max.mean()))
 
 
-def paired_pp(a: list[Episode], b: list[Episode]) -> tuple[float, float, int, int]:
-    """(mean, standard error) of a - b in improvement [pp] over the cloths both ran; a better on k of n."""
-    ia = {(e.cloth_set, e.index): e.improvement for e in a}
-    ib = {(e.cloth_set, e.index): e.improvement for e in b}
+METRICS: dict[str, Callable[[Episode], float]] = {
+    "improvement": lambda e: e.improvement,
+    "final": lambda e: float(e.coverages[-1]),
+    "max": lambda e: float(e.coverages.max()),
+}
+"""What a claim compares per cloth: the improvement (max - start, the paper's), the final coverage (what a person
+running the robot keeps), the max coverage."""
+
+
+def paired_pp(a: list[Episode], b: list[Episode], metric: str = "improvement") -> tuple[float, float, int, int]:
+    """(mean, standard error) of a - b in `metric` [pp] over the cloths both ran; a better on k of n."""
+    if metric not in METRICS:
+        raise ValueError(f"unknown claim metric {metric!r}; allowed: {sorted(METRICS)}")
+    ia = {(e.cloth_set, e.index): METRICS[metric](e) for e in a}
+    ib = {(e.cloth_set, e.index): METRICS[metric](e) for e in b}
     keys = sorted(set(ia) & set(ib))
     if len(keys) < 2:
         raise ValueError(f"a claim needs two or more cloths evaluated by both methods, found {len(keys)}")
@@ -95,9 +111,33 @@ def select(episodes: list[Episode], method: str) -> list[Episode]:
     return chosen
 
 
+def derive_stopped(episodes: list[Episode], stop: dict) -> list[Episode]:
+    """`episodes` (every move made) as the stop rule `stop` (StopRule's fields) ends them: the moves before a stop
+    are the same moves, so this is what `qdp_evaluate --stop-q --target-coverage` gives (tests/test_policy_stop.py
+    runs it live); the method is named as that run names it."""
+    from qdp_policy.core.stop import StopRule, rule_label, truncate
+
+    rule = StopRule(int(stop.get("max_interactions", 10)), stop.get("target_coverage"), stop.get("q_threshold"))
+    out = []
+    for e in episodes:
+        if e.q_values is None:
+            raise ValueError(f"{e.method} cloth {e.index} has no q_values: the stop rule cannot be applied to it")
+        cut = truncate(e.coverages, e.q_values, rule, e.stop)
+        label = rule_label(e.method, rule, e.method.startswith(("qdp(", "fixed(")))
+        k = cut.moves
+        out.append(Episode(label, e.cloth_set, e.index, cut.coverages, None if e.actions is None else e.actions[:k],
+                           e.q_values[:k], None if e.thetas is None else e.thetas[:k], cut.reason))
+    return out
+
+
 def load_all(folder: Path, spec: dict) -> dict[str, list[Episode]]:
     out = {}
-    for name in spec["evaluations"]:
+    for name, ev in spec["evaluations"].items():
+        if "derived_from" in ev:  # after the evaluations they derive from (rows.yaml lists those first)
+            if ev["derived_from"] not in out:
+                raise ValueError(f"{name} derives from {ev['derived_from']!r}, which rows.yaml does not list before it")
+            out[name] = derive_stopped(out[ev["derived_from"]], ev["stop"])
+            continue
         path = folder / name
         if not (path / "episodes.csv").is_file():
             raise ValueError(f"{path}/episodes.csv does not exist: re-run the evaluation that results/rows.yaml "
@@ -182,6 +222,15 @@ class Claim:
     better: int
     target_pp: float
     verdict: str
+    metric: str = "improvement"
+    a_value: str = ""
+    """A's mean ± standard error of the metric (coverage units)."""
+    b_value: str = ""
+
+
+def _metric_pm(episodes: list[Episode], metric: str) -> str:
+    values = np.array([METRICS[metric](e) for e in episodes])
+    return _pm(float(values.mean()), standard_error(values), "+.3f" if metric == "improvement" else ".3f")
 
 
 def claims(spec: dict, data: dict[str, list[Episode]]) -> list[Claim]:
@@ -197,14 +246,16 @@ def claims(spec: dict, data: dict[str, list[Episode]]) -> list[Claim]:
         sets = list(row.get("sets", sorted({e.cloth_set for e in a}, key=list(spec["set_order"]).index)))
         a = [e for e in a if e.cloth_set in sets]
         b = [e for e in b if e.cloth_set in sets]
-        mean, se, better, n = paired_pp(a, b)
+        metric = row.get("metric", "improvement")
+        mean, se, better, n = paired_pp(a, b, metric)
         label = ", ".join(sets)
         la, lb = row["a"], row["b"]
         if names[0] != names[1]:  # the same method may be in both: name its evaluation
             la, lb = f"{la} [{names[0]}]", f"{lb} [{names[1]}]"
         out.append(Claim(row["claim"], row["budget"], label, method_stats(la, label, a),
                          method_stats(lb, label, b), n, mean, se, better, float(row["target_pp"]),
-                         verdict(mean, se, float(row["target_pp"]))))
+                         verdict(mean, se, float(row["target_pp"])), metric,
+                         _metric_pm(a, metric), _metric_pm(b, metric)))
     return out
 
 
@@ -213,11 +264,17 @@ README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
 
 def readme_block(spec: dict, data: dict[str, list[Episode]]) -> str:
     """The README's results table: one line a claim."""
-    lines = [README_BEGIN, "| claim | training budget | cloths | A - B [pp] | target [pp] | verdict |",
-             "|---|---|---|---|---|---|"]
+    lines = [README_BEGIN, "| claim | training budget | cloths | compared | A - B [pp] | target [pp] | verdict |",
+             "|---|---|---|---|---|---|---|"]
     for c in claims(spec, data):
         lines.append(f"| {c.claim} (A = `{c.a.method}`, B = `{c.b.method}`) | {c.budget} | {c.cloths} {c.sets} | "
-                     f"{c.diff_pp:+.1f} ± {c.se_pp:.1f} | {c.target_pp:+g} | {c.verdict} |")
+                     f"{c.metric} | {c.diff_pp:+.1f} ± {c.se_pp:.1f} | {c.target_pp:+g} | {c.verdict} |")
+    if spec.get("deployment"):
+        lines += ["", "| deployed (the arm, the graph's physics) | cloths | start | max | final | max - final [pp] "
+                  "| moves | target [pp] | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+        for d in deployment_rows(spec, data):
+            lines.append(f"| {d.label} | {d.cloths} | {d.start} | {d.max} | {d.final} | {d.gap} | {d.moves} | "
+                         f"<= {d.target_pp:g} | {d.verdict} |")
     return "\n".join([*lines, README_END])
 
 
@@ -229,7 +286,8 @@ def with_readme_block(readme: str, block: str) -> str:
 
 
 def _pm(mean: float, se: float, fmt: str = "+.3f") -> str:
-    return f"{mean:{fmt}} ± {se:.3f}" if np.isfinite(se) else f"{mean:{fmt}}"
+    se_fmt = ".1f" if fmt.endswith(".1f") else ".3f"
+    return f"{mean:{fmt}} ± {se:{se_fmt}}" if np.isfinite(se) else f"{mean:{fmt}}"
 
 
 def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
@@ -245,19 +303,22 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
         "",
         "## Claims",
         "",
-        "Each row pairs two methods of one evaluation cloth by cloth (difference = A - B in improvement, mean ±",
-        "standard error over the cloths; A better on k of n). Verdicts against the target, at two standard errors,",
-        "as the module docstring of `qdp_policy.tools.results` defines them.",
+        "Each row pairs two methods of one evaluation cloth by cloth (difference = A - B in the compared quantity:",
+        "the improvement, max - start, unless the row says the final or the max coverage; mean ± standard error",
+        "over the cloths; A better on k of n). Verdicts against the target, at two standard errors, as the module",
+        "docstring of `qdp_policy.tools.results` defines them.",
         "",
-        "| claim | budget | A | B | cloths | A improvement | B improvement | A - B [pp] | A better | target "
-        "| verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| claim | budget | A | B | cloths | compared | A | B | A - B [pp] | A better | target | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in claims(spec, data):
-        lines.append(f"| {c.claim} | {c.budget} | {c.a.method} | {c.b.method} | {c.cloths} ({c.sets}) | "
-                     f"{_pm(c.a.improvement_mean, c.a.improvement_se)} | "
-                     f"{_pm(c.b.improvement_mean, c.b.improvement_se)} | **{c.diff_pp:+.1f} ± {c.se_pp:.1f}** | "
+        lines.append(f"| {c.claim} | {c.budget} | {c.a.method} | {c.b.method} | {c.cloths} ({c.sets}) | {c.metric} | "
+                     f"{c.a_value} | {c.b_value} | **{c.diff_pp:+.1f} ± {c.se_pp:.1f}** | "
                      f"{c.better} of {c.cloths} | {c.target_pp:+g} | {c.verdict} |")
+    if spec.get("deployment"):
+        deployment_lines, deployment_plots = render_deployment(spec, data, img_ref)
+        lines += deployment_lines
+        plots.update(deployment_plots)
     lines += ["", "## Evaluations", ""]
     for name, ev in spec["evaluations"].items():
         episodes = data[name]
@@ -294,6 +355,102 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
     if spec.get("not_here"):
         lines += ["## Not measured here", "", spec["not_here"].strip(), ""]
     return "\n".join(lines).rstrip() + "\n", plots
+
+
+@dataclass(frozen=True)
+class DeploymentRow:
+    """One deployed evaluation's summary: mean ± standard error over its cloths."""
+
+    label: str
+    cloths: int
+    start: str
+    max: str
+    final: str
+    gap: str
+    """max - final [pp]."""
+    moves: str
+    to_max: str
+    lost: str
+    ended: str
+    target_pp: float
+    verdict: str
+
+
+LOST_PP = 1.0
+"""A move lost coverage when the coverage after it is this much below the coverage before it [pp]."""
+
+
+def _lost(e: Episode) -> int:
+    return int((np.diff(e.coverages) * 100 < -LOST_PP).sum())
+
+
+def gap_verdict(mean: float, se: float, target: float) -> str:
+    """max - final against an upper bound T [pp]: "met at 2 SE" when mean + 2 SE <= T; "mean within target, not at
+    2 SE" when only the mean is; "not met" otherwise."""
+    if mean + 2 * se <= target:
+        return "met at 2 SE"
+    return "mean within target, not at 2 SE" if mean <= target else "not met"
+
+
+def deployment_rows(spec: dict, data: dict[str, list[Episode]]) -> list[DeploymentRow]:
+    """Each (evaluation, method) that rows.yaml's `deployment` lists: start, max, final, max - final, moves."""
+    dep = spec["deployment"]
+    out = []
+    for name in dep["evaluations"]:
+        if name not in data:
+            raise ValueError(f"deployment names the evaluation {name!r}, which rows.yaml does not list "
+                             f"({sorted(data)})")
+        for method in sorted({e.method for e in data[name]}):
+            eps = sorted((e for e in data[name] if e.method == method), key=lambda e: (e.cloth_set, e.index))
+
+            def pm(values: list[float], fmt: str = ".3f") -> str:
+                arr = np.array(values, float)
+                return _pm(float(arr.mean()), standard_error(arr), fmt)
+
+            gaps = np.array([(e.coverages.max() - e.coverages[-1]) * 100 for e in eps])
+            reasons = {r: sum(e.stop == r for e in eps) for r in dict.fromkeys(e.stop for e in eps)}
+            target = float(dep["final_gap_target_pp"])
+            out.append(DeploymentRow(
+                f"{method} [{name}]", len(eps), pm([e.coverages[0] for e in eps]),
+                pm([e.coverages.max() for e in eps]), pm([e.coverages[-1] for e in eps]),
+                f"{gaps.mean():.1f} ± {standard_error(gaps):.1f}", pm([len(e.coverages) - 1 for e in eps], ".1f"),
+                pm([int(np.argmax(e.coverages)) for e in eps], ".1f"), pm([_lost(e) for e in eps], ".1f"),
+                ", ".join(f"{r} {n}" for r, n in reasons.items()), target,
+                gap_verdict(float(gaps.mean()), standard_error(gaps), target)))
+    return out
+
+
+def render_deployment(spec: dict, data: dict[str, list[Episode]], img_ref: str
+                      ) -> tuple[list[str], dict[str, Callable[[Path], None]]]:
+    """The page's deployment section: the summary against the target, each episode, the coverage per move."""
+    dep = spec["deployment"]
+    lines = ["", f"## {dep['title']}", "", dep["about"].strip(), "",
+             f"Mean ± standard error over the cloths. A move lost coverage when the coverage after it is more than "
+             f"{LOST_PP:g} pp below the coverage before it. Target: the final coverage within "
+             f"{dep['final_gap_target_pp']:g} pp of the episode's maximum (`met at 2 SE` when the mean gap plus two "
+             "standard errors is within it).", "",
+             "| evaluation | cloths | start | max | final | max - final [pp] | moves made | moves to max | "
+             "moves that lost coverage | ended | verdict |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for d in deployment_rows(spec, data):
+        lines.append(f"| {d.label} | {d.cloths} | {d.start} | {d.max} | {d.final} | {d.gap} | {d.moves} | "
+                     f"{d.to_max} | {d.lost} | {d.ended} | {d.verdict} |")
+    groups = []
+    for name in dep["evaluations"]:
+        for method in sorted({e.method for e in data[name]}):
+            eps = sorted((e for e in data[name] if e.method == method), key=lambda e: (e.cloth_set, e.index))
+            groups.append((f"{method} [{name}]", eps))
+            lines += ["", f"Per cloth, {method} [{name}]:", "",
+                      "| cloth | start | max | final | max - final [pp] | moves made | moves to max | lost | ended |",
+                      "|---|---|---|---|---|---|---|---|---|"]
+            for e in eps:
+                lines.append(f"| {e.cloth_set} {e.index} | {e.coverages[0]:.3f} | {e.coverages.max():.3f} | "
+                             f"{e.coverages[-1]:.3f} | {(e.coverages.max() - e.coverages[-1]) * 100:.1f} | "
+                             f"{len(e.coverages) - 1} | {int(np.argmax(e.coverages))} | {_lost(e)} | {e.stop} |")
+    name = "results_deployment_coverage.png"
+    plots = {name: lambda path, g=groups: plot_coverage(
+        path, g, "deployed: coverage per interaction (an episode that ended keeps its last coverage)")}
+    lines += ["", f"![deployed: coverage per interaction, mean and one standard error]({img_ref}/{name})", ""]
+    return lines, plots
 
 
 def main(argv: list[str] | None = None) -> int:
