@@ -100,6 +100,34 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_policy.pt --sets normal --first-index 3 --count 2 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --stop-q -2.06 --target-coverage 0.95 --out results/deploy_stop_check
+  deploy_retrained:
+    title: "Deployed: the shipped policy continued on the graph's physics, executed by the arm, every move made"
+    about: |
+      `qdp_policy_deploy` is the shipped policy continued with `--init-from` on the graph's physics (12 x 12, dt
+      1 ms, 3 cm grasp radius, the fast gripper executing; config/train_deploy.yaml) for 150 environment steps
+      and 348 updates (models/README.md). Evaluated as the shipped policy is above: the same cloths, physics and
+      arm, every move made.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy_deploy.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --workers 2 --out results/deploy_retrained
+  deploy_retrained_stop:
+    title: "The continued policy deployed with policy_node's stop rule (target 0.95, Q3 < -2.06)"
+    derived_from: deploy_retrained
+    stop: {max_interactions: 10, target_coverage: 0.95, q_threshold: -2.06}
+    about: |
+      The episodes above cut where policy_node's rule, as configured for the shipped policy (config/policy.yaml),
+      would end them. The threshold was chosen on the shipped policy's training-cloth episodes, not this one's.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy_deploy.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --stop-q -2.06 --target-coverage 0.95 --out results/deploy_retrained_stop
+  pnp_retrained:
+    title: "The continued policy on the fast-gripper evaluation (10 normal cloths)"
+    about: |
+      `qdp_policy_deploy` on the pick-and-place evaluation's cloths and physics (config/train.yaml: 12 x 12, dt
+      2.5 ms, 4.5 cm grasp radius, the fast gripper), paired with the shipped policy's episodes there.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_policy_deploy.pt --sets normal --count 10 --out results/pnp_retrained
 claims:
   - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
     budget: "equal (one checkpoint)"
@@ -154,6 +182,29 @@ claims:
     b: qdp(qdp_policy)
     metric: max
     target_pp: 0
+  - claim: "Continued on the deployment physics: the max coverage deployed, against the shipped policy"
+    budget: "4 150 vs 4 000 steps"
+    evaluation: deploy_retrained
+    a: qdp(qdp_policy_deploy)
+    evaluation_b: deploy_shipped
+    b: qdp(qdp_policy)
+    metric: max
+    target_pp: 0
+  - claim: "Continued on the deployment physics: the final coverage deployed, against the shipped policy"
+    budget: "4 150 vs 4 000 steps"
+    evaluation: deploy_retrained
+    a: qdp(qdp_policy_deploy)
+    evaluation_b: deploy_shipped
+    b: qdp(qdp_policy)
+    metric: final
+    target_pp: 0
+  - claim: "Continued on the deployment physics: not worse on the fast-gripper evaluation"
+    budget: "4 150 vs 4 000 steps"
+    evaluation: pnp_retrained
+    a: qdp(qdp_policy_deploy)
+    evaluation_b: pnp_normal
+    b: qdp(qdp_policy)
+    target_pp: 0
 deployment:
   title: "Deployment: what the graph's episodes keep"
   about: |
@@ -162,7 +213,7 @@ deployment:
     the maximum and the moves that lost coverage, with and without policy_node's stop rule. A person running the
     robot keeps the cloth as the episode ends it, so the final coverage is what counts here; the paper's tables
     report the maximum.
-  evaluations: [deploy_shipped, deploy_shipped_stop]
+  evaluations: [deploy_shipped, deploy_shipped_stop, deploy_retrained, deploy_retrained_stop]
   final_gap_target_pp: 5
 not_here: |
   Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the

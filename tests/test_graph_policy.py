@@ -85,7 +85,7 @@ def test_restarted_policy_node_resumes_the_episode(graph: dict) -> None:
     end = wait_for(graph["spin"], lambda: graph["ends"], 30.0, "policy/episode_end")[-1]
     assert (end.episode_id, end.reason, end.interactions) == (episode, "max_interactions", 2)
     # the decisions were made with the arm filtered out of the image, from the sim's joint_states
-    assert "decided in" in log and "arm not filtered out" not in log, log[-3000:]
+    assert "decided in" in log and "; Q3 " in log and "arm not filtered out" not in log, log[-3000:]
 
 
 def test_the_value_rule_ends_the_episode_without_sending_the_move(graph: dict) -> None:

@@ -200,8 +200,8 @@ class PolicyNode(Node):
         self.get_logger().info(
             f"{goal_id}: {decision.primitive} pick {np.round(decision.pick_m, 3).tolist()} -> place "
             f"{np.round(decision.place_m, 3).tolist()} (h {decision.lift_height_m}, t {decision.duration_s}, "
-            f"v {decision.mid_speed_mps}); decided in {self.decisions[-1]:.2f} s on the image of t = "
-            f"{stamp / 1e9:.2f} s{unfiltered}")
+            f"v {decision.mid_speed_mps}; Q3 {q_greedy:.3f}); decided in {self.decisions[-1]:.2f} s on the image of "
+            f"t = {stamp / 1e9:.2f} s{unfiltered}")
 
     def _publish_views(self, decision, stamp: int) -> None:  # noqa: ANN001 - Decision
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):

@@ -146,9 +146,26 @@ def load_all(folder: Path, spec: dict) -> dict[str, list[Episode]]:
     return out
 
 
+def _wrap(text: str, font: int, scale: float, width: int) -> list[str]:
+    """`text` split at spaces into lines no wider than `width` pixels (a longer word keeps a line of its own)."""
+    lines: list[str] = []
+    for word in text.split(" "):
+        if lines and cv2.getTextSize(f"{lines[-1]} {word}", font, scale, 1)[0][0] <= width:
+            lines[-1] = f"{lines[-1]} {word}"
+        else:
+            lines.append(word)
+    return lines
+
+
 def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: str) -> None:
     """Mean coverage per interaction with a band of one standard error, one line per group, drawn with OpenCV."""
-    w, h, margin, legend = 900, 480, 60, 260
+    h, margin, plot_w = 480, 60, 580
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.45
+    labels = [f"{label} ({len(eps)})" for label, eps in groups]
+    widest = max(cv2.getTextSize(text, font, scale, 1)[0][0] for text in labels)
+    legend = min(max(widest + 24, 260), 560)
+    w = margin + plot_w + legend
+    legend_lines = [_wrap(text, font, scale, legend - 24) for text in labels]
     img = np.full((h, w, 3), 255, np.uint8)
     x_of = lambda i, n: int(margin + i / max(n - 1, 1) * (w - legend - margin))  # noqa: E731
     y_of = lambda c: int(h - margin - min(max(c, 0.0), 1.1) / 1.1 * (h - 1.5 * margin))  # noqa: E731
@@ -159,8 +176,8 @@ def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: st
         cv2.line(img, (margin, y_of(tick / 10)), (w - legend, y_of(tick / 10)), (225, 225, 225), 1)
     for i in range(n):
         cv2.putText(img, str(i), (x_of(i, n) - 5, h - margin + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    cv2.putText(img, "interaction", (w // 2 - 100, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
-    for k, (label, eps) in enumerate(groups):
+    cv2.putText(img, "interaction", (margin + plot_w // 2 - 40, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+    for k, (_, eps) in enumerate(groups):
         curves = np.array([np.pad(e.coverages, (0, n - len(e.coverages)), mode="edge") for e in eps])
         mean = curves.mean(axis=0)
         se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros(n)
@@ -172,8 +189,9 @@ def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: st
         img = cv2.addWeighted(overlay, 0.6, img, 0.4, 0)
         pts = np.array([[x_of(i, n), y_of(m)] for i, m in enumerate(mean)], np.int32)
         cv2.polylines(img, [pts], False, colour, 2, lineType=cv2.LINE_AA)
-        cv2.putText(img, f"{label} ({len(eps)})", (w - legend + 12, 50 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                    colour, 1)
+        first_line = 50 + sum(18 * len(lines) + 6 for lines in legend_lines[:k])
+        for j, line in enumerate(legend_lines[k]):
+            cv2.putText(img, line, (w - legend + 12, first_line + 18 * j), font, scale, colour, 1)
     cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
     cv2.imwrite(str(path), img)
 
