@@ -157,7 +157,8 @@ def test_filling_nested_fields_arrays_defaults_and_stamps() -> None:
     ("sensor_msgs/msg/CameraInfo", "{d: 1.0}", "Field 'd': 1.0 is a float, expected a list"),
     ("qdp_interfaces/msg/PrimitiveGoal", "{pick_world: {x: 1}", "is not valid YAML"),
     ("qdp_interfaces/msg/PrimitiveGoal", "[1, 2]", "needs to be a dictionary in YAML format"),
-    ("qdp_interfaces/msg/Nope", "{}", "'qdp_interfaces/msg' has no 'Nope' (known: EpisodeState, PrimitiveGoal"),
+    ("qdp_interfaces/msg/Nope", "{}",
+     "'qdp_interfaces/msg' has no 'Nope' (known: EpisodeState, PolicyEpisodeEnd, PrimitiveGoal"),
     ("nopkg/msg/X", "{}", "no Python package 'nopkg.msg' is installed"),
     ("PrimitiveGoal", "{}", "expected 'package/msg/Name'"),
 ])

@@ -218,7 +218,9 @@ def test_the_how_to_runs_as_written(tmp_path: Path) -> None:
     try:
         for block in blocks[1:]:
             if block.mode == "ctrl-c":
-                assert flow.ctrl_c(block.shell) == 0, f"shell {block.shell} after Ctrl-C"
+                shell = flow.shells[block.shell]
+                code = flow.ctrl_c(block.shell)
+                assert code == 0, f"shell {block.shell} exited {code} after Ctrl-C:\n{shell.output()[-3000:]}"
                 continue
             for command in block.commands:
                 flow.last = None
