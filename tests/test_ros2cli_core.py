@@ -4,6 +4,7 @@ filling and echo's YAML, `ros2 bag info`'s layout, every bad input of these, and
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -52,6 +53,34 @@ def test_run_uses_the_first_prefix_passes_arguments_and_the_exit_code(prefixes: 
     assert result.stdout == "hello a --ros-args -p x:=1\n"
     prefixed = ros2("run", "--prefix", "echo PREFIX", "demo", "hello", env=prefixes)
     assert prefixed.returncode == 0 and prefixed.stdout.startswith("PREFIX ") and "/a/lib/demo/hello" in prefixed.stdout
+
+
+def test_run_forwards_ctrl_c_even_when_started_with_sigint_ignored(tmp_path: Path) -> None:
+    """A non-interactive shell starts a background job with SIGINT ignored (and CI may run so); `ros2 run` still
+    hands a SIGINT sent to it to the executable, whose own handler then ends it."""
+    waiter = ("exec python3 -c 'import signal, sys, time\n"
+              "signal.signal(signal.SIGINT, lambda *_: (print(\"got INT\", flush=True), sys.exit(7)))\n"
+              "print(\"ready\", flush=True)\n"
+              "[time.sleep(0.1) for _ in range(600)]'")
+    env = dict(os.environ, QDP_ROS2CLI="1", AMENT_PREFIX_PATH=str(_fake_prefix(tmp_path / "p", "demo",
+                                                                                 {"waiter": waiter})))
+    log = tmp_path / "out.txt"
+    with log.open("w") as fh:
+        proc = subprocess.Popen([ROS2, "run", "demo", "waiter"], stdout=fh, stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+        try:
+            for _ in range(300):
+                if "ready" in log.read_text() or proc.poll() is not None:
+                    break
+                time.sleep(0.1)
+            assert "ready" in log.read_text(), log.read_text()
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=20) == 7, log.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+    assert "got INT" in log.read_text()
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -52,6 +52,9 @@ def run_verb(args: argparse.Namespace) -> int:
     env = dict(os.environ)
     ensure_localhost_dds(env)
     cmd = [*shlex.split(args.prefix or ""), str(path), *args.argv]
+    # Ctrl-C (SIGINT) is forwarded to the executable even where this process was started with SIGINT ignored, as a
+    # non-interactive shell starts a background job: otherwise `kill -INT` would never reach the executable
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     proc = subprocess.Popen(cmd, env=env)
     while True:
         try:
