@@ -52,9 +52,6 @@ def run_verb(args: argparse.Namespace) -> int:
     env = dict(os.environ)
     ensure_localhost_dds(env)
     cmd = [*shlex.split(args.prefix or ""), str(path), *args.argv]
-    # Ctrl-C (SIGINT) is forwarded to the executable even where this process was started with SIGINT ignored, as a
-    # non-interactive shell starts a background job: otherwise `kill -INT` would never reach the executable
-    signal.signal(signal.SIGINT, signal.default_int_handler)
     proc = subprocess.Popen(cmd, env=env)
     while True:
         try:
@@ -289,6 +286,9 @@ def main(argv: list[str] | None = None) -> int:
     from qdp_bringup.core.bag import BagError
     from qdp_common.dds import DdsEnvironmentError
 
+    # Ctrl-C (SIGINT) raises KeyboardInterrupt in every verb, also where this process was started with SIGINT
+    # ignored, as a non-interactive shell starts a background job: `ros2 run` passes it on to its executable
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.func(args)
     except (CliError, BagError, DdsEnvironmentError) as exc:
