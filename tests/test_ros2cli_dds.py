@@ -72,23 +72,29 @@ def test_hz_prints_the_rate(graph: dict[str, object]) -> None:
     assert 2.0 < rate < 30.0, text  # published at 10 Hz; loose, for a loaded machine
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (("topic", "echo", "/no_such_topic", "--once"), "Unknown topic '/no_such_topic'"),
-    (("topic", "echo", "/primitive_status", "--once", "--field", "header.nope"), "Invalid field 'header.nope'"),
-    (("topic", "info", "/no_such_topic"), "Unknown topic '/no_such_topic'"),
-    (("param", "list", "/no_such_node"), "Node not found: '/no_such_node'"),
-    (("param", "get", "/recorder_node", "no_such_param"), "Parameter not set: 'no_such_param'"),
-    (("param", "set", "/recorder_node", "image_stride", "99"), "Setting parameter failed"),
-    (("topic", "pub", "--once", "--max-wait-time-secs", "3", "/nobody_listens", STATUS, "{}"), "Timed out after 3 s"),
+ABSENT_S = "3"  # what is not there after 3 s of discovery is not going to be
+PRESENT_S = "30"  # what is there is found as soon as discovery sees it: a loaded machine can take longer than 3 s
+
+
+@pytest.mark.parametrize(("args", "discovery_s", "message"), [
+    (("topic", "echo", "/no_such_topic", "--once"), ABSENT_S, "Unknown topic '/no_such_topic'"),
+    (("topic", "echo", "/primitive_status", "--once", "--field", "header.nope"), PRESENT_S,
+     "Invalid field 'header.nope'"),
+    (("topic", "info", "/no_such_topic"), ABSENT_S, "Unknown topic '/no_such_topic'"),
+    (("param", "list", "/no_such_node"), ABSENT_S, "Node not found: '/no_such_node'"),
+    (("param", "get", "/recorder_node", "no_such_param"), PRESENT_S, "Parameter not set: 'no_such_param'"),
+    (("param", "set", "/recorder_node", "image_stride", "99"), PRESENT_S, "Setting parameter failed"),
+    (("topic", "pub", "--once", "--max-wait-time-secs", "3", "/nobody_listens", STATUS, "{}"), ABSENT_S,
+     "Timed out after 3 s"),
     (("action", "send_goal", "--timeout", "2", "/no_server", "qdp_interfaces/action/ExecutePrimitive", "{}"),
-     "Action server '/no_server' is not available"),
+     ABSENT_S, "Action server '/no_server' is not available"),
     (("service", "call", "--timeout", "2", "/no_service", "qdp_interfaces/srv/ResetEpisode", "{seed: 1}"),
-     "Service '/no_service' is not available"),
+     ABSENT_S, "Service '/no_service' is not available"),
 ])
 def test_bad_graph_input_is_one_line_and_exit_code_1(graph: dict[str, object], args: tuple[str, ...],
-                                                     message: str) -> None:
+                                                     discovery_s: str, message: str) -> None:
     env = cli_env()
-    env["QDP_ROS2CLI_DISCOVERY_S"] = "3"  # what is not there after 3 s of discovery is not going to be
+    env["QDP_ROS2CLI_DISCOVERY_S"] = discovery_s
     result = ros2(*args, env=env)
     assert result.returncode == 1, result
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
@@ -116,6 +122,7 @@ def test_pub_with_bad_values_publishes_nothing(graph: dict[str, object], values:
      "Field 'seed' (uint32): -1 is out of range"),
     (("service", "call", "/reset_episode", "qdp_interfaces/srv/Nope"), "'qdp_interfaces/srv' has no 'Nope'"),
     (("param", "set", "/recorder_node", "drain_s", ""), "Parameter value '' is empty"),
+    (("topic", "echo", "/primitive_status", STATUS, "--once", "--field", "header.nope"), "Invalid field 'header.nope'"),
 ])
 def test_bad_call_input_fails_before_dds(args: tuple[str, ...], message: str) -> None:
     result = ros2(*args)
