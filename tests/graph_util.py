@@ -31,14 +31,40 @@ def spec(name: str, package: str, yaml_files: list[str], params: list[str] = ())
     return NodeSpec(name, package, name, tuple(cfg / f for f in yaml_files), tuple(params))
 
 
+def descendants(pid: int) -> list[int]:
+    """The pids of every process below `pid` (children in sessions of their own included), from /proc."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:  # gone meanwhile
+                continue
+            ppid = int(stat.rsplit(")", 1)[1].split()[1])  # after "pid (comm) state"
+            children.setdefault(ppid, []).append(int(entry.name))
+    found, todo = [], list(children.get(pid, []))
+    while todo:
+        child = todo.pop()
+        found.append(child)
+        todo.extend(children.get(child, []))
+    return found
+
+
 def stop_popen(popen: subprocess.Popen, sig: int = 2, timeout_s: float = 15.0) -> int:
-    """Send `sig` (default SIGINT) to a running process, SIGKILL it after `timeout_s`; its exit code."""
+    """Send `sig` (default SIGINT) to a running process; after `timeout_s` SIGKILL it and every process below it
+    (a `ros2 run` that did not stop leaves no qdp_bringup or nodes running on); its exit code."""
     if popen.poll() is None:
         popen.send_signal(sig)
         try:
             popen.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
+            below = descendants(popen.pid)  # before the kill: then they would belong to init
             popen.kill()
+            for pid in below:
+                try:
+                    os.kill(pid, 9)
+                except ProcessLookupError:
+                    pass
             popen.wait(timeout=timeout_s)
     return popen.returncode
 

@@ -83,6 +83,43 @@ def test_run_forwards_ctrl_c_even_when_started_with_sigint_ignored(tmp_path: Pat
     assert "got INT" in log.read_text()
 
 
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_run_that_ignores_ctrl_c_is_killed_with_everything_below_it(tmp_path: Path) -> None:
+    """The tests' stop_popen: a `ros2 run` whose executable ignores SIGINT is SIGKILLed after its grace period, and
+    so is every process below it, also one in a session of its own (as qdp_bringup starts its nodes)."""
+    from graph_util import stop_popen
+
+    stuck = ("exec python3 -c 'import signal, subprocess, time\n"
+             "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+             "a, b = subprocess.Popen([\"sleep\", \"300\"]), subprocess.Popen([\"sleep\", \"301\"], "
+             "start_new_session=True)\n"
+             "print(\"pids\", a.pid, b.pid, flush=True)\n"
+             "time.sleep(300)'")
+    env = dict(os.environ, QDP_ROS2CLI="1", AMENT_PREFIX_PATH=str(_fake_prefix(tmp_path / "p", "demo",
+                                                                                 {"stuck": stuck})))
+    log = tmp_path / "out.txt"
+    with log.open("w") as fh:
+        proc = subprocess.Popen([ROS2, "run", "demo", "stuck"], stdout=fh, stderr=subprocess.STDOUT, env=env)
+        for _ in range(300):
+            if "pids" in log.read_text() or proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        pids = [int(p) for p in log.read_text().split("pids", 1)[1].split()]
+        assert len(pids) == 2 and all(_alive(p) for p in pids), log.read_text()
+        assert stop_popen(proc, signal.SIGINT, timeout_s=2.0) == -signal.SIGKILL
+    for _ in range(100):
+        if not any(_alive(p) for p in pids):
+            break
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids), [Path(f"/proc/{p}/cmdline").read_text() for p in pids if _alive(p)]
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (("nopkg", "x"), "Package 'nopkg' not found"),
     (("demo", "only_in_b"), "No executable found"),  # the first prefix holding the package decides, as in ros2cli
