@@ -55,6 +55,23 @@ def test_run_uses_the_first_prefix_passes_arguments_and_the_exit_code(prefixes: 
     assert prefixed.returncode == 0 and prefixed.stdout.startswith("PREFIX ") and "/a/lib/demo/hello" in prefixed.stdout
 
 
+def _start_run(tmp_path: Path, script: str, ready: str, **popen: object) -> tuple[subprocess.Popen, Path]:
+    """`ros2 run demo x` of a fake package whose `x` is `script`, its output in a file, once it printed `ready`."""
+    env = dict(os.environ, QDP_ROS2CLI="1", AMENT_PREFIX_PATH=str(_fake_prefix(tmp_path / "p", "demo", {"x": script})))
+    log = tmp_path / "out.txt"
+    with log.open("w") as fh:
+        proc = subprocess.Popen([ROS2, "run", "demo", "x"], stdout=fh, stderr=subprocess.STDOUT, env=env, **popen)
+    for _ in range(300):
+        if ready in log.read_text() or proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    if ready not in log.read_text():
+        proc.kill()
+        proc.wait(timeout=10)
+        raise AssertionError(log.read_text())
+    return proc, log
+
+
 def test_run_forwards_ctrl_c_even_when_started_with_sigint_ignored(tmp_path: Path) -> None:
     """A non-interactive shell starts a background job with SIGINT ignored (and CI may run so); `ros2 run` still
     hands a SIGINT sent to it to the executable, whose own handler then ends it."""
@@ -62,24 +79,14 @@ def test_run_forwards_ctrl_c_even_when_started_with_sigint_ignored(tmp_path: Pat
               "signal.signal(signal.SIGINT, lambda *_: (print(\"got INT\", flush=True), sys.exit(7)))\n"
               "print(\"ready\", flush=True)\n"
               "[time.sleep(0.1) for _ in range(600)]'")
-    env = dict(os.environ, QDP_ROS2CLI="1", AMENT_PREFIX_PATH=str(_fake_prefix(tmp_path / "p", "demo",
-                                                                                 {"waiter": waiter})))
-    log = tmp_path / "out.txt"
-    with log.open("w") as fh:
-        proc = subprocess.Popen([ROS2, "run", "demo", "waiter"], stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-        try:
-            for _ in range(300):
-                if "ready" in log.read_text() or proc.poll() is not None:
-                    break
-                time.sleep(0.1)
-            assert "ready" in log.read_text(), log.read_text()
-            proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=20) == 7, log.read_text()
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=10)
+    proc, log = _start_run(tmp_path, waiter, "ready", preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 7, log.read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
     assert "got INT" in log.read_text()
 
 
@@ -101,18 +108,10 @@ def test_a_run_that_ignores_ctrl_c_is_killed_with_everything_below_it(tmp_path: 
              "start_new_session=True)\n"
              "print(\"pids\", a.pid, b.pid, flush=True)\n"
              "time.sleep(300)'")
-    env = dict(os.environ, QDP_ROS2CLI="1", AMENT_PREFIX_PATH=str(_fake_prefix(tmp_path / "p", "demo",
-                                                                                 {"stuck": stuck})))
-    log = tmp_path / "out.txt"
-    with log.open("w") as fh:
-        proc = subprocess.Popen([ROS2, "run", "demo", "stuck"], stdout=fh, stderr=subprocess.STDOUT, env=env)
-        for _ in range(300):
-            if "pids" in log.read_text() or proc.poll() is not None:
-                break
-            time.sleep(0.1)
-        pids = [int(p) for p in log.read_text().split("pids", 1)[1].split()]
-        assert len(pids) == 2 and all(_alive(p) for p in pids), log.read_text()
-        assert stop_popen(proc, signal.SIGINT, timeout_s=2.0) == -signal.SIGKILL
+    proc, log = _start_run(tmp_path, stuck, "pids")
+    pids = [int(p) for p in log.read_text().split("pids", 1)[1].split()]
+    assert len(pids) == 2 and all(_alive(p) for p in pids), log.read_text()
+    assert stop_popen(proc, signal.SIGINT, timeout_s=2.0) == -signal.SIGKILL
     for _ in range(100):
         if not any(_alive(p) for p in pids):
             break
