@@ -269,6 +269,18 @@ def test_interface_list_has_qdps_types() -> None:
         "    qdp_interfaces/action/ExecutePrimitive\n" in text.split("Actions:")[1]
 
 
+def test_a_closed_pipe_ends_quietly_with_sigpipes_code() -> None:
+    """`ros2 interface list | head -1`: once the reader is gone, no traceback, exit code 128 + SIGPIPE."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first write
+    try:
+        result = subprocess.run([ROS2, "interface", "list"], stdout=write_end, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ, QDP_ROS2CLI="1"), timeout=60)
+    finally:
+        os.close(write_end)
+    assert (result.returncode, result.stderr) == (128 + signal.SIGPIPE, "")
+
+
 @pytest.mark.parametrize(("name", "message"), [
     ("qdp_interfaces/msg/Nope", "package 'qdp_interfaces' has no msg 'Nope' (its msg types: EpisodeState"),
     ("nopkg/msg/X", "Unknown package 'nopkg'"),

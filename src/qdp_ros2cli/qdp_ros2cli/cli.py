@@ -290,12 +290,19 @@ def main(argv: list[str] | None = None) -> int:
     # ignored, as a non-interactive shell starts a background job: `ros2 run` passes it on to its executable
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a reader that went away shows here, not as a traceback at exit
+        return code
     except (CliError, BagError, DdsEnvironmentError) as exc:
         print(exc, file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 0
+    except BrokenPipeError:
+        # `ros2 topic echo /x | head -3`: the reader closed the pipe; end quietly with the code of a process
+        # killed by SIGPIPE, as a coreutils tool in a pipeline does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's own flush must not fail again
+        return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":
