@@ -21,6 +21,9 @@ def cli_env() -> dict[str, str]:
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     env["QDP_ROS2CLI"] = "1"
+    # what a test expects to be there is found as soon as discovery sees it; a loaded machine can take longer than
+    # the 5 s default (tests of what is absent set a short value themselves)
+    env.setdefault("QDP_ROS2CLI_DISCOVERY_S", "30")
     env["PATH"] = os.pathsep.join([str(Path(sys.prefix) / "bin"), env.get("PATH", "")])
     return env
 

@@ -5,7 +5,7 @@ and the bad inputs of each (one line on stderr, exit code 1, nothing published o
 from __future__ import annotations
 
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -37,18 +37,27 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, object
         recorder.stop()
 
 
-def test_topic_list_info_and_node_list(graph: dict[str, object]) -> None:
-    listed = ros2("topic", "list", "-t")
-    assert listed.returncode == 0, listed.stderr
-    assert f"/primitive_status [{STATUS}]" in listed.stdout.splitlines()
-    for _attempt in range(3):  # each command discovers the graph anew: on a loaded machine that can take longer
-        info = ros2("topic", "info", "/primitive_status", "-v")
-        if "Publisher count: 1\n" in info.stdout and "Subscription count: 1\n" in info.stdout:
+def _until(args: tuple[str, ...], shows: Callable[[str], bool], attempts: int = 3) -> str:
+    """The stdout of `ros2 args` once it `shows` what is wanted: each command discovers the graph anew, listing
+    verbs for at least 3 s, and a loaded machine can miss a participant in that time."""
+    for _attempt in range(attempts):
+        result = ros2(*args)
+        if result.returncode == 0 and shows(result.stdout):
             break
-    assert info.stdout.startswith(f"Type: {STATUS}\n\nPublisher count: 1\n\n"), info.stdout
-    assert "Durability: TRANSIENT_LOCAL" in info.stdout and "Endpoint type: PUBLISHER" in info.stdout
-    assert "Subscription count: 1" in info.stdout, "recorder_node subscribes to it"
-    assert "/recorder_node" in ros2("node", "list").stdout.splitlines()
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def test_topic_list_info_and_node_list(graph: dict[str, object]) -> None:
+    listed = _until(("topic", "list", "-t"), lambda out: f"/primitive_status [{STATUS}]" in out.splitlines())
+    assert f"/primitive_status [{STATUS}]" in listed.splitlines(), listed
+    info = _until(("topic", "info", "/primitive_status", "-v"),
+                  lambda out: "Publisher count: 1\n" in out and "Subscription count: 1\n" in out)
+    assert info.startswith(f"Type: {STATUS}\n\nPublisher count: 1\n\n"), info
+    assert "Durability: TRANSIENT_LOCAL" in info and "Endpoint type: PUBLISHER" in info
+    assert "Subscription count: 1" in info, "recorder_node subscribes to it"
+    nodes = _until(("node", "list"), lambda out: "/recorder_node" in out.splitlines())
+    assert "/recorder_node" in nodes.splitlines(), nodes
 
 
 def test_echo_once_with_field_and_no_arr(graph: dict[str, object]) -> None:
@@ -73,7 +82,7 @@ def test_hz_prints_the_rate(graph: dict[str, object]) -> None:
 
 
 ABSENT_S = "3"  # what is not there after 3 s of discovery is not going to be
-PRESENT_S = "30"  # what is there is found as soon as discovery sees it: a loaded machine can take longer than 3 s
+PRESENT_S = "30"  # what is there is found as soon as discovery sees it (cli_env's default)
 
 
 @pytest.mark.parametrize(("args", "discovery_s", "message"), [
