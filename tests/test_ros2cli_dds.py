@@ -5,12 +5,15 @@ and the bad inputs of each (one line on stderr, exit code 1, nothing published o
 from __future__ import annotations
 
 import sqlite3
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 from ros2cli_util import Background, cli_env, ros2
+
+from qdp_bringup.core.bag import _mcap_records
 
 from graph_util import Proc, spec, wait_for
 
@@ -167,7 +170,11 @@ def test_bag_record_all_with_sim_time(graph: dict[str, object]) -> None:
     recorder = Background(["bag", "record", "-a", "-o", str(bag), "--use-sim-time"], tmp / "all.log")
     try:
         recorder.wait_for(lambda t: "Subscribed to topic '/primitive_status'" in t, 60.0, "the subscription")
-        wait_for(lambda: None, lambda: (bag / "all_bag.mcap").stat().st_size > 2000, 30.0, "statuses on disk")
+        # a status in the file's checkpointed chunks (the subscription may match the publisher a while after it
+        # was created; the file's size alone also grows with /rosout)
+        mcap = bag / "all_bag.mcap"
+        wait_for(lambda: time.sleep(0.2), lambda: mcap.is_file() and any(
+            topic == "/primitive_status" for topic, *_ in _mcap_records(mcap)), 60.0, "a status on disk")
     finally:
         assert recorder.stop() == 0, recorder.output()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -200,7 +207,9 @@ def test_bag_record_info_play_keeps_qos_and_clock(graph: dict[str, object]) -> N
                            "transient_local"], tmp / "listen.log")
     clock = Background(["topic", "echo", "/clock", "rosgraph_msgs/msg/Clock", "--once"], tmp / "clock.log")
     try:
-        played = ros2("bag", "play", str(bag), "--clock", "50", "-d", "3", "-r", "4")
+        # -d 8: the two echo processes just started discover the player during its delay (discovery can take more
+        # than 3 s on a loaded machine, and /clock is only published while playing)
+        played = ros2("bag", "play", str(bag), "--clock", "50", "-d", "8", "-r", "4")
         assert played.returncode == 0 and f"Played {topic['message_count']} messages of 1 topics" in played.stdout, \
             played
         # all of them, or the 10 the player's transient-local history (the recorded depth) keeps for a late match
