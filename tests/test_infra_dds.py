@@ -109,3 +109,17 @@ def test_dds_env_console_script_refuses_a_wider_range() -> None:
     proc = subprocess.run([str(exe)], env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and proc.stdout == ""
     assert "qdp_dds_env: ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET'" in proc.stderr
+
+
+def test_each_test_module_runs_on_a_ros_domain_of_its_own(ros_domain: str) -> None:
+    from conftest import DOMAIN_OF_MODULE, GIVEN_DOMAIN
+
+    from graph_util import graph_env
+
+    assert graph_env()["ROS_DOMAIN_ID"] == os.environ["ROS_DOMAIN_ID"] == ros_domain, "the nodes' domain is it"
+    others = {m: d for m, d in DOMAIN_OF_MODULE.items() if m != __name__}
+    if GIVEN_DOMAIN is None:
+        assert 20 <= int(ros_domain) < 100
+        assert ros_domain not in others.values() or len(others) >= 80, others  # fresh until all 80 are used
+    else:
+        assert ros_domain == GIVEN_DOMAIN
