@@ -31,17 +31,20 @@ def spec(name: str, package: str, yaml_files: list[str], params: list[str] = ())
     return NodeSpec(name, package, name, tuple(cfg / f for f in yaml_files), tuple(params))
 
 
+def proc_stat(pid: int) -> list[str] | None:
+    """The fields of /proc/PID/stat after "pid (comm)": [state, ppid, ...]; None once the process is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
 def descendants(pid: int) -> list[int]:
     """The pids of every process below `pid` (children in sessions of their own included), from /proc."""
     children: dict[int, list[int]] = {}
     for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:  # gone meanwhile
-                continue
-            ppid = int(stat.rsplit(")", 1)[1].split()[1])  # after "pid (comm) state"
-            children.setdefault(ppid, []).append(int(entry.name))
+        if entry.name.isdigit() and (fields := proc_stat(int(entry.name))) is not None:
+            children.setdefault(int(fields[1]), []).append(int(entry.name))
     found, todo = [], list(children.get(pid, []))
     while todo:
         child = todo.pop()

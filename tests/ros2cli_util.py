@@ -16,14 +16,17 @@ from graph_util import graph_env, stop_popen
 ROS2 = str(Path(sys.prefix) / "bin" / "ros2")
 
 
+PRESENT_DISCOVERY_S = "30"
+"""How long a command waits for what a test expects to be there (found as soon as discovery sees it; a loaded
+machine can take longer than the 5 s default). Tests of what is absent set a short value themselves."""
+
+
 def cli_env() -> dict[str, str]:
     """graph_env() (localhost DDS, this test run's domain) for qdp's own `ros2`, the venv's bin first on PATH."""
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     env["QDP_ROS2CLI"] = "1"
-    # what a test expects to be there is found as soon as discovery sees it; a loaded machine can take longer than
-    # the 5 s default (tests of what is absent set a short value themselves)
-    env.setdefault("QDP_ROS2CLI_DISCOVERY_S", "30")
+    env.setdefault("QDP_ROS2CLI_DISCOVERY_S", PRESENT_DISCOVERY_S)
     env["PATH"] = os.pathsep.join([str(Path(sys.prefix) / "bin"), env.get("PATH", "")])
     return env
 

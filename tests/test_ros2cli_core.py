@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from graph_util import proc_stat, stop_popen
+
 VENV_BIN = Path(sys.prefix) / "bin"
 ROS2 = str(VENV_BIN / "ros2")
 
@@ -91,17 +93,13 @@ def test_run_forwards_ctrl_c_even_when_started_with_sigint_ignored(tmp_path: Pat
 
 
 def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+    fields = proc_stat(pid)
+    return fields is not None and fields[0] != "Z"
 
 
 def test_a_run_that_ignores_ctrl_c_is_killed_with_everything_below_it(tmp_path: Path) -> None:
     """The tests' stop_popen: a `ros2 run` whose executable ignores SIGINT is SIGKILLed after its grace period, and
     so is every process below it, also one in a session of its own (as qdp_bringup starts its nodes)."""
-    from graph_util import stop_popen
-
     stuck = ("exec python3 -c 'import signal, subprocess, time\n"
              "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
              "a, b = subprocess.Popen([\"sleep\", \"300\"]), subprocess.Popen([\"sleep\", \"301\"], "

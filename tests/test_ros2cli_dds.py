@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from ros2cli_util import Background, cli_env, ros2
+from ros2cli_util import PRESENT_DISCOVERY_S, Background, cli_env, ros2
 
 from qdp_bringup.core.bag import _mcap_records
 
@@ -85,7 +85,7 @@ def test_hz_prints_the_rate(graph: dict[str, object]) -> None:
 
 
 ABSENT_S = "3"  # what is not there after 3 s of discovery is not going to be
-PRESENT_S = "30"  # what is there is found as soon as discovery sees it (cli_env's default)
+PRESENT_S = PRESENT_DISCOVERY_S  # what is there is found as soon as discovery sees it
 
 
 @pytest.mark.parametrize(("args", "discovery_s", "message"), [
