@@ -92,10 +92,11 @@ def physics_layers(interactions: int) -> dict[str, dict]:
     import torch
 
     from qdp_policy.core.env import ClothEnv
+    from qdp_policy.core.eval_methods import make_actor
+    from qdp_policy.core.evaluation import EVAL_SETS, run_episode
     from qdp_policy.core.inference import PolicyRunner
     from qdp_policy.core.observation import angles_deg, rotate
     from qdp_policy.core.train_config import load_train_config
-    from qdp_policy.tools.evaluate import EVAL_SETS, make_actor, run_episode
 
     torch.set_num_threads(1)
     cfg = load_train_config(None, OVERRIDES)

@@ -7,8 +7,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.tools.compare import load_episodes, main, moves, paired, report, stop_rule
-from qdp_policy.tools.evaluate import EpisodeResult, summarise, write_outputs
+from qdp_policy.core.episodes import Episode
+from qdp_policy.core.move_stats import moves
+from qdp_policy.tools.compare import load_episodes, main, paired, report, stop_rule
+from qdp_policy.tools.eval_outputs import summarise, write_outputs
+
+
+def _episode(method: str, cloth_set: str, index: int, coverages: list[float], thetas: list[float], grasps: int,
+             wall_s: float, actions: list[tuple[float, float, float, float]], q_values: list[float] = (),
+             moves_: list[dict] = ()) -> Episode:
+    """An episode as qdp_evaluate's loop records it."""
+    return Episode(method, cloth_set, index, np.array(coverages, float), np.array(actions, float).reshape(-1, 4),
+                   np.array(q_values, float), np.array(thetas, float), grasps=grasps, wall_s=wall_s,
+                   moves=tuple(moves_))
 
 
 def _write(out: Path, method: str, improvements: list[float], place_offset_m: float = 0.05,
@@ -17,7 +28,7 @@ def _write(out: Path, method: str, improvements: list[float], place_offset_m: fl
     results = []
     for i, gain in enumerate(improvements):
         actions = [(0.5, 0.0, 0.5 + place_offset_m, 0.0), (0.5, 0.1, 0.5, 0.1 + 0.3)] if with_actions else []
-        results.append(EpisodeResult(method, "normal", i, [0.3, 0.3 + gain, 0.3 + gain], [0.2, 0.2], 2, 1.0,
+        results.append(_episode(method, "normal", i, [0.3, 0.3 + gain, 0.3 + gain], [0.2, 0.2], 2, 1.0,
                                      actions))
     write_outputs(out, results, summarise(results), f"# {method}")
     if not with_actions:  # as an evaluation from before the actions column wrote it
@@ -43,8 +54,8 @@ def test_paired_difference_is_per_cloth(tmp_path: Path) -> None:
 def test_split_runs_join_and_a_file_with_several_methods_needs_a_prefix(tmp_path: Path) -> None:
     first = _write(tmp_path / "a", "qdp(x)", [0.1, 0.2])
     second = tmp_path / "b"
-    results = [EpisodeResult("qdp(x)", "normal", 2, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)]),
-               EpisodeResult("random", "normal", 2, [0.3, 0.3], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
+    results = [_episode("qdp(x)", "normal", 2, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)]),
+               _episode("random", "normal", 2, [0.3, 0.3], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
     write_outputs(second, results, summarise(results), "# two")
     with pytest.raises(ValueError, match=r"holds \['qdp\(x\)', 'random'\]: add @PREFIX"):
         load_episodes(f"{first}+{second}")
@@ -138,9 +149,9 @@ def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -
 
 def test_the_stop_rule_cuts_each_episode_before_its_first_low_q_move(tmp_path: Path) -> None:
     act = (0.5, 0.0, 0.6, 0.0)
-    results = [EpisodeResult("qdp(x)", "normal", 0, [0.3, 0.5, 0.8, 0.4], [0.1] * 3, 3, 1.0, [act] * 3,
+    results = [_episode("qdp(x)", "normal", 0, [0.3, 0.5, 0.8, 0.4], [0.1] * 3, 3, 1.0, [act] * 3,
                              [1.0, 0.6, -0.2]),
-               EpisodeResult("qdp(x)", "normal", 1, [0.2, 0.6, 0.7, 0.9], [0.1] * 3, 3, 1.0, [act] * 3,
+               _episode("qdp(x)", "normal", 1, [0.2, 0.6, 0.7, 0.9], [0.1] * 3, 3, 1.0, [act] * 3,
                              [2.0, 0.1, 0.5])]
     write_outputs(tmp_path / "e", results, summarise(results), "# q")
     eps = load_episodes(str(tmp_path / "e"))[1]
@@ -167,7 +178,7 @@ def _with_moves(out: Path, method: str, first_gain: float, first_place_x: float,
                 failure: str | None = None) -> Path:
     """Two cloths, two interactions each, with moves.csv rows made by move_record from StepInfos."""
     from qdp_policy.core.env import StepInfo
-    from qdp_policy.tools.evaluate import move_record
+    from qdp_policy.core.episodes import move_record
     from qdp_primitives.core.primitives import PrimitiveGoal
 
     results = []
@@ -179,14 +190,15 @@ def _with_moves(out: Path, method: str, first_gain: float, first_place_x: float,
                                                          tracking_rms_m=0.004, tracking_max_m=0.01 * (k + 1),
                                                          failure=failure if k == 1 else None))
                   for k in range(2)]
-        results.append(EpisodeResult(method, "normal", i, [0.3, 0.3 + first_gain, 0.3 + first_gain], [0.1, 0.1], 2,
+        results.append(_episode(method, "normal", i, [0.3, 0.3 + first_gain, 0.3 + first_gain], [0.1, 0.1], 2,
                                      1.0, [(0.5, 0.0, first_place_x, 0.0), (0.5, 0.1, 0.5, 0.4)], [1.0, 1.0], moves_))
     write_outputs(out, results, summarise(results), f"# {method}")
     return out
 
 
 def test_executor_describes_the_moves_and_pairs_the_first_moves_that_are_the_same(tmp_path: Path) -> None:
-    from qdp_policy.tools.compare import executor_summary, first_moves, load_moves
+    from qdp_policy.core.move_stats import executor_summary, first_moves
+    from qdp_policy.tools.compare import load_moves
 
     fast = _with_moves(tmp_path / "fast", "qdp(p)", 0.20, 0.6, 0.5)
     arm = _with_moves(tmp_path / "arm", "qdp(p)", 0.15, 0.6, 1.5, failure="lift: tracking error 0.06 m")
@@ -208,14 +220,14 @@ def test_executor_describes_the_moves_and_pairs_the_first_moves_that_are_the_sam
 
 def _write_sets(out: Path, method: str, normal: list[float], large: list[float]) -> Path:
     """An evaluation of normal cloths 0.. and large cloths 0.. with the given improvements (start 0.3)."""
-    results = [EpisodeResult(method, name, i, [0.3, 0.3 + gain], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])
+    results = [_episode(method, name, i, [0.3, 0.3 + gain], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])
                for name, gains in (("normal", normal), ("large", large)) for i, gain in enumerate(gains)]
     write_outputs(out, results, summarise(results), f"# {method}")
     return out
 
 
 def test_pool_averages_each_methods_runs_per_cloth_then_pairs_them(tmp_path: Path) -> None:
-    from qdp_policy.tools.compare import pooled
+    from qdp_policy.core.stats import pooled
 
     a0 = load_episodes(str(_write_sets(tmp_path / "a0", "qdp(s0)", [0.1, 0.2, 0.3], [0.4])))[1]
     a1 = load_episodes(str(_write_sets(tmp_path / "a1", "qdp(s1)", [0.3, 0.2, 0.1, 0.5], [0.2])))[1]
@@ -255,9 +267,21 @@ def test_pool_cli_prints_the_table_and_names_what_is_wrong(tmp_path: Path, capsy
     assert main(["--pool", str(a0), "vs", str(b0), "--moves"]) == 2
     assert "does not combine with --moves" in capsys.readouterr().err
     far = tmp_path / "far"
-    results = [EpisodeResult("mvp(s2)", "normal", 7, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
+    results = [_episode("mvp(s2)", "normal", 7, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
     write_outputs(far, results, summarise(results), "# far")
     assert main(["--pool", str(a0), "vs", str(far)]) == 2
     assert "no cloth (set and index) was evaluated by every pooled run" in capsys.readouterr().err
     assert main(["--pool", str(a0), "vs", str(tmp_path / "missing")]) == 2
     assert "missing does not exist" in capsys.readouterr().err
+
+
+def test_the_evaluation_table_gives_mean_and_standard_error(tmp_path: Path) -> None:
+    """results.md's ± is the standard error over the cloths (ddof 1), as in qdp_compare and qdp_report; results.csv
+    keeps the standard deviation beside it."""
+    out = _write(tmp_path / "a", "qdp(x)", [0.10, 0.20, 0.30])
+    se, std = np.std([0.1, 0.2, 0.3], ddof=1) / np.sqrt(3), np.std([0.1, 0.2, 0.3])
+    text = (out / "results.md").read_text()
+    assert "| max coverage ± SE | improvement ± SE |" in text
+    assert f"| +0.200 ± {se:.3f} |" in text and f"{std:.3f}" not in text
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert {"improvement_std", "improvement_se", "max_coverage_std", "max_coverage_se"} <= set(header)

@@ -1,4 +1,5 @@
-"""qdp_evaluate (qdp_policy.tools.evaluate): the paper's protocol is deterministic for a seed and writes its tables."""
+"""qdp_evaluate (qdp_policy.tools.evaluate, the loop in qdp_policy.core.evaluation): the paper's protocol is
+deterministic for a seed and writes its tables."""
 
 from __future__ import annotations
 
@@ -8,15 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.tools.evaluate import EVAL_SETS, evaluate, main
+from qdp_policy.core.evaluation import EVAL_SETS
+from qdp_policy.tools.evaluate import evaluate, main
 
 
 def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: Path) -> None:
     first = evaluate(["random"], ["towel"], count=1, interactions=1, out=tmp_path / "a")
     again = evaluate(["random"], ["towel"], count=1, interactions=1, out=tmp_path / "b")
-    assert first == again
+    assert repr(first) == repr(again)  # repr: one cloth's standard error is NaN, which == never matches
     row = first[0]
     assert row["set"] == "towel" and row["method"] == "random" and row["episodes"] == 1
+    assert np.isnan(row["improvement_se"])  # one cloth: no standard error, and results.md prints none
+    assert "| improvement ± SE |" in (tmp_path / "a" / "results.md").read_text()
     assert 0.0 < row["max_coverage_mean"] <= 1.2 and row["improvement_mean"] >= 0.0
     for name in ("results.md", "results.csv", "episodes.csv", "coverage.png"):
         assert (tmp_path / "a" / name).stat().st_size > 0

@@ -166,7 +166,7 @@ def test_qdp_compare_chooses_the_threshold_on_training_cloths_only(tmp_path: Pat
 def test_policy_node_uses_the_threshold_chosen_for_the_shipped_policy_on_training_cloths() -> None:
     """config/policy.yaml's stop_q_threshold stops the same moves of the committed training-cloth episodes
     (results/stop_tuning, the shipped policy with every move made) as `qdp_compare --choose-stop-q` chooses."""
-    from qdp_policy.tools.compare import read_episodes
+    from qdp_policy.core.episodes import read_episodes
 
     params = yaml.safe_load((ROOT / "config" / "policy.yaml").read_text())["policy_node"]["ros__parameters"]
     assert Path(params["checkpoint"]) == Path("models/qdp_policy.pt") and params["stop_on_value"] is True
@@ -185,7 +185,7 @@ def test_policy_node_uses_the_threshold_chosen_for_the_shipped_policy_on_trainin
 def test_the_deployed_stop_row_is_what_a_live_run_with_the_rule_gives() -> None:
     """docs/results.md's deployment row with the stop rule cuts the every-move episodes where the rule ends them;
     the rule run live on the arm (results/deploy_stop_check) gives the same episodes."""
-    from qdp_policy.tools.compare import read_episodes
+    from qdp_policy.core.episodes import read_episodes
     from qdp_policy.tools.results import load_all
 
     spec = yaml.safe_load((ROOT / "results" / "rows.yaml").read_text())

@@ -51,7 +51,7 @@ def test_a_missing_evaluation_is_an_error_naming_it(tmp_path: Path, capsys: pyte
 
 
 def test_verdicts_against_a_target_at_two_standard_errors() -> None:
-    from qdp_policy.tools.results import verdict
+    from qdp_policy.core.stats import verdict
 
     assert verdict(20.0, 2.0, 15) == "cleared"
     assert verdict(6.5, 3.2, 5) == "mean above target, not cleared at 2 SE"  # 2 SE above zero, not above 5
@@ -66,8 +66,8 @@ def test_verdicts_against_a_target_at_two_standard_errors() -> None:
 
 
 def test_paired_differences_on_hand_made_episodes() -> None:
-    from qdp_policy.tools.compare import Episode
-    from qdp_policy.tools.results import method_stats, paired_pp
+    from qdp_policy.core.episodes import Episode
+    from qdp_policy.core.stats import method_stats, paired_pp
 
     def ep(method: str, index: int, coverages: list[float]) -> Episode:
         return Episode(method, "normal", index, np.array(coverages), None)
@@ -86,8 +86,9 @@ def test_paired_differences_on_hand_made_episodes() -> None:
 
 def test_the_deployment_summary_on_hand_made_episodes() -> None:
     """Start, max, final, max - final, moves, moves to max, moves that lost more than 1 pp, and why each ended."""
-    from qdp_policy.tools.compare import Episode
-    from qdp_policy.tools.results import deployment_rows, gap_verdict, paired_pp, render_deployment
+    from qdp_policy.core.episodes import Episode
+    from qdp_policy.core.stats import gap_verdict, paired_pp
+    from qdp_policy.tools.report_deployment import deployment_rows, render_deployment
 
     def ep(index: int, coverages: list[float], stop: str) -> Episode:
         return Episode("qdp(x)", "normal", index, np.array(coverages), None, stop=stop)

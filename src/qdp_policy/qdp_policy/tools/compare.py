@@ -43,39 +43,16 @@ three runs cannot measure.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from qdp_common.workspace import Workspace
+from qdp_policy.core.episodes import Episode, read_episodes, read_moves
+from qdp_policy.core.move_stats import MissingActions, executor_summary, first_moves, moves
+from qdp_policy.core.stats import pair, pooled, standard_error
 from qdp_policy.core.stop import StopRule, truncate
-
-
-class MissingActions(ValueError):
-    """An evaluation written before episodes.csv recorded the actions."""
-
-
-@dataclass(frozen=True)
-class Episode:
-    method: str
-    cloth_set: str
-    index: int
-    coverages: np.ndarray
-    actions: np.ndarray | None
-    """(n, 4) pick x, pick y, place x, place y [m]; None for files written before the column existed."""
-    q_values: np.ndarray | None = None
-    """(n,) Q3 of each move made (NaN for a method without one); None for files from before the column."""
-    thetas: np.ndarray | None = None
-    """(n,) the primitive parameter of each move made (its unit is the learnt parameter's)."""
-    stop: str = "max_interactions"
-    """Why the episode ended (qdp_policy.core.stop.STOP_REASONS; files without the column: the budget)."""
-
-    @property
-    def improvement(self) -> float:
-        return float(self.coverages.max() - self.coverages[0])
 
 
 def load_episodes(spec: str) -> tuple[str, list[Episode]]:
@@ -84,7 +61,7 @@ def load_episodes(spec: str) -> tuple[str, list[Episode]]:
     paths_text, _, prefix = spec.partition("@")
     episodes: list[Episode] = []
     for path_text in paths_text.split("+"):
-        episodes += _read(Path(path_text), prefix)
+        episodes += read_episodes(Path(path_text), prefix)
     methods = sorted({e.method for e in episodes})
     if not methods:
         raise ValueError(f"{paths_text} has no method starting with {prefix!r}")
@@ -97,82 +74,14 @@ def load_episodes(spec: str) -> tuple[str, list[Episode]]:
     return f"{methods[0]} ({first.parent.name if first.name == 'episodes.csv' else first.name})", episodes
 
 
-def read_episodes(path: Path, prefix: str = "") -> list[Episode]:
-    """Every episode of `path` (an episodes.csv or its folder) whose method starts with `prefix`."""
-    return _read(Path(path), prefix)
-
-
-def _read(path: Path, prefix: str) -> list[Episode]:
-    if path.is_dir():
-        path = path / "episodes.csv"
-    if not path.is_file():
-        raise ValueError(f"{path} does not exist: give an evaluation's episodes.csv or its --out directory")
-    episodes = []
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = {"method", "set", "index", "coverages"} - set(reader.fieldnames or [])
-        if missing:
-            raise ValueError(f"{path} lacks the columns {sorted(missing)}: not a qdp_evaluate episodes.csv")
-        for line, row in enumerate(reader, start=2):
-            if not row["method"].startswith(prefix):
-                continue
-            try:
-                coverages = np.array([float(x) for x in row["coverages"].split()])
-                actions = None
-                if row.get("actions"):
-                    actions = np.array([[float(v) for v in a.split(",")] for a in row["actions"].split()])
-                    if actions.shape[1] != 4:
-                        raise ValueError(f"an action has {actions.shape[1]} values, not 4")
-                q_values = np.array([float(x) for x in row["q_values"].split()]) if row.get("q_values") else None
-                thetas = np.array([float(x) for x in row["thetas"].split()]) if row.get("thetas") else None
-            except ValueError as exc:
-                raise ValueError(f"{path} line {line}: {exc}") from None
-            if coverages.size == 0 or not np.isfinite(coverages).all():
-                raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
-            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values,
-                                    thetas, row.get("stop") or "max_interactions"))
-    return episodes
-
-
-def standard_error(diff: np.ndarray) -> float:
-    """Standard error of the mean of paired differences (NaN for fewer than two)."""
-    return float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("nan")
-
-
 def paired(base: list[Episode], other: list[Episode]) -> dict:
-    """base - other in improvement over the cloths both evaluated."""
-    b = {(e.cloth_set, e.index): e.improvement for e in base}
-    o = {(e.cloth_set, e.index): e.improvement for e in other}
-    keys = sorted(set(b) & set(o))
-    if not keys:
+    """base - other in improvement over the cloths both evaluated (qdp_policy.core.stats.pair)."""
+    p = pair(base, other)
+    if not p.cloths:
         raise ValueError("the two evaluations share no cloth (set and index): nothing to pair")
-    diff = np.array([b[k] - o[k] for k in keys])
-    se = standard_error(diff)
-    return {"cloths": len(keys), "other_mean": float(np.mean([o[k] for k in keys])),
-            "other_std": float(np.std([o[k] for k in keys])), "diff_mean": float(diff.mean()), "diff_se": se,
-            "base_better": int((diff > 0).sum())}
-
-
-def pooled(group_a: list[list[Episode]], group_b: list[list[Episode]]) -> list[dict]:
-    """Per cloth that every run of both groups evaluated: mean improvement over A's runs - mean over B's; one row
-    per cloth set (sorted) and, when there are several, one for all of them."""
-    if not group_a or not group_b:
-        raise ValueError("--pool needs at least one run on each side of 'vs': A1 [A2 ...] vs B1 [B2 ...]")
-    runs = [{(e.cloth_set, e.index): e.improvement for e in eps} for eps in group_a + group_b]
-    keys = sorted(set.intersection(*(set(r) for r in runs)))
-    if not keys:
-        raise ValueError("no cloth (set and index) was evaluated by every pooled run: nothing to pool")
-    a = np.array([[r[k] for k in keys] for r in runs[:len(group_a)]]).mean(axis=0)
-    b = np.array([[r[k] for k in keys] for r in runs[len(group_a):]]).mean(axis=0)
-    sets = sorted({k[0] for k in keys})
-    rows = []
-    for name in sets + (["all"] if len(sets) > 1 else []):
-        sel = np.array([name == "all" or k[0] == name for k in keys])
-        diff = a[sel] - b[sel]
-        rows.append({"set": name, "cloths": int(sel.sum()), "a_mean": float(a[sel].mean()),
-                     "b_mean": float(b[sel].mean()), "diff_mean": float(diff.mean()), "diff_se": standard_error(diff),
-                     "diff_median": float(np.median(diff)), "a_better": int((diff > 0).sum())})
-    return rows
+    diff = p.diff
+    return {"cloths": len(p.cloths), "other_mean": float(np.mean(p.b)), "other_se": standard_error(p.b),
+            "diff_mean": float(diff.mean()), "diff_se": standard_error(diff), "base_better": int((diff > 0).sum())}
 
 
 def pool_report(specs_a: list[str], specs_b: list[str]) -> str:
@@ -190,40 +99,6 @@ def pool_report(specs_a: list[str], specs_b: list[str]) -> str:
                      f"{r['diff_mean'] * 100:+.1f} ± {se} pp | {r['a_better']} of {r['cloths']} | "
                      f"{r['diff_median'] * 100:+.1f} pp |")
     return "\n".join(lines) + "\n"
-
-
-def moves(episodes: list[Episode], short_m: float = 0.10, workspace: Workspace | None = None,
-          edge_m: float = 0.02) -> dict:
-    """What the interactions did: short places, median distance, gains, distinct place points, places within
-    `edge_m` of `workspace`'s edge (default: the default Workspace) and the busiest place point (1 cm grid)."""
-    workspace = workspace if workspace is not None else Workspace()
-    dist, gain, place_xy = [], [], []
-    for e in episodes:
-        if e.actions is None:
-            raise MissingActions(f"{e.method} cloth {e.index} has no recorded actions (an evaluation from before "
-                                 f"episodes.csv had the column): re-run it for --moves")
-        n = min(len(e.actions), len(e.coverages) - 1)
-        a = e.actions[:n]
-        dist.extend(np.linalg.norm(a[:, 2:] - a[:, :2], axis=1))
-        gain.extend(np.diff(e.coverages)[:n])
-        place_xy.extend(a[:, 2:])
-    dist, gain = np.array(dist), np.array(gain)
-    if dist.size == 0:
-        raise ValueError("no interactions to describe")
-    short = dist < short_m
-    place_xy = np.array(place_xy)
-    edge = workspace.edge_distance_xy(place_xy[:, 0], place_xy[:, 1]) < edge_m
-    points, counts = np.unique(np.round(place_xy, 2), axis=0, return_counts=True)
-    busiest = int(np.argmax(counts))  # np.unique sorts the points: ties go to the smallest x, then y
-
-    def mean_pp(sel: np.ndarray) -> float:
-        return float(gain[sel].mean() * 100) if sel.any() else float("nan")
-
-    return {"interactions": int(dist.size), "short": int(short.sum()), "median_m": float(np.median(dist)),
-            "short_gain_pp": mean_pp(short), "long_gain_pp": mean_pp(~short), "distinct_places": len(points),
-            "edge": int(edge.sum()), "edge_gain_pp": mean_pp(edge),
-            "busiest_place_m": (float(points[busiest, 0]), float(points[busiest, 1])),
-            "busiest_count": int(counts[busiest])}
 
 
 def stop_rule(episodes: list[Episode], threshold: float) -> dict:
@@ -281,62 +156,7 @@ def load_moves(spec: str) -> list[dict]:
     """The rows of the moves.csv beside each part of `PATH[+PATH...][@PREFIX]` whose method starts with PREFIX;
     ValueError naming the file when one is missing (an evaluation written without it)."""
     paths_text, _, prefix = spec.partition("@")
-    rows: list[dict] = []
-    for path_text in paths_text.split("+"):
-        path = Path(path_text)
-        path = (path if path.is_dir() else path.parent) / "moves.csv"
-        if not path.is_file():
-            raise ValueError(f"{path} does not exist: an evaluation without moves.csv; re-run it "
-                             f"for --executor")
-        with path.open(newline="") as fh:
-            reader = csv.DictReader(fh)
-            if not {"method", "grasp_distance_m", "failure"} <= set(reader.fieldnames or []):
-                raise ValueError(f"{path} is not a qdp_evaluate moves.csv")
-            rows += [r for r in reader if r["method"].startswith(prefix)]
-    return rows
-
-
-def executor_summary(rows: list[dict]) -> dict:
-    """Grasps, grasp distance (median, p90), TCP error at the grasp, release error, tracking RMS (median) and max,
-    aborted primitives, failed moves home and rejected goals over moves.csv rows."""
-    if not rows:
-        raise ValueError("no moves to describe")
-
-    def values(key: str) -> np.ndarray:
-        v = np.array([float(r[key]) for r in rows])
-        return v[np.isfinite(v)]
-
-    def stat(key: str, fn, q: float | None = None) -> float:
-        v = values(key)
-        return float("nan") if v.size == 0 else float(fn(v) if q is None else fn(v, q))
-
-    return {"moves": len(rows), "grasps": sum(int(r["grasp"]) for r in rows),
-            "grasp_median_m": stat("grasp_distance_m", np.median),
-            "grasp_p90_m": stat("grasp_distance_m", np.percentile, 90),
-            "tcp_error_median_m": stat("grasp_tcp_error_m", np.median),
-            "release_median_m": stat("release_error_m", np.median),
-            "tracking_rms_median_m": stat("tracking_rms_m", np.median),
-            "tracking_max_m": stat("tracking_max_m", np.max),
-            "aborted": sum(bool(r["failure"]) for r in rows), "home_failed": sum(bool(r["home_failure"]) for r in rows),
-            "rejected": sum(bool(r["rejected"]) for r in rows)}
-
-
-def first_moves(base: list[Episode], other: list[Episode], tolerance_m: float = 1e-3) -> dict:
-    """Over the cloths where `other`'s first move is `base`'s (pick and place within `tolerance_m`; the parameter
-    is not in episodes' actions, so the same policy is assumed), base - other in that move's coverage gain."""
-    b = {(e.cloth_set, e.index): e for e in base}
-    cloths, diffs = 0, []
-    for e in other:
-        be = b.get((e.cloth_set, e.index))
-        if be is None:
-            continue
-        cloths += 1
-        if (be.actions is not None and e.actions is not None and len(be.actions) and len(e.actions)
-                and np.abs(be.actions[0] - e.actions[0]).max() <= tolerance_m):
-            diffs.append((be.coverages[1] - be.coverages[0]) - (e.coverages[1] - e.coverages[0]))
-    d = np.array(diffs)
-    return {"cloths": cloths, "same": len(diffs), "diff_mean": float(d.mean()) if d.size else float("nan"),
-            "diff_se": standard_error(d) if d.size else float("nan"), "base_better": int((d > 0).sum())}
+    return [row for path_text in paths_text.split("+") for row in read_moves(Path(path_text), prefix)]
 
 
 def _cm(value: float) -> str:
@@ -358,11 +178,11 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, wo
     sections = []
     if len(loaded) > 1:
         rows = [f"Paired against the base, {base_label}: improvement {np.mean([e.improvement for e in base]):+.3f}",
-                "", "| evaluation | cloths | its improvement | base - it, paired | base better on |",
+                "", "| evaluation | cloths | its improvement ± SE | base - it, paired | base better on |",
                 "|---|---|---|---|---|"]
         for label, eps in loaded[1:]:
             p = paired(base, eps)
-            rows.append(f"| {label} | {p['cloths']} | {p['other_mean']:+.3f} ± {p['other_std']:.3f} | "
+            rows.append(f"| {label} | {p['cloths']} | {p['other_mean']:+.3f} ± {p['other_se']:.3f} | "
                         f"{p['diff_mean'] * 100:+.1f} ± {p['diff_se'] * 100:.1f} pp | "
                         f"{p['base_better']} of {p['cloths']} |")
         sections.append("\n".join(rows))

@@ -80,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
     from qdp_policy.core.env import ClothEnv
+    from qdp_policy.core.evaluation import EVAL_SETS
     from qdp_policy.core.nets import QdpNet
     from qdp_policy.core.train_config import load_train_config
-    from qdp_policy.tools.evaluate import EVAL_SETS
 
     torch.set_num_threads(1)
     try:

@@ -36,72 +36,22 @@ import numpy as np
 import yaml
 
 from qdp_common.paths import repo_root
-from qdp_policy.tools.compare import Episode, read_episodes, standard_error
-
-COLOURS_BGR = [(40, 160, 40), (200, 80, 30), (30, 30, 200), (150, 60, 150), (0, 150, 200), (90, 90, 90)]
-
-
-@dataclass(frozen=True)
-class MethodStats:
-    method: str
-    cloth_set: str
-    cloths: int
-    start: float
-    max_mean: float
-    max_se: float
-    improvement_mean: float
-    improvement_se: float
-    final_mean: float
-    moves_to_max: float
-
-
-def method_stats(method: str, cloth_set: str, episodes: list[Episode]) -> MethodStats:
-    starts = np.array([e.coverages[0] for e in episodes])
-    maxes = np.array([e.coverages.max() for e in episodes])
-    finals = np.array([e.coverages[-1] for e in episodes])
-    to_max = np.array([int(np.argmax(e.coverages)) for e in episodes])
-    return MethodStats(method, cloth_set, len(episodes), float(starts.mean()), float(maxes.mean()),
-                       standard_error(maxes), float((maxes - starts).mean()), standard_error(maxes - starts),
-                       float(finals.mean()), float(to_max.mean()))
-
-
-METRICS: dict[str, Callable[[Episode], float]] = {
-    "improvement": lambda e: e.improvement,
-    "final": lambda e: float(e.coverages[-1]),
-    "max": lambda e: float(e.coverages.max()),
-}
-"""What a claim compares per cloth: the improvement (max - start, the paper's), the final coverage (what a person
-running the robot keeps), the max coverage."""
-
-
-def paired_pp(a: list[Episode], b: list[Episode], metric: str = "improvement") -> tuple[float, float, int, int]:
-    """(mean, standard error) of a - b in `metric` [pp] over the cloths both ran; a better on k of n."""
-    if metric not in METRICS:
-        raise ValueError(f"unknown claim metric {metric!r}; allowed: {sorted(METRICS)}")
-    ia = {(e.cloth_set, e.index): METRICS[metric](e) for e in a}
-    ib = {(e.cloth_set, e.index): METRICS[metric](e) for e in b}
-    keys = sorted(set(ia) & set(ib))
-    if len(keys) < 2:
-        raise ValueError(f"a claim needs two or more cloths evaluated by both methods, found {len(keys)}")
-    diff = np.array([ia[k] - ib[k] for k in keys]) * 100
-    return float(diff.mean()), standard_error(diff), int((diff > 0).sum()), len(keys)
-
-
-def verdict(mean: float, se: float, target: float) -> str:
-    low, level = mean - 2 * se, abs(mean) <= 2 * se
-    if mean == 0 and se == 0:
-        return "identical on every cloth"
-    if low >= target:
-        return "cleared"
-    if level and target <= 0:
-        return "level (within 2 SE of zero)" + ("" if mean >= target else ", mean below target")
-    if mean >= target:
-        return "mean above target, not cleared at 2 SE" + ("" if low > 0 else "; level with zero at 2 SE")
-    if low > 0:
-        return "above zero at 2 SE, below target"
-    if level:
-        return "level (within 2 SE of zero), below target"
-    return "below zero at 2 SE"
+from qdp_policy.core.episodes import Episode, read_episodes
+from qdp_policy.core.eval_methods import VALUED
+from qdp_policy.core.evaluation import INTERACTIONS
+from qdp_policy.core.stats import (
+    METRICS,
+    MethodStats,
+    format_pm,
+    method_stats,
+    paired_pp,
+    standard_error,
+    theta_counts,
+    verdict,
+)
+from qdp_policy.core.stop import StopRule, rule_label, truncate
+from qdp_policy.tools.report_deployment import deployment_rows, render_deployment
+from qdp_policy.tools.report_plots import plot_coverage, plot_thetas
 
 
 def select(episodes: list[Episode], method: str) -> list[Episode]:
@@ -115,15 +65,14 @@ def derive_stopped(episodes: list[Episode], stop: dict) -> list[Episode]:
     """`episodes` (every move made) as the stop rule `stop` (StopRule's fields) ends them: the moves before a stop
     are the same moves, so this is what `qdp_evaluate --stop-q --target-coverage` gives (tests/test_policy_stop.py
     runs it live); the method is named as that run names it."""
-    from qdp_policy.core.stop import StopRule, rule_label, truncate
-
-    rule = StopRule(int(stop.get("max_interactions", 10)), stop.get("target_coverage"), stop.get("q_threshold"))
+    rule = StopRule(int(stop.get("max_interactions", INTERACTIONS)), stop.get("target_coverage"),
+                    stop.get("q_threshold"))
     out = []
     for e in episodes:
         if e.q_values is None:
             raise ValueError(f"{e.method} cloth {e.index} has no q_values: the stop rule cannot be applied to it")
         cut = truncate(e.coverages, e.q_values, rule, e.stop)
-        label = rule_label(e.method, rule, e.method.startswith(("qdp(", "fixed(")))
+        label = rule_label(e.method, rule, e.method.startswith(tuple(f"{kind}(" for kind in VALUED)))
         k = cut.moves
         out.append(Episode(label, e.cloth_set, e.index, cut.coverages, None if e.actions is None else e.actions[:k],
                            e.q_values[:k], None if e.thetas is None else e.thetas[:k], cut.reason))
@@ -144,87 +93,6 @@ def load_all(folder: Path, spec: dict) -> dict[str, list[Episode]]:
                              f"names for {name!r}, or remove its rows")
         out[name] = read_episodes(path / "episodes.csv")
     return out
-
-
-def _wrap(text: str, font: int, scale: float, width: int) -> list[str]:
-    """`text` split at spaces into lines no wider than `width` pixels (a longer word keeps a line of its own)."""
-    lines: list[str] = []
-    for word in text.split(" "):
-        if lines and cv2.getTextSize(f"{lines[-1]} {word}", font, scale, 1)[0][0] <= width:
-            lines[-1] = f"{lines[-1]} {word}"
-        else:
-            lines.append(word)
-    return lines
-
-
-def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: str) -> None:
-    """Mean coverage per interaction with a band of one standard error, one line per group, drawn with OpenCV."""
-    h, margin, plot_w = 480, 60, 580
-    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.45
-    labels = [f"{label} ({len(eps)})" for label, eps in groups]
-    widest = max(cv2.getTextSize(text, font, scale, 1)[0][0] for text in labels)
-    legend = min(max(widest + 24, 260), 560)
-    w = margin + plot_w + legend
-    legend_lines = [_wrap(text, font, scale, legend - 24) for text in labels]
-    img = np.full((h, w, 3), 255, np.uint8)
-    x_of = lambda i, n: int(margin + i / max(n - 1, 1) * (w - legend - margin))  # noqa: E731
-    y_of = lambda c: int(h - margin - min(max(c, 0.0), 1.1) / 1.1 * (h - 1.5 * margin))  # noqa: E731
-    n = max(len(e.coverages) for _, eps in groups for e in eps)
-    cv2.rectangle(img, (margin, y_of(1.1)), (w - legend, h - margin), (0, 0, 0), 1)
-    for tick in range(0, 11, 2):
-        cv2.putText(img, f"{tick / 10:.1f}", (12, y_of(tick / 10) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-        cv2.line(img, (margin, y_of(tick / 10)), (w - legend, y_of(tick / 10)), (225, 225, 225), 1)
-    for i in range(n):
-        cv2.putText(img, str(i), (x_of(i, n) - 5, h - margin + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    cv2.putText(img, "interaction", (margin + plot_w // 2 - 40, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
-    for k, (_, eps) in enumerate(groups):
-        curves = np.array([np.pad(e.coverages, (0, n - len(e.coverages)), mode="edge") for e in eps])
-        mean = curves.mean(axis=0)
-        se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros(n)
-        colour = COLOURS_BGR[k % len(COLOURS_BGR)]
-        band = np.array([[x_of(i, n), y_of(mean[i] + se[i])] for i in range(n)]
-                        + [[x_of(i, n), y_of(mean[i] - se[i])] for i in reversed(range(n))], np.int32)
-        overlay = img.copy()
-        cv2.fillPoly(overlay, [band], tuple(int(0.35 * c + 0.65 * 255) for c in colour))
-        img = cv2.addWeighted(overlay, 0.6, img, 0.4, 0)
-        pts = np.array([[x_of(i, n), y_of(m)] for i, m in enumerate(mean)], np.int32)
-        cv2.polylines(img, [pts], False, colour, 2, lineType=cv2.LINE_AA)
-        first_line = 50 + sum(18 * len(lines) + 6 for lines in legend_lines[:k])
-        for j, line in enumerate(legend_lines[k]):
-            cv2.putText(img, line, (w - legend + 12, first_line + 18 * j), font, scale, colour, 1)
-    cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
-
-
-def theta_counts(episodes: list[Episode]) -> dict[float, int]:
-    """How often each parameter value was chosen (the `thetas` column of episodes.csv)."""
-    values, counts = np.unique(np.concatenate([e.thetas for e in episodes if e.thetas is not None]), return_counts=True)
-    return {float(v): int(c) for v, c in zip(values, counts)}
-
-
-def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: str) -> None:
-    """Bars: the share of moves at each parameter value, one colour per group."""
-    w, h, margin = 900, 360, 60
-    img = np.full((h, w, 3), 255, np.uint8)
-    values = sorted({v for _, c in groups for v in c})
-    slot = (w - 2 * margin) / max(len(values), 1)
-    bar = slot * 0.8 / max(len(groups), 1)
-    y_of = lambda share: int(h - margin - share * (h - 2 * margin))  # noqa: E731
-    cv2.line(img, (margin, h - margin), (w - margin, h - margin), (0, 0, 0), 1)
-    for tick in (0.0, 0.5, 1.0):
-        cv2.putText(img, f"{tick:.1f}", (12, y_of(tick) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    for j, value in enumerate(values):
-        cv2.putText(img, f"{value:g}", (int(margin + j * slot + slot * 0.35), h - margin + 20),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    for k, (label, counts) in enumerate(groups):
-        total = sum(counts.values())
-        colour = COLOURS_BGR[k % len(COLOURS_BGR)]
-        for j, value in enumerate(values):
-            x0 = int(margin + j * slot + slot * 0.1 + k * bar)
-            cv2.rectangle(img, (x0, y_of(counts.get(value, 0) / total)), (int(x0 + bar) - 2, h - margin), colour, -1)
-        cv2.putText(img, f"{label} ({total} moves)", (w - 330, 40 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1)
-    cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
 
 
 @dataclass(frozen=True)
@@ -248,7 +116,7 @@ class Claim:
 
 def _metric_pm(episodes: list[Episode], metric: str) -> str:
     values = np.array([METRICS[metric](e) for e in episodes])
-    return _pm(float(values.mean()), standard_error(values), "+.3f" if metric == "improvement" else ".3f")
+    return format_pm(float(values.mean()), standard_error(values), "+.3f" if metric == "improvement" else ".3f")
 
 
 def claims(spec: dict, data: dict[str, list[Episode]]) -> list[Claim]:
@@ -303,11 +171,6 @@ def with_readme_block(readme: str, block: str) -> str:
     return head + block + rest.split(README_END, 1)[1]
 
 
-def _pm(mean: float, se: float, fmt: str = "+.3f") -> str:
-    se_fmt = ".1f" if fmt.endswith(".1f") else ".3f"
-    return f"{mean:{fmt}} ± {se:{se_fmt}}" if np.isfinite(se) else f"{mean:{fmt}}"
-
-
 def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
     """The page's Markdown and its plots, as {file name: function writing it to a path}."""
     plots: dict[str, Callable[[Path], None]] = {}
@@ -349,7 +212,8 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
                 eps = [e for e in episodes if e.method == method and e.cloth_set == cloth_set]
                 s = method_stats(method, cloth_set, eps)
                 lines.append(f"| {cloth_set} | {method} | {s.cloths} | {s.start:.3f} | "
-                             f"{_pm(s.max_mean, s.max_se, '.3f')} | {_pm(s.improvement_mean, s.improvement_se)} | "
+                             f"{format_pm(s.max_mean, s.max_se, '.3f')} | "
+                             f"{format_pm(s.improvement_mean, s.improvement_se)} | "
                              f"{s.final_mean:.3f} | {s.moves_to_max:.1f} |")
                 groups.append((f"{method} / {cloth_set}", eps))
         cov = f"results_{name}_coverage.png"
@@ -373,102 +237,6 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
     if spec.get("not_here"):
         lines += ["## Not measured here", "", spec["not_here"].strip(), ""]
     return "\n".join(lines).rstrip() + "\n", plots
-
-
-@dataclass(frozen=True)
-class DeploymentRow:
-    """One deployed evaluation's summary: mean ± standard error over its cloths."""
-
-    label: str
-    cloths: int
-    start: str
-    max: str
-    final: str
-    gap: str
-    """max - final [pp]."""
-    moves: str
-    to_max: str
-    lost: str
-    ended: str
-    target_pp: float
-    verdict: str
-
-
-LOST_PP = 1.0
-"""A move lost coverage when the coverage after it is this much below the coverage before it [pp]."""
-
-
-def _lost(e: Episode) -> int:
-    return int((np.diff(e.coverages) * 100 < -LOST_PP).sum())
-
-
-def gap_verdict(mean: float, se: float, target: float) -> str:
-    """max - final against an upper bound T [pp]: "met at 2 SE" when mean + 2 SE <= T; "mean within target, not at
-    2 SE" when only the mean is; "not met" otherwise."""
-    if mean + 2 * se <= target:
-        return "met at 2 SE"
-    return "mean within target, not at 2 SE" if mean <= target else "not met"
-
-
-def deployment_rows(spec: dict, data: dict[str, list[Episode]]) -> list[DeploymentRow]:
-    """Each (evaluation, method) that rows.yaml's `deployment` lists: start, max, final, max - final, moves."""
-    dep = spec["deployment"]
-    out = []
-    for name in dep["evaluations"]:
-        if name not in data:
-            raise ValueError(f"deployment names the evaluation {name!r}, which rows.yaml does not list "
-                             f"({sorted(data)})")
-        for method in sorted({e.method for e in data[name]}):
-            eps = sorted((e for e in data[name] if e.method == method), key=lambda e: (e.cloth_set, e.index))
-
-            def pm(values: list[float], fmt: str = ".3f") -> str:
-                arr = np.array(values, float)
-                return _pm(float(arr.mean()), standard_error(arr), fmt)
-
-            gaps = np.array([(e.coverages.max() - e.coverages[-1]) * 100 for e in eps])
-            reasons = {r: sum(e.stop == r for e in eps) for r in dict.fromkeys(e.stop for e in eps)}
-            target = float(dep["final_gap_target_pp"])
-            out.append(DeploymentRow(
-                f"{method} [{name}]", len(eps), pm([e.coverages[0] for e in eps]),
-                pm([e.coverages.max() for e in eps]), pm([e.coverages[-1] for e in eps]),
-                f"{gaps.mean():.1f} ± {standard_error(gaps):.1f}", pm([len(e.coverages) - 1 for e in eps], ".1f"),
-                pm([int(np.argmax(e.coverages)) for e in eps], ".1f"), pm([_lost(e) for e in eps], ".1f"),
-                ", ".join(f"{r} {n}" for r, n in reasons.items()), target,
-                gap_verdict(float(gaps.mean()), standard_error(gaps), target)))
-    return out
-
-
-def render_deployment(spec: dict, data: dict[str, list[Episode]], img_ref: str
-                      ) -> tuple[list[str], dict[str, Callable[[Path], None]]]:
-    """The page's deployment section: the summary against the target, each episode, the coverage per move."""
-    dep = spec["deployment"]
-    lines = ["", f"## {dep['title']}", "", dep["about"].strip(), "",
-             f"Mean ± standard error over the cloths. A move lost coverage when the coverage after it is more than "
-             f"{LOST_PP:g} pp below the coverage before it. Target: the final coverage within "
-             f"{dep['final_gap_target_pp']:g} pp of the episode's maximum (`met at 2 SE` when the mean gap plus two "
-             "standard errors is within it).", "",
-             "| evaluation | cloths | start | max | final | max - final [pp] | moves made | moves to max | "
-             "moves that lost coverage | ended | verdict |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for d in deployment_rows(spec, data):
-        lines.append(f"| {d.label} | {d.cloths} | {d.start} | {d.max} | {d.final} | {d.gap} | {d.moves} | "
-                     f"{d.to_max} | {d.lost} | {d.ended} | {d.verdict} |")
-    groups = []
-    for name in dep["evaluations"]:
-        for method in sorted({e.method for e in data[name]}):
-            eps = sorted((e for e in data[name] if e.method == method), key=lambda e: (e.cloth_set, e.index))
-            groups.append((f"{method} [{name}]", eps))
-            lines += ["", f"Per cloth, {method} [{name}]:", "",
-                      "| cloth | start | max | final | max - final [pp] | moves made | moves to max | lost | ended |",
-                      "|---|---|---|---|---|---|---|---|---|"]
-            for e in eps:
-                lines.append(f"| {e.cloth_set} {e.index} | {e.coverages[0]:.3f} | {e.coverages.max():.3f} | "
-                             f"{e.coverages[-1]:.3f} | {(e.coverages.max() - e.coverages[-1]) * 100:.1f} | "
-                             f"{len(e.coverages) - 1} | {int(np.argmax(e.coverages))} | {_lost(e)} | {e.stop} |")
-    name = "results_deployment_coverage.png"
-    plots = {name: lambda path, g=groups: plot_coverage(
-        path, g, "deployed: coverage per interaction (an episode that ended keeps its last coverage)")}
-    lines += ["", f"![deployed: coverage per interaction, mean and one standard error]({img_ref}/{name})", ""]
-    return lines, plots
 
 
 def main(argv: list[str] | None = None) -> int:
