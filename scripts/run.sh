@@ -11,40 +11,76 @@
 # --policy-param overrides one of policy_node's (config/policy.yaml), e.g. every move made: stop_on_value:=false
 # The episode ends at the target coverage, when no move is expected to help (the policy's own value), or after
 # the interactions; policy_node and the report say which.
+# Bad arguments (a --checkpoint that does not exist, --interactions 0, an --out that cannot be written, an unknown
+# --sim-param key) end the script before anything starts, with one line and exit code 2 (qdp_bringup checks them).
 # The scripted fast-gripper demo of the simulator alone stays available: .venv/bin/qdp_sim_demo --help
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 
+fail() { echo "run.sh: error: $*" >&2; exit 2; }
+
 seed=0
 interactions=10
 out=outputs/run
-checkpoint=models/qdp_policy.pt
+checkpoint=""
 sim_params=()
 policy_params=()
 while (($#)); do
   case "$1" in
+    --seed|--interactions|--out|--checkpoint|--sim-param|--policy-param)
+      (($# >= 2)) || fail "$1: a value is missing (see the usage at the top of scripts/run.sh)" ;;&
     --seed) seed="$2"; shift 2 ;;
     --interactions) interactions="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --checkpoint) checkpoint="$2"; shift 2 ;;
     --sim-param) sim_params+=(--sim-param "$2"); shift 2 ;;
     --policy-param) policy_params+=(--policy-param "$2"); shift 2 ;;
-    *) echo "[run] unknown argument $1 (use --seed, --interactions, --out, --checkpoint, --sim-param," \
-         "--policy-param)" >&2; exit 2 ;;
+    *) fail "$1 is not allowed; expected one of --seed, --interactions, --out, --checkpoint, --sim-param," \
+         "--policy-param" ;;
   esac
 done
-mkdir -p "$out"
-if [[ ! -f "$checkpoint" ]]; then
-  checkpoint="$out/untrained_policy.pt"
-  echo "[run] WARNING: models/qdp_policy.pt not found: using an UNTRAINED policy ($checkpoint); train one with qdp_train"
+# --out: a directory that can be made and written (tried with a file: root ignores permissions), made by nobody yet
+[[ -n "$out" ]] || fail "--out: '' is not allowed; expected a directory path"
+probe_dir="$out"
+while [[ ! -e "$probe_dir" ]]; do probe_dir="$(dirname "$probe_dir")"; done
+[[ -d "$probe_dir" ]] || fail "--out: $out is not allowed ($probe_dir is a file); expected a directory that can be created and written"
+probe="$(mktemp -p "$probe_dir" .qdp_write_check.XXXXXX 2>/dev/null)" \
+  || fail "--out: $out is not allowed (cannot create files in $probe_dir); expected a directory that can be created and written"
+rm -f "$probe"
+# A checkpoint the user names must exist (qdp_bringup checks it); the untrained fallback is only for a clone
+# without the shipped model when none was named.
+untrained=0
+if [[ -z "$checkpoint" ]]; then
+  checkpoint=models/qdp_policy.pt
+  [[ -f "$checkpoint" ]] || untrained=1
+fi
+bag="$out/bag_seed${seed}_$(date +%Y%m%d_%H%M%S)"
+if ((untrained)); then
+  # made outside --out, so that a refused argument leaves --out as it was; moved there once all is checked
+  staging="$(mktemp -d)"
+  trap 'rm -rf "$staging"' EXIT
+  checkpoint="$staging/untrained_policy.pt"
   .venv/bin/python -c "import sys; from qdp_policy.core.inference import write_untrained_checkpoint as w; w(sys.argv[1])" "$checkpoint"
   policy_params+=(--policy-param stop_on_value:=false)  # an untrained network's value means nothing
 fi
-bag="$out/bag_seed${seed}_$(date +%Y%m%d_%H%M%S)"
+bringup_args=(--seed "$seed" --interactions "$interactions" --bag "$bag" --timeout-s 3600 "${sim_params[@]}")
+# Every argument checked before anything starts or is written: qdp_bringup's own one-line error and exit code.
+QDP_CHECK_ONLY=1 .venv/bin/qdp_bringup "${bringup_args[@]}" --checkpoint "$checkpoint" "${policy_params[@]}" \
+  >/dev/null || exit $?
+mkdir -p "$out"
+if ((untrained)); then
+  mv "$checkpoint" "$out/untrained_policy.pt"
+  checkpoint="$out/untrained_policy.pt"
+  echo "[run] WARNING: models/qdp_policy.pt not found: using an UNTRAINED policy ($checkpoint); train one with qdp_train"
+fi
 start=$(date +%s)
 rc=0
-.venv/bin/qdp_bringup --seed "$seed" --interactions "$interactions" --checkpoint "$checkpoint" --bag "$bag" \
-  --timeout-s 3600 "${sim_params[@]}" "${policy_params[@]}" || rc=$?
+.venv/bin/qdp_bringup "${bringup_args[@]}" --checkpoint "$checkpoint" "${policy_params[@]}" || rc=$?
 echo "[run] graph stopped after $(( $(date +%s) - start )) s (exit code $rc); bag: $bag"
-.venv/bin/qdp_bag_report "$bag" --out "$out/report.png"
-exit "$rc"
+if [[ ! -d "$bag" ]]; then
+  echo "[run] no bag was recorded: no report" >&2
+  exit $((rc ? rc : 1))
+fi
+report_rc=0
+.venv/bin/qdp_bag_report "$bag" --out "$out/report.png" || report_rc=$?
+exit $((rc ? rc : report_rc))

@@ -2,7 +2,8 @@
 # Run the test suite: set up (idempotent, fast when nothing changed), then pytest with localhost DDS.
 # Slow tests (@pytest.mark.slow) are deselected unless CI=true or QDP_TEST_ALL=1.
 # Extra arguments go to pytest: `bash scripts/test.sh -k config`, `bash scripts/test.sh -m ros`,
-# `bash scripts/test.sh tests/test_infra_dds.py` (a path argument replaces the default `tests`).
+# `bash scripts/test.sh tests/test_infra_dds.py` (a path argument replaces the default `tests`; a test path that does
+# not exist is refused with exit code 2; pytest's own option errors are pytest's, exit code 4).
 set -euo pipefail
 
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
@@ -13,10 +14,16 @@ if [[ "${CI:-}" != "true" && "${QDP_TEST_ALL:-}" != "1" ]]; then
   echo "[test] deselecting slow tests (CI=true or QDP_TEST_ALL=1 runs them)"
 fi
 
-# pytest runs `tests` plus any path given: with both, a path would not narrow the run.
+# pytest runs `tests` plus any path given: with both, a path would not narrow the run. An argument that names a
+# test file or directory (ends in .py, holds ::, or starts with tests/) must exist: one line, exit code 2.
 target=(tests)
 for arg in "$@"; do
-  if [[ "$arg" != -* && -e "${arg%%::*}" ]]; then target=(); break; fi
+  if [[ "$arg" != -* && -e "${arg%%::*}" ]]; then target=(); continue; fi
+  if [[ "$arg" != -* && ( "$arg" == *.py || "$arg" == *::* || "$arg" == tests/* ) ]]; then
+    echo "test.sh: error: ${arg%%::*} is not allowed (it does not exist); expected a test file or directory" \
+      "(e.g. tests/test_infra_config.py) or a pytest option" >&2
+    exit 2
+  fi
 done
 
 rc=0

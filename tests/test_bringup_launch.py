@@ -46,7 +46,8 @@ def test_a_malformed_sim_param_is_a_usage_error_naming_it(bad: str, capsys: pyte
         launch.parse_args(["--sim-param", bad])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert repr(bad) in err and "KEY:=VALUE" in err
+    assert err.startswith("qdp_bringup: error: --sim-param: ") and err.count("\n") == 1
+    assert (bad if " " not in bad else repr(bad)) in err and "KEY:=VALUE" in err
 
 
 def test_the_bringup_profile_steps_the_sim_once_per_control_period() -> None:

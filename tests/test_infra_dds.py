@@ -108,7 +108,7 @@ def test_dds_env_console_script_refuses_a_wider_range() -> None:
     exe = Path(sys.prefix) / "bin" / "qdp_dds_env"
     proc = subprocess.run([str(exe)], env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and proc.stdout == ""
-    assert "qdp_dds_env: ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET'" in proc.stderr
+    assert "qdp_dds_env: error: ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET'" in proc.stderr
 
 
 def test_each_test_module_runs_on_a_ros_domain_of_its_own(ros_domain: str) -> None:

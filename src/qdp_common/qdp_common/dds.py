@@ -12,6 +12,7 @@ import shlex
 from collections.abc import MutableMapping
 from pathlib import Path
 
+from qdp_common import cli
 from qdp_common.paths import config_dir
 
 DISCOVERY_RANGE_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -49,12 +50,21 @@ def ensure_localhost_dds(env: MutableMapping[str, str] = os.environ) -> None:
         env[PROFILES_FILE_VAR] = str(fastdds_profile_path())
 
 
-def main() -> None:
+@cli.entry_point("qdp_dds_env")
+def main(argv: list[str] | None = None) -> int:
     """Print the localhost DDS settings as shell exports: `eval "$(qdp_dds_env)"`."""
+    parser = cli.ArgumentParser(prog="qdp_dds_env", description=main.__doc__)
+    parser.parse_args(argv)
     env: dict[str, str] = {k: os.environ[k] for k in (DISCOVERY_RANGE_VAR, PROFILES_FILE_VAR) if k in os.environ}
     try:
         ensure_localhost_dds(env)
-    except (DdsEnvironmentError, FileNotFoundError) as exc:
-        raise SystemExit(f"qdp_dds_env: {exc}") from exc
+    except (DdsEnvironmentError, FileNotFoundError) as exc:  # the environment, not an argument: exit code 1
+        raise cli.RunError(str(exc)) from exc
+    if not Path(env[PROFILES_FILE_VAR]).is_file():
+        raise cli.RunError(f"{PROFILES_FILE_VAR}={env[PROFILES_FILE_VAR]!r} is not a file; unset it (the project's "
+                           f"config/{PROFILE_FILE_NAME} is used) or name an existing FastDDS profile")
+    if cli.check_only():
+        return cli.checked("qdp_dds_env")
     for key in (DISCOVERY_RANGE_VAR, PROFILES_FILE_VAR):
         print(f"export {key}={shlex.quote(env[key])}")
+    return 0

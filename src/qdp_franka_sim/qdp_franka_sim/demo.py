@@ -16,10 +16,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from qdp_common import cli
+from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.crumple import crumple
 from qdp_franka_sim.core.gripper import FastGripper
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
+from qdp_franka_sim.core.tasks import sim_config_file
 from qdp_franka_sim.core.world import ClothWorld, RenderResult
 
 LIFT_HEIGHT_M = 0.1
@@ -53,15 +56,27 @@ def save_views(world: ClothWorld, out: Path, tag: str) -> None:
         cv2.imwrite(str(out / f"{tag}_{name}_depth.png"), (depth * 255).astype(np.uint8))
 
 
+@cli.entry_point("qdp_sim_demo")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--steps", type=int, default=4, help="scripted interactions")
-    parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
-    parser.add_argument("--config", type=Path, default=None, help="sim YAML (default config/sim.yaml)")
+    parser = cli.ArgumentParser(prog="qdp_sim_demo", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=cli.non_negative_int, default=0)
+    parser.add_argument("--steps", type=cli.positive_int, default=4, help="scripted interactions")
+    parser.add_argument("--out", type=cli.output_dir, default=Path("outputs/demo"),
+                        help="directory for the images (they appear there when the demo is done)")
+    parser.add_argument("--config", type=sim_config_file, default=None, help="sim YAML (default config/sim.yaml)")
     args = parser.parse_args(argv)
     config = load_sim_config(args.config)
-    args.out.mkdir(parents=True, exist_ok=True)
+    if cli.check_only():
+        return cli.checked("qdp_sim_demo")
+    with cli.staged(args.out, directory=True) as images:
+        coverage = _episode(config, args, images)
+    print(f"[demo] coverage {coverage[0]:.3f} -> {coverage[-1]:.3f} (improvement {coverage[-1] - coverage[0]:+.3f}); "
+          f"images in {args.out}/")
+    return 0
+
+
+def _episode(config: SimConfig, args: argparse.Namespace, out: Path) -> list[float]:
+    """Crumple, then the scripted steps; before/after images into `out`; returns coverage per step."""
     rng = np.random.default_rng(args.seed)
     start = time.perf_counter()
     with ClothWorld(config) as world:
@@ -73,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         gripper = FastGripper(world, np.array([*config.workspace.centre_xy_m, HOME_OFFSET_Z_M]))
         crumple(world, gripper, rng)
         coverage = [world.coverage()]
-        save_views(world, args.out, "before")
+        save_views(world, out, "before")
         print(f"[demo] step 0: coverage {coverage[0]:.3f}  ({time.perf_counter() - start:.1f} s)", flush=True)
         for step in range(1, args.steps + 1):
             pick, place = scripted_corner_action(world)
@@ -82,10 +97,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[demo] step {step}: pick ({pick[0]:.2f}, {pick[1]:.2f}) -> place ({place[0]:.2f}, {place[1]:.2f}) "
                   f"{'grasped' if grasped else 'MISSED'}; coverage {coverage[-1]:.3f}  "
                   f"({time.perf_counter() - start:.1f} s, sim {world.time_s:.1f} s)", flush=True)
-        save_views(world, args.out, "after")
-    print(f"[demo] coverage {coverage[0]:.3f} -> {coverage[-1]:.3f} (improvement {coverage[-1] - coverage[0]:+.3f}); "
-          f"images in {args.out}/")
-    return 0
+        save_views(world, out, "after")
+    return coverage
 
 
 if __name__ == "__main__":

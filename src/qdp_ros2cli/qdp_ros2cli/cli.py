@@ -1,5 +1,6 @@
 """`ros2`: qdp's subset of ros2cli for the pip install, with ros2cli's command names, arguments, output and
-exit codes (errors: one line on stderr, exit code 1; usage errors: argparse's, exit code 2)."""
+exit codes (errors: one line on stderr, exit code 1, no traceback unless QDP_DEBUG=1; usage errors: argparse's,
+exit code 2)."""
 
 from __future__ import annotations
 
@@ -284,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     # deferred: parsing (and a handed-over real ros2cli) must not need the bag and DDS modules
     from qdp_bringup.core.bag import BagError
+    from qdp_common.cli import debug, one_line
     from qdp_common.dds import DdsEnvironmentError
 
     # Ctrl-C (SIGINT) raises KeyboardInterrupt in every verb, also where this process was started with SIGINT
@@ -294,15 +296,27 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.flush()  # a reader that went away shows here, not as a traceback at exit
         return code
     except (CliError, BagError, DdsEnvironmentError) as exc:
-        print(exc, file=sys.stderr)
+        print(one_line(exc), file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 0
     except BrokenPipeError:
         # `ros2 topic echo /x | head -3`: the reader closed the pipe; end quietly with the code of a process
         # killed by SIGPIPE, as a coreutils tool in a pipeline does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's own flush must not fail again
         return 128 + signal.SIGPIPE
+    except (ValueError, RuntimeError, OSError) as exc:
+        # as ros2cli's main returns str(e) for these: one line, exit code 1 (QDP_DEBUG=1 keeps the traceback)
+        if debug():
+            raise
+        print(one_line(exc), file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug still ends in one line
+        if debug():
+            raise
+        print(one_line(f"{type(exc).__name__}: {exc} (an unexpected error; QDP_DEBUG=1 shows the traceback)"),
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ plain MCAP file for the `mcap` + `mcap-ros2-support` readers (docs/architecture.
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import sqlite3
@@ -31,12 +30,17 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from qdp_common import cli
 from qdp_common.paths import repo_root
 
 Storage = Literal["mcap", "sqlite3"]
 INTERFACES_PACKAGE = "qdp_interfaces"
 ROS_DISTRO = "jazzy"
 """What metadata.yaml's ros_distro says for qdp's bags (rosbags writes its own name there)."""
+
+
+MAGIC: dict[Storage, bytes] = {"mcap": b"\x89MCAP0\r\n", "sqlite3": b"SQLite format 3\x00"}
+"""How each storage file begins."""
 
 
 class BagError(RuntimeError):
@@ -182,6 +186,20 @@ def _sqlite_records(path: Path) -> Iterator[tuple[str, str, int, bytes]]:
         conn.close()
 
 
+def _storage_file(path: Path) -> tuple[Path, Storage]:
+    """The bag's one .mcap or .db3 file and its storage; BagError if there is not exactly one or it is corrupt."""
+    files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
+    if len(files) != 1:
+        raise BagError(f"bag {path}: expected one .mcap or .db3 file, found {[f.name for f in files]}")
+    source = files[0]
+    storage: Storage = "mcap" if source.suffix == ".mcap" else "sqlite3"
+    with source.open("rb") as fh:
+        if fh.read(len(MAGIC[storage])) != MAGIC[storage]:
+            raise BagError(f"bag {path}: {source.name} is not an {storage} file (it does not begin with "
+                           f"{MAGIC[storage]!r}); nothing can be recovered from it")
+    return source, storage
+
+
 def repair(path: Path) -> RepairResult:
     """Rewrite a bag whose recorder was killed (no metadata.yaml) into a complete one at the same path.
 
@@ -191,11 +209,7 @@ def repair(path: Path) -> RepairResult:
     path = Path(path)
     if is_complete(path):
         raise BagError(f"bag {path} is complete (it has metadata.yaml); nothing to repair")
-    files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
-    if len(files) != 1:
-        raise BagError(f"bag {path}: expected one .mcap or .db3 file, found {[f.name for f in files]}")
-    source = files[0]
-    storage: Storage = "mcap" if source.suffix == ".mcap" else "sqlite3"
+    source, storage = _storage_file(path)
     records = _mcap_records(source) if storage == "mcap" else _sqlite_records(source)
     tmp = path.with_name(path.name + ".repairing")
     if tmp.exists():
@@ -206,8 +220,10 @@ def repair(path: Path) -> RepairResult:
         for topic, msgtype, stamp, data in records:
             writer.write(topic, msgtype, stamp, data)
             topics.add(topic)
-    finally:
         writer.close()
+    except BaseException:  # nothing half-written stays beside the bag (Ctrl-C included)
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     kept = path.with_name(path.name + ".killed")
     if kept.exists():
         shutil.rmtree(kept)
@@ -225,17 +241,45 @@ def _rename_in_metadata(path: Path, old: str, new: str) -> None:
     meta.write_text(meta.read_text().replace(old, new))
 
 
+def bag_dir(text: str) -> Path:
+    """argparse type of a bag argument: an existing directory holding metadata.yaml or one .mcap / .db3 file."""
+    path = cli.existing_dir(text)
+    if not is_complete(path) and not (list(path.glob("*.mcap")) or list(path.glob("*.db3"))):
+        raise cli.Refused(text, "a rosbag2 bag directory (metadata.yaml, .mcap or .db3)", "it holds no bag files")
+    return path
+
+
+def killed_bag_dir(text: str) -> Path:
+    """argparse type of qdp_bag_repair's argument: the bag of a killed recorder whose file can be read, in a
+    directory where the repaired bag can be written."""
+    path = bag_dir(text)
+    if is_complete(path):
+        raise cli.Refused(text, "the bag of a killed recorder (no metadata.yaml)", "it is complete; nothing to repair")
+    problem = cli.writable_dir_problem(path.parent)
+    if problem:
+        raise cli.Refused(text, "a bag in a writable directory (the repaired bag is written beside it)", problem)
+    try:
+        _storage_file(path)
+    except BagError as exc:
+        raise cli.Refused(text, "a killed recorder's bag with one readable .mcap or .db3 file", str(exc)) from exc
+    return path
+
+
+@cli.entry_point("qdp_bag_repair")
 def main(argv: list[str] | None = None) -> int:
     """`qdp_bag_repair BAG...`: make bags of killed recorders readable again."""
-    parser = argparse.ArgumentParser(description="Rewrite rosbag2 bags whose recorder was killed into complete bags.")
-    parser.add_argument("bags", type=Path, nargs="+")
+    parser = cli.ArgumentParser(prog="qdp_bag_repair",
+                                description="Rewrite rosbag2 bags whose recorder was killed into complete bags.")
+    parser.add_argument("bags", nargs="+", metavar="BAG")
     args = parser.parse_args(argv)
-    for bag in args.bags:
+    bags = [cli.apply("BAG", killed_bag_dir, text) for text in args.bags]  # after parsing: flags first
+    if cli.check_only():
+        return cli.checked("qdp_bag_repair")
+    for bag in bags:
         try:
             result = repair(bag)
         except BagError as exc:
-            print(f"[qdp_bag_repair] {exc}", file=sys.stderr)
-            return 1
+            raise cli.RunError(str(exc)) from exc
         print(f"[qdp_bag_repair] {result.path}: {result.messages} messages on {result.topics} topics recovered "
               f"(original kept as {result.kept_original})")
     return 0

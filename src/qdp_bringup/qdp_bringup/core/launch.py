@@ -15,17 +15,22 @@ printed line by line prefixed with the node's name, and
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+import typing
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
+from qdp_common import cli
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 
@@ -189,7 +194,7 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
                               (f"bag_path:={args.bag}",)))
     if not args.no_policy:
         params = [f"max_interactions:={args.interactions}"] if args.interactions is not None else []
-        if args.checkpoint:
+        if args.checkpoint is not None:
             params.append(f"checkpoint:={args.checkpoint}")
         params += args.policy_param
         specs.append(NodeSpec("policy_node", "qdp_policy", "policy_node", (cfg / "policy.yaml", *profile),
@@ -198,41 +203,228 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
 
 
 def _param(text: str) -> str:
-    """argparse type of `--sim-param` and `--policy-param`: `key:=value` with a non-empty key (the value is the
-    node's to check)."""
+    """argparse type of `--sim-param` and `--policy-param`: `key:=value` with a non-empty key (the key and the
+    value are checked against the node's config by `check`)."""
     key, sep, _value = text.partition(":=")
     if not sep or not key.strip() or " " in key:
-        raise argparse.ArgumentTypeError(f"{text!r} is not KEY:=VALUE (e.g. physics.grid_per_edge:=12)")
+        raise argparse.ArgumentTypeError(cli.refusal(text, "KEY:=VALUE (e.g. physics.grid_per_edge:=12)"))
     return text
 
 
+def _profile(text: str) -> str:
+    """argparse type of `--profile`: '' (none) or a YAML file."""
+    return text and str(cli.yaml_file(text))
+
+
+SEED_MAX = 2**32 - 1
+"""sim_node's seed range (SimConfig.seed)."""
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    """qdp_bringup's options (a usage error exits with code 2, naming what was wrong)."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seed", type=int, default=0, help="episode seed (sim_node's `seed`)")
-    parser.add_argument("--bag", default="", help="record into this new bag directory (default: no recording)")
-    parser.add_argument("--profile", default=str(config_dir() / "bringup.yaml"),
+    """qdp_bringup's options (a usage error exits with code 2, one line naming the argument)."""
+    parser = cli.ArgumentParser(prog="qdp_bringup", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=cli.integer(0, SEED_MAX), default=0, help="episode seed (sim_node's `seed`)")
+    parser.add_argument("--bag", type=cli.new_dir, default=None,
+                        help="record into this new bag directory (default: no recording)")
+    parser.add_argument("--profile", type=_profile, default=str(config_dir() / "bringup.yaml"),
                         help="extra params file applied to every node after its own "
                              "(default config/bringup.yaml; '' none)")
     parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
                         help="override one of sim_node's parameters after the profile, e.g. "
-                             "physics.grid_per_edge:=12 (repeatable; checked by sim_node like its YAML)")
+                             "physics.grid_per_edge:=12 (repeatable; checked like sim_node's YAML before any "
+                             "process starts)")
     parser.add_argument("--policy-param", action="append", default=[], metavar="KEY:=VALUE", type=_param,
                         help="override one of policy_node's parameters, e.g. stop_on_value:=false (repeatable; "
-                             "checked by policy_node like its YAML)")
+                             "checked like policy_node's YAML before any process starts)")
     parser.add_argument("--no-policy", action="store_true", help="no policy_node: goals come from elsewhere")
     parser.add_argument("--separate-arm", action="store_true",
                         help="sim_node and primitives_node as two processes, the 1 kHz lockstep over DDS (default: "
                              "both in arm_container, the lockstep in memory; about twice as fast)")
-    parser.add_argument("--interactions", type=int, default=None, help="override policy_node's max_interactions")
-    parser.add_argument("--checkpoint", default="", help="override policy_node's checkpoint")
-    parser.add_argument("--timeout-s", type=float, default=None, help="stop everything after this long (exit 124)")
+    parser.add_argument("--interactions", type=cli.positive_int, default=None,
+                        help="override policy_node's max_interactions")
+    parser.add_argument("--checkpoint", default=None,
+                        help="override policy_node's checkpoint (an existing qdp checkpoint file)")
+    parser.add_argument("--timeout-s", type=cli.positive_float, default=None,
+                        help="stop everything after this long (exit 124)")
     return parser.parse_args(argv)
 
 
+def _leaves(cls: type, prefix: str = "") -> list[str]:
+    """The dotted parameter names a node declares for dataclass `cls` (nested dataclasses as `a.b`)."""
+    hints = typing.get_type_hints(cls)
+    names = []
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        nested = isinstance(tp, type) and dataclasses.is_dataclass(tp)
+        if f.init:
+            names += _leaves(tp, f"{prefix}{f.name}.") if nested else [f"{prefix}{f.name}"]
+    return names
+
+
+def _flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+    nested: dict[str, Any] = {}
+    for key, value in flat.items():
+        *groups, leaf = key.split(".")
+        node = nested
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = value
+    return nested
+
+
+@dataclass(frozen=True)
+class _NodeParams:
+    """A node whose parameters qdp_bringup checks before starting it: its YAML, its config dataclasses by prefix."""
+
+    name: str
+    configs: tuple[tuple[str, type], ...]
+    """(parameter prefix, dataclass); the longest matching prefix claims a parameter."""
+
+    def allowed(self) -> list[str]:
+        return sorted(name for prefix, cls in self.configs for name in _leaves(cls, prefix))
+
+    def build(self, flat: dict[str, Any], where: str) -> list[Any]:
+        """The node's config objects from its flat parameters; ConfigError as the node would raise it."""
+        from qdp_common.config import ConfigError, dataclass_from_dict
+
+        unknown = sorted(set(flat) - set(self.allowed()))
+        if unknown:
+            raise ConfigError(f"{where}: unknown parameter(s) {unknown} of {self.name}")
+        by_prefix = sorted(self.configs, key=lambda c: -len(c[0]))
+        parts: dict[str, dict[str, Any]] = {prefix: {} for prefix, _cls in self.configs}
+        for key, value in flat.items():
+            prefix = next(p for p, _cls in by_prefix if key.startswith(p))
+            parts[prefix][key[len(prefix):]] = value
+        return [dataclass_from_dict(cls, _nest(parts[prefix]), f"{where} {prefix or ''}".strip())
+                for prefix, cls in self.configs]
+
+
+def _sim_params() -> _NodeParams:
+    with cli.quiet_native_stderr():  # the runner imports pybullet, which prints its build time on stderr
+        from qdp_franka_sim.core.config import SimConfig
+        from qdp_franka_sim.core.runner import SimNodeConfig
+
+    return _NodeParams("sim_node", (("", SimConfig), ("node.", SimNodeConfig)))
+
+
+def _policy_params() -> _NodeParams:
+    from qdp_policy.core.deploy import PolicyNodeConfig
+
+    return _NodeParams("policy_node", (("", PolicyNodeConfig),))
+
+
+def _yaml_params(node: _NodeParams, files: Sequence[Path]) -> dict[str, Any]:
+    """The node's parameters from its params files, later ones over earlier ones (as ROS applies them); a file
+    without a section for the node adds nothing."""
+    import yaml
+
+    from qdp_common.config import load_ros_yaml
+
+    flat: dict[str, Any] = {}
+    for path in files:
+        doc = yaml.safe_load(Path(path).read_text())
+        if isinstance(doc, dict) and node.name in doc:
+            flat.update(_flatten(load_ros_yaml(path, node.name)))
+    return flat
+
+
+def _check_node(node: _NodeParams, files: Sequence[Path], overrides: Sequence[tuple[str, str, str]]) -> list[Any]:
+    """Check the node's params files, then each (argument, key, value text) override in order, as the node
+    would; UsageError naming the argument (or the file) that breaks it. Returns the node's config objects."""
+    import yaml
+
+    from qdp_common.config import ConfigError
+
+    where = " + ".join(str(p) for p in files)
+    try:
+        flat = _yaml_params(node, files)
+        configs = node.build(flat, where)
+    except (ConfigError, yaml.YAMLError) as exc:
+        if len(files) < 2:
+            raise cli.RunError(f"{where}: {exc}") from exc
+        raise cli.UsageError("--profile", str(files[-1]), f"params the {node.name} accepts", cli.one_line(exc)) from exc
+    for argument, key, text in overrides:
+        given = f"{key}:={text}"
+        if key not in node.allowed():
+            raise cli.UsageError(argument, given, f"KEY one of {', '.join(node.allowed())}",
+                                 f"{node.name} has no parameter {key!r}")
+        try:
+            flat[key] = yaml.safe_load(text) if text else ""
+            configs = node.build(flat, node.name)
+        except (ConfigError, yaml.YAMLError) as exc:
+            raise cli.UsageError(argument, given, f"a value {node.name} accepts", cli.one_line(exc)) from exc
+    return configs
+
+
+def _overrides(argument: str, params: Sequence[str]) -> list[tuple[str, str, str]]:
+    return [(argument, *p.split(":=", 1)) for p in params]
+
+
+@lru_cache(maxsize=8)
+def _load_checkpoint(path: Path, _mtime_ns: int, _size: int) -> None:
+    from qdp_policy.core.checkpoint import load_checkpoint
+
+    load_checkpoint(path)
+
+
+def _check_checkpoint(argument: str, text: str, path: Path) -> None:
+    """The checkpoint policy_node would load: an existing, loadable qdp checkpoint (torch loads it once)."""
+    def load(p: Path) -> None:
+        stat = p.stat()
+        _load_checkpoint(p.resolve(), stat.st_mtime_ns, stat.st_size)
+
+    cli.apply(argument, cli.loadable_file(load, "a qdp checkpoint (.pt, written by qdp_train)"), str(path), text)
+
+
+def check(args: argparse.Namespace) -> None:
+    """Every value qdp_bringup passes on, checked as sim_node and policy_node will check it, before any process
+    starts: UsageError naming the argument, what it was and what is allowed."""
+    cfg = config_dir()
+    profile = [Path(args.profile)] if args.profile else []
+    sim = [("--seed", "seed", str(args.seed)), *_overrides("--sim-param", args.sim_param)]
+    _check_node(_sim_params(), [cfg / "sim.yaml", *profile], sim)
+    if args.no_policy:
+        given = [(a, v) for a, v in (("--interactions", args.interactions), ("--checkpoint", args.checkpoint),
+                                     ("--policy-param", " ".join(args.policy_param) or None)) if v is not None]
+        if given:
+            raise cli.UsageError(given[0][0], str(given[0][1]), "no policy options with --no-policy",
+                                 "--no-policy starts no policy_node")
+        return
+    policy = _overrides("--policy-param", args.policy_param)
+    if args.interactions is not None:
+        policy.insert(0, ("--interactions", "max_interactions", str(args.interactions)))
+    files = [cfg / "policy.yaml", *profile]
+    (node_cfg,) = _check_node(_policy_params(), files, policy)
+    named = [(argument, text) for argument, key, text in policy if key == "checkpoint"]
+    if named:  # a --policy-param checkpoint:= comes after --checkpoint, as graph_specs orders them
+        argument, text = named[-1]
+    elif args.checkpoint is not None:  # a path given is checked as given, '' included
+        if not args.checkpoint:
+            raise cli.UsageError("--checkpoint", "", "a path to an existing qdp checkpoint file")
+        argument, text = "--checkpoint", args.checkpoint
+        node_cfg = dataclasses.replace(node_cfg, checkpoint=args.checkpoint)
+    else:
+        argument, text = f"policy_node's checkpoint ({' + '.join(map(str, files))})", node_cfg.checkpoint
+    _check_checkpoint(argument, text, node_cfg.checkpoint_path())
+
+
+@cli.entry_point("qdp_bringup")
 def main(argv: list[str] | None = None) -> int:
     """`qdp_bringup`: the whole graph until the policy ends the episode (or Ctrl-C)."""
     args = parse_args(argv)
+    check(args)
+    if cli.check_only():
+        return cli.checked("qdp_bringup")
     supervisor = Supervisor(graph_specs(args))
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda s, _f: supervisor.request_stop(f"{signal.Signals(s).name} received"))

@@ -13,7 +13,6 @@ qdp_bringup.core.bag).
 
 from __future__ import annotations
 
-import argparse
 import bisect
 import math
 import sys
@@ -23,7 +22,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from qdp_bringup.core.bag import BagError, is_complete, open_reader, repair
+from qdp_bringup.core.bag import BagError, bag_dir, is_complete, killed_bag_dir, open_reader, repair
+from qdp_common import cli
 
 TILE_W = 480
 PLOT_H = 260
@@ -229,23 +229,61 @@ def _caption(k: int, step: Step) -> str:
     return f"{k}. {g.goal_id}: {g.primitive} {params}; {outcome}"
 
 
+def _png(text: str) -> Path:
+    """argparse type of `--out`: a .png file path in a directory that can be created and written."""
+    path = cli.output_file(text)
+    if path.suffix.lower() != ".png":
+        raise cli.Refused(text, "a .png file path")
+    return path
+
+
+def _read(bag: Path) -> Run:
+    """read_run, a bag that rosbags cannot read refused as the argument it is (exit code 2)."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag2 import ReaderError
+
+    try:
+        return read_run(bag)
+    except (AnyReaderError, ReaderError, BagError, KeyError, ValueError) as exc:
+        raise cli.UsageError("BAG", str(bag), "a readable rosbag2 bag", f"{type(exc).__name__}: {exc}") from exc
+
+
+def _with_steps(run: Run, bag: Path) -> Run:
+    """`run`, refused when it holds no goal: a report of 0 steps says nothing."""
+    if not run.steps:
+        raise cli.UsageError("BAG", str(bag), "a bag of a run with at least one goal (primitive_goal)",
+                             f"it holds no goals ({len(run.frames)} colour frames); no report written")
+    return run
+
+
+@cli.entry_point("qdp_bag_report")
 def main(argv: list[str] | None = None) -> int:
     """Command line: write the report PNG of a bag and print coverage per step."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("bag", type=Path)
-    parser.add_argument("--out", type=Path, default=None, help="PNG to write (default: <bag>/../<bag name>_report.png)")
+    parser = cli.ArgumentParser(prog="qdp_bag_report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bag", metavar="BAG")
+    parser.add_argument("--out", type=_png, default=None,
+                        help="PNG to write (default: <bag>/../<bag name>_report.png)")
     args = parser.parse_args(argv)
-    try:
-        if not is_complete(args.bag):
+    args.bag = cli.apply("BAG", bag_dir, args.bag)  # after parsing: a wrong flag is reported first
+    out = args.out or cli.apply("BAG", _png, str(args.bag.parent / f"{args.bag.name}_report.png"), str(args.bag))
+    complete = is_complete(args.bag)
+    if complete:
+        run = _with_steps(_read(args.bag), args.bag)
+    else:
+        cli.apply("BAG", killed_bag_dir, str(args.bag))  # it is repaired first: a readable file, a writable place
+    if cli.check_only():
+        return cli.checked("qdp_bag_report")
+    if not complete:
+        try:
             result = repair(args.bag)
-            print(f"[report] {args.bag} was not closed (killed recorder): repaired, {result.messages} messages kept")
-        run = read_run(args.bag)
-    except BagError as exc:
-        print(f"[report] {exc}", file=sys.stderr)
-        return 1
-    out = args.out or args.bag.parent / f"{args.bag.name}_report.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(out), render_report(run))
+        except BagError as exc:
+            raise cli.RunError(str(exc)) from exc
+        print(f"[report] {args.bag} was not closed (killed recorder): repaired, {result.messages} messages kept")
+        run = _with_steps(_read(args.bag), args.bag)
+    image = render_report(run)
+    with cli.staged(out) as partial:
+        if not cv2.imwrite(str(partial), image):
+            raise cli.RunError(f"--out: OpenCV could not write {out}")
     print(f"[report] step 0: coverage {_first_coverage(run):.3f} (crumpled start)")
     for k, step in enumerate(run.steps, start=1):
         print(f"[report] step {k}: {_caption(k, step)}")

@@ -18,7 +18,6 @@ crumple the cloth in place with `crumple_fresh` (training, evaluation, sim_node)
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -30,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qdp_common import cli
 from qdp_franka_sim.core.config import ClothParams, ClothRanges, SimConfig
 from qdp_franka_sim.core.crumple import CrumpleStep, crumple
 from qdp_franka_sim.core.gripper import FastGripper
@@ -212,19 +212,29 @@ def restore(world: ClothWorld, task: Task) -> None:
     world.reset(task.cloth, task.vertices_m)
 
 
+def sim_config_file(text: str) -> Path:
+    """argparse type of a `--config` sim YAML: a file that loads as config/sim.yaml does (strictly)."""
+    return cli.loadable_file(load_sim_config, "a sim_node YAML (config/sim.yaml's form)")(text)
+
+
+@cli.entry_point("qdp_make_tasks")
 def main(argv: list[str] | None = None) -> int:
     """Command line: generate the standard task sets (or a chosen subset) as .npz files."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out-dir", type=Path, default=Path("outputs/tasks"), help="directory for <set>.npz")
+    parser = cli.ArgumentParser(prog="qdp_make_tasks", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out-dir", type=cli.output_dir, default=Path("outputs/tasks"), help="directory for <set>.npz")
     parser.add_argument("--sets", nargs="+", default=list(STANDARD_SETS), choices=list(STANDARD_SETS))
-    parser.add_argument("--count", type=int, default=None, help="override the number of tasks per set")
-    parser.add_argument("--config", type=Path, default=None, help="sim YAML (default: config/sim.yaml)")
+    parser.add_argument("--count", type=cli.positive_int, default=None, help="override the number of tasks per set")
+    parser.add_argument("--config", type=sim_config_file, default=None, help="sim YAML (default: config/sim.yaml)")
     args = parser.parse_args(argv)
     config = load_sim_config(args.config)
+    if cli.check_only():
+        return cli.checked("qdp_make_tasks")
     for name in args.sets:
         preset, count, seed = STANDARD_SETS[name]
         task_set = generate(config, name, preset, args.count or count, seed, progress=True)
-        path = task_set.save(args.out_dir / f"{name}.npz")
+        path = args.out_dir / f"{name}.npz"
+        with cli.staged(path) as partial:  # a set is complete or absent, never cut short
+            task_set.save(partial)
         cov = [t.coverage for t in task_set.tasks]
         print(f"[tasks] wrote {path}: {len(cov)} tasks, coverage mean {np.mean(cov):.2f} "
               f"min {np.min(cov):.2f} max {np.max(cov):.2f}")

@@ -38,6 +38,11 @@ def _output(args: argparse.Namespace) -> Path:
     out = Path(args.output) if args.output else Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     if out.exists():
         raise CliError(f"Output folder '{out}' already exists.")
+    from qdp_common.cli import writable_dir_problem
+
+    problem = writable_dir_problem(out.parent)
+    if problem:
+        raise CliError(f"Output folder '{out}' cannot be created: {problem}")
     return out
 
 

@@ -13,7 +13,16 @@ from qdp_ros2cli.ros.session import DISCOVERY_S, cli_node, settle, topic_types, 
 
 
 def _absolute(topic: str) -> str:
-    return topic if topic.startswith("/") else f"/{topic}"
+    """`topic` as a full name; CliError (before any DDS) for a name ROS refuses."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    name = topic if topic.startswith("/") else f"/{topic}"
+    try:
+        validate_full_topic_name(name)
+    except InvalidTopicNameException as exc:
+        raise CliError(" ".join(str(exc).split()[:-1])) from None  # its last word is a caret under the name
+    return name
 
 
 def topic_list(args: argparse.Namespace) -> int:

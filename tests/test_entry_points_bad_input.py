@@ -1,0 +1,471 @@
+"""Every command a user types refuses bad input in one line (qdp_common.cli's contract): exit code 2 for what was
+typed wrong, 1 for a failure at run time, one stderr line naming the argument, no traceback, the output directory
+as it was. The table below is checked against the console scripts of every package's setup.py and scripts/*.sh:
+a new entry point without bad-input rows fails `test_every_entry_point_has_a_table_entry`.
+
+Default run: each entry point's `main(argv)` in process with QDP_CHECK_ONLY=1 (a row that wrongly passes stops
+before real work and fails on its exit code), the shell scripts as subprocesses; a hypothesis fuzz of argument
+lists for qdp_bringup and qdp_bag_report (a few examples; >= 1000 each in the slow variant). Slow (CI): a
+subprocess sample of the table through the installed console scripts."""
+
+from __future__ import annotations
+
+import importlib
+import io
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros  # the ros2 rows, and the bags the fixture records with rclpy's serialization
+
+REPO = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.prefix) / "bin"
+
+PENDING: dict[str, str] = {
+    **{name: "contract applied in phase 2" for name in (
+        "qdp_train", "qdp_evaluate", "qdp_compare", "qdp_report", "qdp_train_offline", "qdp_probe_place",
+        "policy_node", "primitives_node", "camera_node", "sim_node", "recorder_node", "arm_container")},
+    "setup.sh": "takes no arguments (ignores them); contract applied in phase 2",
+}
+"""Entry points found without table rows yet, each with the reason; phase 2 removes names from here."""
+NOT_COMMANDS = {"env.sh": "sourced by run.sh and test.sh, never run by a user"}
+
+
+def console_scripts() -> dict[str, str]:
+    """{console script: 'module:function'} from every package's setup.py."""
+    found = {}
+    for setup in sorted(REPO.glob("src/*/setup.py")):
+        for name, target in re.findall(r"[\"'](\w+)\s*=\s*([\w.]+:\w+)[\"']", setup.read_text()):
+            found[name] = target
+    return found
+
+
+def shell_scripts() -> list[str]:
+    return sorted(p.name for p in (REPO / "scripts").glob("*.sh"))
+
+
+@dataclass(frozen=True)
+class Case:
+    argv: tuple[str, ...]
+    code: int
+    names: str
+    """What the stderr line must contain: the argument (or the value) it is about."""
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def C(argv: str | list[str], code: int, names: str, **env: str) -> Case:  # noqa: N802 - reads as a table row
+    return Case(tuple(argv.split() if isinstance(argv, str) else argv), code, names, env)
+
+
+# Placeholders, filled per test from the `files` fixture: {f} a regular file, {d} a directory, {m} a missing path,
+# {ro} a read-only directory (a read-only tmpfs; rows using it skip where it cannot be mounted), {y} corrupt
+# YAML, {ly} YAML holding a list, {pt} a corrupt checkpoint, {bs} a sim YAML with an unknown key, {bp} a profile
+# with an unknown sim_node key, {kb} a killed bag with a corrupt .mcap, {cb} a complete bag with corrupt
+# metadata, {gb} a good bag (one goal), {nb} a complete bag without goals, {eb} an empty directory, {u} a regular
+# file that cannot be read (/proc/self/mem: EIO; root reads any file mode), {out} the output directory whose
+# contents must not change.
+TABLE: dict[str, list[Case]] = {
+    "qdp_bringup": [
+        C("--seed abc", 2, "--seed"), C("--seed -1", 2, "--seed"), C("--seed 4294967296", 2, "--seed"),
+        C(["--seed", ""], 2, "--seed"), C("--seed 1.5", 2, "--seed"),
+        C("--interactions 0", 2, "--interactions"), C("--interactions -3", 2, "--interactions"),
+        C("--interactions x", 2, "--interactions"), C("--interactions 1001", 2, "--interactions"),
+        C("--checkpoint {m}", 2, "--checkpoint"), C("--checkpoint {d}", 2, "--checkpoint"),
+        C("--checkpoint {pt}", 2, "--checkpoint"), C(["--checkpoint", ""], 2, "--checkpoint"),
+        C("--policy-param checkpoint:={m}", 2, "--policy-param"),
+        C("--sim-param physics.bogus:=1", 2, "--sim-param"),
+        C("--sim-param physics.grid_per_edge:=abc", 2, "--sim-param"),
+        C("--sim-param physics.grid_per_edge:=0", 2, "--sim-param"),
+        C("--sim-param physics.grid_per_edge", 2, "--sim-param"),
+        C("--sim-param :=1", 2, "--sim-param"), C(["--sim-param", "seed:=[1, "], 2, "--sim-param"),
+        C("--policy-param nope:=1", 2, "--policy-param"), C("--policy-param target_coverage:=7", 2, "--policy-param"),
+        C("--policy-param stop_on_value:=maybe", 2, "--policy-param"),
+        C("--profile {m}", 2, "--profile"), C("--profile {d}", 2, "--profile"), C("--profile {y}", 2, "--profile"),
+        C("--profile {ly}", 2, "--profile"), C("--profile {bp}", 2, "--profile"), C("--profile {u}", 2, "--profile"),
+        C("--checkpoint {u}", 2, "--checkpoint"),
+        C("--bag {f}/bag", 2, "--bag"), C("--bag {ro}/bag", 2, "--bag"), C("--bag {d}", 2, "--bag"),
+        C(["--bag", ""], 2, "--bag"),
+        C("--timeout-s 0", 2, "--timeout-s"), C("--timeout-s -1", 2, "--timeout-s"),
+        C("--timeout-s nan", 2, "--timeout-s"),
+        C("--timeout-s inf", 2, "--timeout-s"), C("--timeout-s x", 2, "--timeout-s"),
+        C("--no-policy --interactions 3", 2, "--interactions"), C("--bogus", 2, "--bogus"), C("--seed", 2, "--seed"),
+    ],
+    "qdp_bag_repair": [
+        C([], 2, "BAG"), C("{m}", 2, "BAG"), C("{f}", 2, "BAG"), C("{eb}", 2, "BAG"), C("{cb}", 2, "BAG"),
+        C("{kb}", 2, "BAG"), C([""], 2, "BAG"), C("{kb} --bogus", 2, "--bogus"),
+    ],
+    "qdp_bag_report": [
+        C([], 2, "BAG"), C("{m}", 2, "BAG"), C("{f}", 2, "BAG"), C("{eb}", 2, "BAG"), C("{kb}", 2, "BAG"),
+        C("{cb}", 2, "BAG"), C([""], 2, "BAG"), C("{nb}", 2, "BAG"),
+        C("{gb} --out {f}/r.png", 2, "--out"), C("{gb} --out {d}", 2, "--out"), C("{gb} --out {ro}/r.png", 2, "--out"),
+        C("{gb} --out {out}/r.txt", 2, "--out"), C(["{gb}", "--out", ""], 2, "--out"),
+    ],
+    "qdp_dds_env": [
+        C("--bogus", 2, "--bogus"), C("extra", 2, "extra"),
+        C([], 1, "ROS_AUTOMATIC_DISCOVERY_RANGE", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET"),
+        C([], 1, "FASTRTPS_DEFAULT_PROFILES_FILE", FASTRTPS_DEFAULT_PROFILES_FILE="/nonexistent/profile.xml"),
+    ],
+    "qdp_make_tasks": [
+        C("--count 0", 2, "--count"), C("--count -1", 2, "--count"), C("--count x", 2, "--count"),
+        C("--sets nope", 2, "--sets"), C("--out-dir {f}", 2, "--out-dir"), C("--out-dir {f}/sub", 2, "--out-dir"),
+        C("--out-dir {ro}/tasks", 2, "--out-dir"), C(["--out-dir", ""], 2, "--out-dir"),
+        C("--config {m}", 2, "--config"), C("--config {d}", 2, "--config"), C("--config {y}", 2, "--config"),
+        C("--config {u}", 2, "--config"), C("--config /dev/null", 2, "--config"),
+        C("--config {bs}", 2, "--config"),
+    ],
+    "qdp_sim_demo": [
+        C("--seed -1", 2, "--seed"), C("--seed x", 2, "--seed"), C("--steps 0", 2, "--steps"),
+        C("--steps -2", 2, "--steps"), C("--out {f}", 2, "--out"), C("--out {f}/demo", 2, "--out"),
+        C("--out {ro}/demo", 2, "--out"), C("--config {ly}", 2, "--config"), C("--config {bs}", 2, "--config"),
+    ],
+    "ros2": [
+        C("bogus", 2, "bogus"), C("topic pub /x std_msgs/msg/String {data:[} --once", 1, "YAML"),
+        C("topic pub /x std_msgs/msg/Nope {} --once", 1, "std_msgs/msg/Nope"),
+        C(["topic", "pub", "bad name", "std_msgs/msg/String", "{}", "--once"], 1, "bad name"),
+        C(["topic", "pub", "/x", "std_msgs/msg/Int32", "{data: abc}", "--once"], 1, "data"),
+        C("topic pub /x std_msgs/msg/String {} -r 0", 2, "--rate"),
+        C("topic echo /x std_msgs/msg/Nope", 1, "std_msgs/msg/Nope"),
+        C("interface show std_msgs/msg/Nope", 1, "std_msgs/msg/Nope"), C("interface show nope", 1, "nope"),
+        C("bag info {m}", 1, "{m}"), C("bag info {f}", 1, "{f}"), C("bag info {cb}", 1, "metadata.yaml"),
+        C("bag play {m}", 1, "{m}"), C("bag record -o {f}/sub /x", 1, "{f}/sub"),
+        C("bag record -o {d} /x", 1, "{d}"), C("run nope nope", 1, "nope"),
+        C("service call /x nope/srv/Nope", 1, "nope/srv/Nope"),
+    ],
+    "run.sh": [
+        C("--checkpoint {m} --out {out}/run", 2, "--checkpoint"), C("--seed abc --out {out}/run", 2, "--seed"),
+        C("--interactions 0 --out {out}/run", 2, "--interactions"), C("--out {f}/run", 2, "--out"),
+        C("--bogus", 2, "--bogus"), C("--seed", 2, "--seed"), C("--out {ro}/run", 2, "--out"),
+        C("--sim-param physics.bogus:=1 --out {out}/run", 2, "--sim-param"),
+    ],
+    "test.sh": [C("tests/no_such_test.py", 2, "tests/no_such_test.py"), C("tests/nope.py::test_x", 2, "tests/nope.py")],
+}
+DEFAULT_SHELL_ROWS = {"run.sh": 4, "test.sh": 1}
+"""Shell rows run in the default test run (each pays scripts/setup.sh's no-op check); all of them in CI."""
+NOISE = ("pybullet build time:",)
+"""Lines native code prints on stderr on import (pybullet's build time), not the command's."""
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
+    base = tmp_path_factory.mktemp("bad_input")
+    (base / "file").write_text("x")
+    (base / "dir").mkdir()
+    (base / "empty_bag").mkdir()
+    (base / "corrupt.yaml").write_text("sim_node: [unclosed\n")
+    (base / "list.yaml").write_text("- a\n- b\n")
+    (base / "corrupt.pt").write_bytes(b"not a torch file")
+    (base / "bad_sim.yaml").write_text("sim_node:\n  ros__parameters:\n    bogus_key: 1\n")
+    (base / "bad_profile.yaml").write_text("sim_node:\n  ros__parameters:\n    physics:\n      bogus_key: 1\n")
+    (base / "killed").mkdir()
+    (base / "killed" / "killed_0.mcap").write_bytes(b"garbage, not MCAP")
+    (base / "complete").mkdir()
+    (base / "complete" / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
+    ro = base / "ro"
+    ro.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(ro)],
+                             capture_output=True).returncode == 0
+    _write_bags(base)
+    values = {"gb": base / "good_bag", "nb": base / "no_goal_bag", "u": Path("/proc/self/mem"),
+              "f": base / "file", "d": base / "dir", "m": base / "missing", "ro": ro if mounted else None,
+              "y": base / "corrupt.yaml", "ly": base / "list.yaml", "pt": base / "corrupt.pt",
+              "bs": base / "bad_sim.yaml", "bp": base / "bad_profile.yaml", "kb": base / "killed",
+              "cb": base / "complete", "eb": base / "empty_bag", "base": base}
+    yield {k: (str(v) if v is not None else "") for k, v in values.items()}
+    if mounted:
+        subprocess.run(["umount", str(ro)], check=False)
+
+
+def _write_bags(base: Path) -> None:
+    """A recorded run of one goal (tests/test_bringup_report.py's) and a complete bag without goals."""
+    from test_bringup_report import _write_bag
+
+    from qdp_bringup.core.bag import BagWriter
+
+    _write_bag(base / "good_bag")
+    writer = BagWriter(base / "no_goal_bag")
+    writer.add_topic("/episode", "qdp_interfaces/msg/EpisodeState")
+    writer.close()
+
+
+def _fill(case: Case, files: dict[str, str], out: Path) -> tuple[list[str], str]:
+    values = {**files, "out": str(out)}
+    if any("{ro}" in a for a in case.argv) and not files["ro"]:
+        pytest.skip("no read-only tmpfs could be mounted here (needs root)")
+    def fill(text: str) -> str:  # only the placeholders: YAML braces stay as they are
+        return re.sub(r"\{(\w+)\}", lambda m: values.get(m.group(1), m.group(0)), text)
+
+    return [fill(a) for a in case.argv], fill(case.names)
+
+
+def snapshot(root: Path) -> dict[str, tuple[int, int]]:
+    """{relative path: (size, mtime_ns)} of everything under root (a directory shows with size -1)."""
+    if not root.exists():
+        return {}
+    return {str(p.relative_to(root)): (-1 if p.is_dir() else p.stat().st_size, p.stat().st_mtime_ns)
+            for p in sorted(root.rglob("*")) if not p.is_mount() and p.name != "ro"}
+
+
+def _main(entry: str) -> Callable[[list[str]], int]:
+    module, func = console_scripts()[entry].split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+COUNTS = {"rows": 0, "tracebacks": 0, "partial outputs": 0}
+
+
+def assert_refused(entry: str, rc: int, err: str, case: Case, names: str) -> None:
+    COUNTS["rows"] += 1
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith(NOISE)]
+    COUNTS["tracebacks"] += "Traceback" in err
+    assert "Traceback" not in err, f"{entry} {case.argv}: a traceback:\n{err}"
+    assert rc == case.code, f"{entry} {case.argv}: exit code {rc}, expected {case.code}; stderr:\n{err}"
+    if entry == "ros2" and rc == 2:  # ros2cli's usage errors are argparse's: usage lines, then the error line
+        lines = lines[-1:]
+    assert len(lines) == 1, f"{entry} {case.argv}: expected one stderr line, got:\n{err}"
+    assert names in lines[0], f"{entry} {case.argv}: the line does not name {names!r}: {lines[0]}"
+    if entry != "ros2":
+        assert ": error: " in lines[0], lines[0]
+
+
+def _python_rows() -> list[tuple[str, Case]]:
+    return [(e, c) for e, cases in TABLE.items() if not e.endswith(".sh") for c in cases]
+
+
+def _shell_rows(default: bool) -> list[tuple[str, Case]]:
+    """The shell rows of the default run, or (default=False) the others."""
+    return [(e, c) for e, cases in TABLE.items() if e.endswith(".sh")
+            for c in (cases[:DEFAULT_SHELL_ROWS[e]] if default else cases[DEFAULT_SHELL_ROWS[e]:])]
+
+
+def _row_id(row: tuple[str, Case]) -> str:
+    return f"{row[0]}:{' '.join(row[1].argv) or '(none)'}"
+
+
+def test_every_entry_point_has_a_table_entry() -> None:
+    found = set(console_scripts()) | set(shell_scripts())
+    missing = sorted(found - set(TABLE) - set(PENDING) - set(NOT_COMMANDS))
+    assert not missing, f"entry points without bad-input rows (add them to TABLE): {missing}"
+    stale = sorted((set(TABLE) | set(PENDING) | set(NOT_COMMANDS)) - found)
+    assert not stale, f"rows or PENDING entries for entry points that do not exist: {stale}"
+    assert not set(TABLE) & set(PENDING), "an entry point with rows is not pending"
+    print(f"\n[bad-input] {len(found)} entry points: {len(TABLE)} with {sum(map(len, TABLE.values()))} rows, "
+          f"{len(PENDING)} pending (phase 2), {len(NOT_COMMANDS)} not commands")
+
+
+@pytest.mark.parametrize("row", _python_rows(), ids=_row_id)
+def test_a_bad_argument_is_refused_in_one_line(row: tuple[str, Case], files: dict[str, str], tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    entry, case = row
+    out = tmp_path / "out"
+    out.mkdir()
+    argv, names = _fill(case, files, out)
+    monkeypatch.chdir(out)
+    monkeypatch.setenv("QDP_CHECK_ONLY", "1")
+    monkeypatch.setenv("QDP_ROS2CLI", "1")
+    monkeypatch.delenv("QDP_DEBUG", raising=False)
+    for key, value in case.env.items():
+        monkeypatch.setenv(key, value)
+    before, shared = snapshot(out), snapshot(Path(files["base"]))
+    err, stdout = io.StringIO(), io.StringIO()
+    with redirect_stderr(err), redirect_stdout(stdout):
+        try:
+            rc = _main(entry)(argv)
+        except SystemExit as exc:  # ros2's argparse usage errors exit as ros2cli's do
+            rc = exc.code
+    assert_refused(entry, rc, err.getvalue(), case, names)
+    partial = snapshot(out) != before or snapshot(Path(files["base"])) != shared
+    COUNTS["partial outputs"] += partial
+    assert not partial, f"{entry} {argv} changed the output directory"
+
+
+def _run_shell(entry: str, argv: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(["bash", str(REPO / "scripts" / entry), *argv], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, **env}, cwd=REPO)
+
+
+@pytest.mark.parametrize("row", _shell_rows(default=True), ids=_row_id)
+def test_a_shell_script_refuses_a_bad_argument_in_one_line(row: tuple[str, Case], files: dict[str, str],
+                                                           tmp_path: Path) -> None:
+    _check_shell_row(row, files, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", _shell_rows(default=False), ids=_row_id)
+def test_a_shell_script_refuses_a_bad_argument_in_one_line_all_rows(row: tuple[str, Case], files: dict[str, str],
+                                                                    tmp_path: Path) -> None:
+    _check_shell_row(row, files, tmp_path)
+
+
+def _check_shell_row(row: tuple[str, Case], files: dict[str, str], tmp_path: Path) -> None:
+    entry, case = row
+    out = tmp_path / "out"
+    out.mkdir()
+    argv, names = _fill(case, files, out)
+    before, repo_outputs = snapshot(out), snapshot(REPO / "outputs" / "run")
+    proc = _run_shell(entry, argv, case.env)
+    assert_refused(entry, proc.returncode, proc.stderr, case, names)
+    assert snapshot(out) == before and snapshot(REPO / "outputs" / "run") == repo_outputs, "output changed"
+
+
+def _sample() -> list[tuple[str, Case]]:
+    """Three rows per Python entry point, through the installed console scripts."""
+    return [(e, c) for e, cases in TABLE.items() if not e.endswith(".sh") for c in cases[:3]]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", _sample(), ids=_row_id)
+def test_the_installed_console_script_refuses_a_bad_argument(row: tuple[str, Case], files: dict[str, str],
+                                                             tmp_path: Path) -> None:
+    entry, case = row
+    out = tmp_path / "out"
+    out.mkdir()
+    argv, names = _fill(case, files, out)
+    before = snapshot(out)
+    env = {**os.environ, "QDP_CHECK_ONLY": "1", "QDP_ROS2CLI": "1", **case.env}
+    env.pop("QDP_DEBUG", None)
+    proc = subprocess.run([str(VENV_BIN / entry), *argv], capture_output=True, text=True, timeout=120, env=env,
+                          cwd=out)
+    assert_refused(entry, proc.returncode, proc.stderr, case, names)
+    assert snapshot(out) == before
+
+
+def test_check_only_accepts_valid_arguments_and_starts_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """The hook the table relies on: valid arguments pass, the command stops before any work (no bag made)."""
+    from qdp_bringup.core import launch
+
+    monkeypatch.setenv("QDP_CHECK_ONLY", "1")
+    bag = tmp_path / "bag"
+    assert launch.main(["--seed", "3", "--interactions", "2", "--bag", str(bag), "--sim-param",
+                        "physics.grid_per_edge:=8", "--policy-param", "stop_on_value:=false"]) == 0
+    assert "arguments checked" in capsys.readouterr().out and not bag.exists()
+
+
+def test_debug_keeps_the_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    from qdp_common import cli
+
+    @cli.entry_point("demo")
+    def main(argv: list[str] | None = None) -> int:
+        raise cli.RunError("it broke")
+
+    assert main([]) == 1
+    monkeypatch.setenv("QDP_DEBUG", "1")
+    with pytest.raises(cli.RunError):
+        main([])
+
+
+def test_staged_output_leaves_nothing_on_failure_and_appears_whole(tmp_path: Path) -> None:
+    from qdp_common import cli
+
+    final = tmp_path / "a" / "b" / "results.csv"
+    with pytest.raises(KeyboardInterrupt), cli.staged(final) as partial:
+        partial.write_text("half")
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == [], "the parents made for it are gone too"
+    with cli.staged(final) as partial:
+        partial.write_text("whole")
+        assert not final.exists()
+    assert final.read_text() == "whole" and sorted(p.name for p in final.parent.iterdir()) == ["results.csv"]
+    run = tmp_path / "run"
+    with pytest.raises(RuntimeError), cli.staged(run, directory=True) as partial:
+        (partial / "config.yaml").write_text("x")
+        raise RuntimeError("training failed")
+    assert not run.exists(), "no run directory holding only a config"
+
+
+# ---- property-based fuzz of argument lists
+
+FUZZ_DEFAULT = 40
+FUZZ_CI = 1000
+
+
+def _tokens(files: dict[str, str], out: str) -> list[str]:
+    paths = [files[k] for k in ("f", "d", "m", "y", "ly", "pt", "kb", "cb", "eb", "gb", "nb")]
+    paths += [f"{files['f']}/x", out, f"{out}/new", f"{out}/r.png", f"{out}/new/r.png", ""]
+    return paths + ["0", "1", "-1", "3", "1001", "abc", "nan", "inf", "1e9", "0.5", "--", "-", "seed:=1",
+                    "physics.grid_per_edge:=8", "physics.grid_per_edge:=0", "bogus:=1", "stop_on_value:=false",
+                    "target_coverage:=2", ":=", "x", "--bogus", "--help-not"]
+
+
+FLAGS = {"qdp_bringup": ["--seed", "--interactions", "--checkpoint", "--bag", "--profile", "--sim-param",
+                         "--policy-param", "--timeout-s", "--no-policy", "--separate-arm"],
+         "qdp_bag_report": ["--out"]}
+
+
+def _fuzz(entry: str, examples: int, files: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    out = tmp_path_factory.mktemp(f"fuzz_{entry}")
+    tokens = _tokens(files, str(out))
+    flags = FLAGS[entry]
+    chunk = (st.tuples(st.sampled_from(flags), st.sampled_from(tokens)).map(list)  # a flag and a value
+             | st.sampled_from(flags + tokens).map(lambda t: [t]) | st.text(max_size=8).map(lambda t: [t]))
+    rest = st.lists(chunk, max_size=5).map(lambda chunks: [t for c in chunks for t in c])
+    bags = st.sampled_from([files[k] for k in ("gb", "nb", "cb", "kb", "eb", "m", "f")])
+    argv_strategy = rest if entry != "qdp_bag_report" else st.tuples(bags, rest).map(lambda b: [b[0], *b[1]]) | rest
+    counts = {"examples": 0, "exit 0": 0, "exit 1": 0, "exit 2": 0, "tracebacks": 0, "partial outputs": 0}
+    main = _main(entry)
+    before, shared = snapshot(out), snapshot(Path(files["base"]))
+
+    @settings(max_examples=examples, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck))
+    @given(argv_strategy)
+    def run(argv: list[str]) -> None:
+        err = io.StringIO()
+        with redirect_stderr(err), redirect_stdout(io.StringIO()):
+            rc = main(argv)
+        counts["examples"] += 1
+        counts[f"exit {rc}"] = counts.get(f"exit {rc}", 0) + 1
+        counts["tracebacks"] += "Traceback" in err.getvalue()
+        assert "Traceback" not in err.getvalue(), (argv, err.getvalue())
+        assert rc in (0, 1, 2), (argv, rc, err.getvalue())
+        lines = [line for line in err.getvalue().splitlines() if line.strip()]
+        assert rc == 0 or len(lines) == 1, (argv, err.getvalue())
+        changed = snapshot(out) != before or snapshot(Path(files["base"])) != shared
+        counts["partial outputs"] += changed
+        assert not changed, f"{argv} changed the output directory"
+
+    old = os.getcwd()
+    os.chdir(out)
+    env = {k: os.environ.get(k) for k in ("QDP_CHECK_ONLY", "QDP_DEBUG")}
+    os.environ["QDP_CHECK_ONLY"] = "1"
+    os.environ.pop("QDP_DEBUG", None)
+    try:
+        run()
+    finally:
+        os.chdir(old)
+        for key, value in env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        print(f"\n[fuzz] {entry}: {counts}")
+    assert counts["examples"] >= examples * 0.9
+
+
+@pytest.mark.parametrize("entry", sorted(FLAGS))
+def test_fuzzed_argument_lists_end_in_0_1_or_2_without_traceback(entry: str, files: dict[str, str],
+                                                                  tmp_path_factory: pytest.TempPathFactory) -> None:
+    _fuzz(entry, FUZZ_DEFAULT, files, tmp_path_factory)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("entry", sorted(FLAGS))
+def test_fuzzed_argument_lists_end_in_0_1_or_2_without_traceback_ci(entry: str, files: dict[str, str],
+                                                                     tmp_path_factory: pytest.TempPathFactory) -> None:
+    _fuzz(entry, FUZZ_CI, files, tmp_path_factory)
+
+
+def test_zz_print_the_counts() -> None:
+    """The table's totals (this module's rows run before it)."""
+    print(f"\n[bad-input] table rows checked: {COUNTS['rows']}, tracebacks: {COUNTS['tracebacks']}, "
+          f"partial outputs: {COUNTS['partial outputs']}")
+    assert COUNTS["tracebacks"] == 0 and COUNTS["partial outputs"] == 0
