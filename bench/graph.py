@@ -107,8 +107,9 @@ def make_goal(runner, quick: bool):  # noqa: ANN001 - SimRunner -> PrimitiveGoal
 def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
     from qdp_franka_sim.core.runner import SimRunner
     from qdp_primitives.core.impedance import CartesianImpedanceController
+    from qdp_primitives.core.in_process import run_in_world
     from qdp_primitives.core.load import load_primitives_config
-    from qdp_primitives.core.stepper import PrimitiveRun, run_in_world
+    from qdp_primitives.core.stepper import PrimitiveRun
 
     pcfg = load_primitives_config()
     runner = SimRunner(cfg)

@@ -42,13 +42,8 @@ sim_node:
       height_above_table_m: 1.0
       policy_side_px: 128
       depth_noise_std_m: 0.0
-    workspace:
-      x_min_m: 0.30
-      x_max_m: 0.72
-      y_abs_max_m: 0.35
-      max_reach_m: 0.78        # horizontal TCP distance from the base axis: the box's far corners are out of reach
-      z_min_m: 0.0
-      z_max_m: 0.5
+    # workspace: set in no YAML. The sim, primitives_node's goal validation and policy_node all take the defaults
+    # of qdp_common/workspace.py (the TCP's box and reach), so they cannot differ (tests/test_infra_workspace.py).
     aero:                      # air drag on the cloth's faces (PyBullet's deformable world has none; core/aero.py)
       enabled: false           # about 2x the cost of a physics step; needs >= 7e-4 kg per cloth node
       air_density_kg_m3: 1.2

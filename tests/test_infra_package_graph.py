@@ -155,3 +155,77 @@ def test_the_reason_rule_reads_comments_above_a_block() -> None:
     lines = ["def f():", "    # deferred: torch is heavy", "    import torch", "", "    from qdp_x import y", "    y()"]
     assert _has_reason(lines, 5)
     assert not _has_reason(["def f():", "    from qdp_x import y"], 2)
+
+
+SIMULATOR = ("qdp_franka_sim", "pybullet", "pybullet_data")
+"""What a real cell does not have: the nodes it keeps must not import these."""
+REAL_CELL_ROOTS = ("qdp_policy/ros", "qdp_primitives/ros", "qdp_perception/core/self_filter.py")
+"""What a real cell keeps (policy_node, primitives_node, the self-filter), as paths under src/<package>/."""
+
+
+def module_file(name: str) -> Path | None:
+    """The source file of qdp module `name` (a module or a package's __init__), None if it is not one."""
+    top = name.split(".")[0]
+    base = SRC / top / Path(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def modules_imported(path: Path) -> set[str]:
+    """Dotted names of everything `path` imports (at its top and inside functions), submodules of a
+    `from package import module` included, and the packages above each."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+            names |= {f"{node.module}.{a.name}" for a in node.names if module_file(f"{node.module}.{a.name}")}
+    return {".".join(n.split(".")[:i]) for n in names for i in range(1, n.count(".") + 2)}
+
+
+def import_closure(roots: list[Path]) -> dict[str, str]:
+    """Every module the files `roots` import, directly or through other qdp modules -> the file that imports it."""
+    seen: dict[str, str] = {}
+    todo = list(roots)
+    done: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in done:
+            continue
+        done.add(path)
+        for name in sorted(modules_imported(path)):
+            seen.setdefault(name, str(path.relative_to(SRC)))
+            found = module_file(name) if name.startswith("qdp_") else None
+            if found is not None:
+                todo.append(found)
+    return seen
+
+
+def real_cell_files() -> list[Path]:
+    files = []
+    for root in REAL_CELL_ROOTS:
+        path = SRC / root.split("/")[0] / root
+        files += sorted(path.rglob("*.py")) if path.is_dir() else [path]
+    return files
+
+
+def test_the_closure_follows_imports_through_qdp_modules() -> None:
+    closure = import_closure([SRC / "qdp_primitives/qdp_primitives/core/executor.py"])
+    assert "qdp_franka_sim.core.world" in closure and "pybullet" in closure  # via qdp_franka_sim's modules
+    assert closure["pybullet"].startswith("qdp_franka_sim/")
+
+
+def test_the_nodes_a_real_cell_keeps_import_no_simulator() -> None:
+    # policy_node and primitives_node, the modules they import (the self-filter, coverage, planning, the
+    # controller, the message conversions) and theirs: nothing reaches the simulator. The simulated camera,
+    # sim_node and the in-process executors that drive the simulator (qdp_primitives.core.executor) are the
+    # simulation side; tests/test_infra_no_sim.py starts the nodes with the simulator unimportable.
+    files = real_cell_files()
+    assert len(files) >= 4, f"expected the real cell's node modules under {SRC}, found {files}"
+    closure = import_closure(files)
+    assert "qdp_perception.core.self_filter" in closure and "qdp_primitives.core.impedance" in closure
+    leaks = sorted(f"{name} (imported by {closure[name]})" for name in closure if name.split(".")[0] in SIMULATOR)
+    assert not leaks, "the nodes a real cell keeps import the simulator:\n" + "\n".join(leaks)

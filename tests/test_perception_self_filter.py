@@ -2,6 +2,8 @@
 
 The Panda stands in the top-down camera's view even at its ready posture; its depth stands above the table, so
 the depth-based cloth mask took it for cloth and the policy, trained without an arm in view, chose other moves.
+The filter draws the robot's meshes from its kinematics, with no physics engine; the simulator's renderer
+(PyBullet's, as bench/self_filter.py runs it) is the reference it is checked against here.
 """
 
 from __future__ import annotations
@@ -11,14 +13,23 @@ import dataclasses
 import numpy as np
 import pytest
 
+from qdp_common.core.robot import HOME_Q
 from qdp_franka_sim.core.config import PhysicsConfig, SimConfig
-from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld, render_tiny
-from qdp_perception.core.self_filter import RobotSelfFilter
+from qdp_perception.core.self_filter import RobotSelfFilter, fill_triangles
 from qdp_policy.core.observation import mask_robot, policy_view
+
+from bench_util import load_bench
 
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.0025))
 ARM = dataclasses.replace(FAST, with_arm=True, physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.001))
+BENT = (0.4, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785)
+MIN_IOU = 0.99
+"""Least IoU with the simulator's rendered arm, margin 0, policy view: bench/self_filter.py measured 0.9953 at
+worst over 100 poses (edge pixels where the two rasterisers round differently); a 0.02 rad error in one joint,
+or the camera half a pixel off, falls below it (checked here)."""
+MAX_PIXELS_DIFFERING = 10
+"""Most pixels in one mask only: the same measurement found 5 at worst (of 700 to 3 000 arm pixels)."""
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +46,57 @@ def _arm_world_seg(q: tuple[float, ...]) -> tuple[np.ndarray, ClothWorld]:
     return render_tiny(world.client, camera)[2] == world.panda.body, world
 
 
-def test_the_filter_finds_exactly_the_pixels_that_see_the_arm(self_filter: RobotSelfFilter) -> None:
+@pytest.fixture(scope="module")
+def reference():
+    bench = load_bench("self_filter")
+    renderer = bench.PyBulletReference()
+    yield renderer, bench.agreement
+    renderer.close()
+
+
+def test_the_mask_agrees_with_the_simulators_rendered_arm(self_filter: RobotSelfFilter, reference) -> None:
+    renderer, agreement = reference
     camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
-    for q in (HOME_Q, (0.4, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785)):
-        truth, world = _arm_world_seg(q)
-        world.close()
-        mask = self_filter.mask(np.array(q), camera)
+    rng = np.random.default_rng(3)
+    poses = [np.array(HOME_Q), np.array(BENT)] + [np.array(HOME_Q) + rng.normal(0.0, 0.2, 7) for _ in range(3)]
+    for q in poses:
+        truth = renderer.mask(q, camera)
+        mask = self_filter.mask(q, camera)
         assert mask.shape == (camera.intrinsics.height_px, camera.intrinsics.width_px)
         assert truth.sum() > 100  # the arm is in view, even at the ready posture
-        # the model-only render finds the same pixels, except where the cloth or table stood in front of the arm
-        assert (mask & truth).sum() == truth.sum() and (mask & ~truth).sum() <= 0.02 * truth.sum()
-    other = self_filter.mask(np.array((0.4, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785)), camera)
-    assert (other != self_filter.mask(np.array(HOME_Q), camera)).sum() > 50  # the mask follows the joints
+        iou, differing = agreement(mask, truth)
+        assert iou >= MIN_IOU and differing <= MAX_PIXELS_DIFFERING, (q, iou, differing)
+    # What the test can tell apart: a joint 0.02 rad off, the camera half a pixel off.
+    off = np.array(BENT) + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0])
+    assert agreement(self_filter.mask(off, camera), renderer.mask(np.array(BENT), camera))[0] < MIN_IOU
+    k = camera.intrinsics
+    shifted = camera.with_intrinsics(dataclasses.replace(k, cx_px=k.cx_px + 0.5))
+    assert agreement(self_filter.mask(np.array(BENT), shifted), renderer.mask(np.array(BENT), camera))[0] < MIN_IOU
+
+
+def test_with_its_margin_the_filter_covers_the_arm_seen_in_the_world() -> None:
+    """In the world with the cloth and the table, every pixel the renderer gives to the arm is filtered out."""
+    camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
+    with RobotSelfFilter() as f:
+        for q in (HOME_Q, BENT):
+            truth, world = _arm_world_seg(q)
+            world.close()
+            mask = f.mask(np.array(q), camera)
+            assert truth.sum() > 100 and (mask & truth).sum() == truth.sum()
+        other = f.mask(np.array(BENT), camera)
+        assert (other != f.mask(np.array(HOME_Q), camera)).sum() > 50  # the mask follows the joints
+
+
+def test_triangles_fill_the_pixels_whose_centres_they_cover() -> None:
+    uv = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0], [4.0, 4.0], [9.6, 9.6], [9.9, 9.6], [9.6, 9.9]])
+    # Two triangles of one square, one wound each way, and one sliver that covers no pixel centre.
+    mask = fill_triangles(uv, np.array([[0, 1, 2], [1, 2, 3], [4, 5, 6]]), 12, 12)
+    expected = np.zeros((12, 12), bool)
+    expected[:4, :4] = True
+    assert np.array_equal(mask, expected)
+    # Overlapping triangles add up (no even-odd cancelling), and the image's edges clip them.
+    big = np.array([[-5.0, -5.0], [30.0, -5.0], [-5.0, 30.0]])
+    assert fill_triangles(np.concatenate([big, big]), np.array([[0, 1, 2], [3, 4, 5]]), 12, 12).all()
 
 
 def test_the_margin_grows_the_mask_and_bad_input_is_named() -> None:

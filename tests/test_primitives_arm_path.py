@@ -54,7 +54,7 @@ def _on_primitives_node() -> dict:
 
     from qdp_bringup.ros.arm_container import LockstepLink
     from qdp_common.ros import qos
-    from qdp_franka_sim.ros.convert import joint_state_arrays
+    from qdp_common.ros.joints import joint_state_arrays
     from qdp_franka_sim.ros.sim_node import SimNode
     from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
     from qdp_interfaces.msg import PrimitiveStatus

@@ -17,8 +17,9 @@ from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor
 from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig, JointLimitError
+from qdp_primitives.core.in_process import run_in_world
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
-from qdp_primitives.core.stepper import PrimitiveRun, Torque, joint_move_home, run_in_world
+from qdp_primitives.core.stepper import PrimitiveRun, Torque, joint_move_home
 
 Q_HOME = np.array(HOME_Q)
 # Where goal 9 of the main job's bag left the arm (stretched over the far corner), elbow at -0.119 rad.

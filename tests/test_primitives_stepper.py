@@ -13,9 +13,10 @@ from qdp_franka_sim.core.gripper import ArmGripper
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import CartesianImpedanceController
+from qdp_primitives.core.in_process import run_in_world
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveGoal
-from qdp_primitives.core.stepper import HOME_TCP_M, ExecutionConfig, Gripper, PrimitiveRun, Torque, run_in_world
+from qdp_primitives.core.stepper import HOME_TCP_M, ExecutionConfig, Gripper, PrimitiveRun, Torque
 
 pytestmark = pytest.mark.slow
 

@@ -11,13 +11,8 @@ pytestmark = pytest.mark.ros
 
 
 def test_joint_state_and_torque_command_round_trip() -> None:
-    from qdp_franka_sim.ros.convert import (
-        MessageError,
-        joint_state_arrays,
-        joint_state_msg,
-        torque_command_arrays,
-        torque_command_msg,
-    )
+    from qdp_common.ros.convert import MessageError
+    from qdp_common.ros.joints import joint_state_arrays, joint_state_msg, torque_command_arrays, torque_command_msg
 
     q, dq, tau = np.linspace(-1, 1, 7), np.linspace(0, 0.6, 7), np.linspace(-5, 5, 7)
     stamp, q2, dq2 = joint_state_arrays(joint_state_msg(1_234_567_891, q, dq, tau))
@@ -105,7 +100,7 @@ def test_recorder_reads_the_stamp_of_raw_cdr_and_rosbags_types_match_rclpy() -> 
     assert stamp_ns(serialize_message(Clock(clock=time_from_ns(77)))) == 77
     store = typestore()
     assert {t for t, _q, _r in TOPICS.values()} <= set(store.types), "every recorded type is known to rosbags"
-    from qdp_franka_sim.ros.convert import joint_state_msg
+    from qdp_common.ros.joints import joint_state_msg
     from qdp_perception.ros.convert import colour_msg
 
     # rosbags deserialises what rclpy serialised (our own types registered from the .msg files).

@@ -30,7 +30,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from qdp_common import cli
+from qdp_common.config import ConfigError, dataclass_from_dict, load_ros_yaml
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 
@@ -295,8 +298,6 @@ class _NodeParams:
 
     def build(self, flat: dict[str, Any], where: str) -> list[Any]:
         """The node's config objects from its flat parameters; ConfigError as the node would raise it."""
-        from qdp_common.config import ConfigError, dataclass_from_dict
-
         unknown = sorted(set(flat) - set(self.allowed()))
         if unknown:
             raise ConfigError(f"{where}: unknown parameter(s) {unknown} of {self.name}")
@@ -311,14 +312,14 @@ class _NodeParams:
 
 def _sim_params() -> _NodeParams:
     with cli.quiet_native_stderr():  # the runner imports pybullet, which prints its build time on stderr
-        from qdp_franka_sim.core.config import SimConfig
-        from qdp_franka_sim.core.runner import SimNodeConfig
+        from qdp_franka_sim.core.config import SimConfig  # deferred: pybullet, needed only to check sim params
+        from qdp_franka_sim.core.runner import SimNodeConfig  # deferred, as above
 
     return _NodeParams("sim_node", (("", SimConfig), ("node.", SimNodeConfig)))
 
 
 def _policy_params() -> _NodeParams:
-    from qdp_policy.core.deploy import PolicyNodeConfig
+    from qdp_policy.core.deploy import PolicyNodeConfig  # deferred: torch, needed only when the policy runs
 
     return _NodeParams("policy_node", (("", PolicyNodeConfig),))
 
@@ -326,10 +327,6 @@ def _policy_params() -> _NodeParams:
 def _yaml_params(node: _NodeParams, files: Sequence[Path]) -> dict[str, Any]:
     """The node's parameters from its params files, later ones over earlier ones (as ROS applies them); a file
     without a section for the node adds nothing."""
-    import yaml
-
-    from qdp_common.config import load_ros_yaml
-
     flat: dict[str, Any] = {}
     for path in files:
         doc = yaml.safe_load(Path(path).read_text())
@@ -341,10 +338,6 @@ def _yaml_params(node: _NodeParams, files: Sequence[Path]) -> dict[str, Any]:
 def _check_node(node: _NodeParams, files: Sequence[Path], overrides: Sequence[tuple[str, str, str]]) -> list[Any]:
     """Check the node's params files, then each (argument, key, value text) override in order, as the node
     would; UsageError naming the argument (or the file) that breaks it. Returns the node's config objects."""
-    import yaml
-
-    from qdp_common.config import ConfigError
-
     where = " + ".join(str(p) for p in files)
     try:
         flat = _yaml_params(node, files)
@@ -372,7 +365,7 @@ def _overrides(argument: str, params: Sequence[str]) -> list[tuple[str, str, str
 
 @lru_cache(maxsize=8)
 def _load_checkpoint(path: Path, _mtime_ns: int, _size: int) -> None:
-    from qdp_policy.core.checkpoint import load_checkpoint
+    from qdp_policy.core.checkpoint import load_checkpoint  # deferred: torch, needed only for a policy run
 
     load_checkpoint(path)
 

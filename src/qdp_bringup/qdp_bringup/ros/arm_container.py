@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     link: list[LockstepLink] = []
 
     def arm_container() -> list:  # run_node names a failed start after this function
-        # deferred: the nodes bring pybullet and pinocchio, loaded only once the arguments are known to be good
+        # deferred: sim_node brings pybullet, both bring pinocchio: loaded only once the arguments are known to be good
         from qdp_franka_sim.ros.sim_node import SimNode
         from qdp_primitives.ros.primitives_node import PrimitivesNode
 

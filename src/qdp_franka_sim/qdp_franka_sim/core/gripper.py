@@ -5,27 +5,16 @@ Two grippers share one interface:
   (position and velocity set every step); used for training, where the arm's dynamics are not needed.
 - `ArmGripper`: the Panda's `panda_hand_tcp` link; the cloth is anchored to the arm itself, so the arm
   feels the cloth and the cloth follows whatever the controller makes the arm do.
+A grasp answers a GraspResult (qdp_common.core.robot, which the in-process driver of a primitive reads too).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pybullet as pb
 
+from qdp_common.core.robot import GraspResult
 from qdp_franka_sim.core.world import ClothWorld
-
-
-@dataclass(frozen=True)
-class GraspResult:
-    """Outcome of a grasp attempt."""
-
-    success: bool
-    vertex_id: int
-    """Nearest cloth vertex (attached if success)."""
-    distance_m: float
-    """Distance from the TCP to that vertex [m]."""
 
 
 class Gripper:

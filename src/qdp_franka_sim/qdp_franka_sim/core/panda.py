@@ -2,7 +2,8 @@
 
 PyBullet's default link and joint damping is removed (so its inverse dynamics match Pinocchio's), the
 seven arm joints are put in torque control (motors disabled first), and the two finger joints are held by
-position control, standing in for the Franka Hand.
+position control, standing in for the Franka Hand. The joint names, the ready posture (HOME_Q) and the finger
+opening are qdp_common.core.robot's, shared with the nodes that run without a simulator.
 """
 
 from __future__ import annotations
@@ -13,15 +14,11 @@ from functools import lru_cache
 import numpy as np
 import pybullet as pb
 
-ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+from qdp_common.core.robot import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN_M, HOME_Q
+
 TCP_LINK = "panda_hand_tcp"
 HAND_LINKS = ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
 """Links that do not collide with the cloth: the grasp itself is modelled by an anchor at the TCP."""
-HOME_Q = (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398)
-"""The Franka 'ready' posture [rad] (example-robot-data's reference posture, to 1e-4 rad)."""
-FINGER_OPEN_M = 0.01
-"""Finger joint position while simulating a pinch grasp [m]."""
 BRAKE_TORQUE_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 """Largest torque the brakes (position motors) may use to hold each arm joint [N m]: the joint ratings."""
 

@@ -25,7 +25,6 @@ import numpy as np
 from qdp_common.fields import bounded, check_bounds
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.gripper import ArmGripper, GraspResult
-from qdp_franka_sim.core.panda import ARM_JOINTS
 from qdp_franka_sim.core.tasks import crumple_fresh
 from qdp_franka_sim.core.world import ClothWorld
 
@@ -159,10 +158,6 @@ class SimRunner:
         if self.world.panda is None or self.episode is None:
             raise RuntimeError("no episode: start one first (SimRunner.start_episode)")
         return self.world.panda
-
-
-JOINT_NAMES = ARM_JOINTS
-"""Names of the arm joints in joint states and torque commands, in this order."""
 
 
 def ticks(period_s: float, dt_ns: int) -> int:

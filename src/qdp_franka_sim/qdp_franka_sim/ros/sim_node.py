@@ -28,19 +28,14 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import SetBool
 
 from qdp_common.ros import qos
-from qdp_common.ros.convert import time_from_ns
+from qdp_common.ros.convert import WORLD_FRAME, MessageError, time_from_ns
+from qdp_common.ros.joints import joint_state_msg, torque_command_arrays
 from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.runner import SimNodeConfig, SimRunner, ticks
-from qdp_franka_sim.ros.convert import (
-    WORLD_FRAME,
-    MessageError,
-    cloth_cloud_msg,
-    joint_state_msg,
-    torque_command_arrays,
-)
+from qdp_franka_sim.ros.convert import cloth_cloud_msg
 from qdp_interfaces.msg import EpisodeState
 from qdp_interfaces.srv import ResetEpisode
 

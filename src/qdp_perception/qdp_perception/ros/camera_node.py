@@ -23,11 +23,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 
 from qdp_common.ros import qos
+from qdp_common.ros.convert import MessageError
+from qdp_common.ros.joints import joint_state_arrays
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.mirror import SceneMirror
-from qdp_franka_sim.ros.convert import MessageError, cloth_cloud_arrays, joint_state_arrays
+from qdp_franka_sim.ros.convert import cloth_cloud_arrays
 from qdp_perception.core.stream import CameraStreamConfig, scaled
 from qdp_perception.ros.convert import camera_info_msg, colour_msg, depth_msg, pose_msg
 

@@ -110,7 +110,7 @@ class PolicyRunner:
         obs = policy_view(rgb, depth_m, camera, side, self.workspace)
         if arm_q_rad is not None:
             if self.self_filter is None:
-                # deferred: a pybullet client, needed only for images with the arm in them
+                # deferred: the robot's meshes (Pinocchio), needed only for images with the arm in them
                 from qdp_perception.core.self_filter import RobotSelfFilter
 
                 self.self_filter = RobotSelfFilter()

@@ -29,10 +29,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from qdp_common.ros import qos
-from qdp_common.ros.convert import ns_from_time, time_from_ns
+from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
+from qdp_common.ros.joints import joint_state_arrays
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
-from qdp_franka_sim.ros.convert import MessageError, joint_state_arrays
 from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import camera_from_msgs, depth_array, depth_msg, rgb_array
 from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig

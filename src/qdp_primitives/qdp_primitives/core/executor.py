@@ -8,7 +8,7 @@ outcomes can be compared (bench/mode_gap.py):
   and the retreat is replaced by the same time of settling. A missed grasp skips the segments that would
   carry the cloth.
 - `ArmExecutor` (the full system): drives `stepper.PrimitiveRun`, the step-by-step run that primitives_node
-  executes over the lockstep, in this process (`stepper.run_in_world`): the same impedance law at 1 kHz,
+  executes over the lockstep, in this process (`in_process.run_in_world`): the same impedance law at 1 kHz,
   the same handling of a missed grasp, of an abort (tracking error, joint limit), of a start with a joint in
   a limit's zone ("recover"), the same move home in joint space after the retreat and the same settling.
   An arm result is a result of the deployed code; this module only measures it.
@@ -23,12 +23,14 @@ from typing import Protocol
 
 import numpy as np
 
+from qdp_common.core.robot import GraspResult
 from qdp_common.workspace import Workspace
-from qdp_franka_sim.core.gripper import ArmGripper, FastGripper, GraspResult
+from qdp_franka_sim.core.gripper import ArmGripper, FastGripper
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig
+from qdp_primitives.core.in_process import RunListener, run_in_world
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan, retreat_after_miss
-from qdp_primitives.core.stepper import HOME_TCP_M, R_TCP_DOWN, PrimitiveRun, RunListener, run_in_world
+from qdp_primitives.core.stepper import HOME_TCP_M, R_TCP_DOWN, PrimitiveRun
 from qdp_primitives.core.trajectory import CartesianTrajectory, Event, Segment
 
 ARM_TIME_STEP_S = 0.001

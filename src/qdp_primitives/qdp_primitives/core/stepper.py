@@ -1,18 +1,19 @@
 """One primitive on the arm, one control period at a time: joint states in, torques and gripper commands out.
 
 `PrimitiveRun` is what primitives_node executes over DDS and what benchmarks and tests run in-process
-(`run_in_world`): the same planned segments, the same impedance law, the same handling of a missed grasp
-(the carrying segments are skipped), of an abort (tracking error, joint limit, a cancel: the gripper opens
-and the arm holds for `abort_hold_s`) and of the settling time at the end (the arm holds). After the
-primitive's own retreat the arm returns to the ready posture (panda.HOME_Q), out of the camera's view of the
-cloth, in joint space: a straight TCP line home can need a joint beyond its limit when the arm is stretched
-(a place at the workspace's far corner pulls the elbow through its singularity; README). A goal that would
-start with a joint in a limit's zone (after such an abort) first moves there in joint space too ("recover")
-and is planned from the ready pose.
+(qdp_primitives.core.in_process.run_in_world): the same planned segments, the same impedance law, the same handling
+of a missed grasp (the carrying segments are skipped), of an abort (tracking error, joint limit, a cancel: the
+gripper opens and the arm holds for `abort_hold_s`) and of the settling time at the end (the arm holds). After the
+primitive's own retreat the arm returns to the ready posture (robot.HOME_Q), out of the camera's view of the cloth,
+in joint space: a straight TCP line home can need a joint beyond its limit when the arm is stretched (a place at the
+workspace's far corner pulls the elbow through its singularity; README). A goal that would start with a joint in a
+limit's zone (after such an abort) first moves there in joint space too ("recover") and is planned from the ready
+pose.
 
-Driving protocol: `req = run.start(q, dq)`; then while `req` is not None: a `Torque` is applied for one
-control period and the next joint state goes back with `run.send_state(q, dq)`; a `Gripper` command is
-executed (nothing moves meanwhile) and its outcome goes back with `run.send_gripper(success)`.
+Driving protocol: `req = run.start(q, dq)`; then while `req` is not None: a `Torque` is applied for one control
+period and the next joint state goes back with `run.send_state(q, dq)`; a `Gripper` command is executed (nothing
+moves meanwhile) and its outcome goes back with `run.send_gripper(success)`. Nothing here knows what drives it: no
+simulator is imported (primitives_node runs it on a real cell's joint states).
 """
 
 from __future__ import annotations
@@ -23,12 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from qdp_common.core.robot import HOME_Q
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
-from qdp_franka_sim.core.gripper import GraspResult
-from qdp_franka_sim.core.gripper import Gripper as SimGripper
-from qdp_franka_sim.core.panda import HOME_Q
-from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan, retreat_after_miss
 from qdp_primitives.core.trajectory import Event, RestToRestProfile, Segment
@@ -36,7 +34,7 @@ from qdp_primitives.core.trajectory import Event, RestToRestProfile, Segment
 ABORT_HOLD_S = 1.0
 """Sim time the arm holds still after an aborted primitive before the run ends [s]."""
 HOME_TCP_M = (0.3069, 0.0, 0.4869)
-"""TCP position of the Panda's ready posture (panda.HOME_Q) [m]; where the fast gripper waits."""
+"""TCP position of the Panda's ready posture (robot.HOME_Q) [m]; where the fast gripper waits."""
 R_TCP_DOWN = np.diag([1.0, -1.0, -1.0])
 """TCP orientation at the ready posture: pointing down (world z = -tcp z)."""
 JOINT_MOVE_SPEED_RAD_S = 1.0
@@ -73,7 +71,7 @@ class JointMove:
 
 
 def joint_move_home(name: str, q_rad: np.ndarray) -> JointMove:
-    """The joint-space move from `q_rad` (7,) [rad] to the ready posture panda.HOME_Q."""
+    """The joint-space move from `q_rad` (7,) [rad] to the ready posture robot.HOME_Q."""
     start, home = np.asarray(q_rad, dtype=float).copy(), np.array(HOME_Q)
     length = max(float(np.abs(home - start).max()), 1e-6)  # already there: a still move of JOINT_MOVE_MIN_S
     limits = (JOINT_MOVE_SPEED_RAD_S, JOINT_MOVE_ACCELERATION_RAD_S2, JOINT_MOVE_JERK_RAD_S3)
@@ -299,45 +297,3 @@ class PrimitiveRun:
 
 class _Aborted(RuntimeError):
     """Raised inside the run when abort() was called."""
-
-
-class RunListener:
-    """What `run_in_world` shows a caller that measures the run (ArmExecutor); each hook does nothing here."""
-
-    def on_state(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
-        """A joint state (7,) [rad], (7,) [rad/s] given to the run: the start's, then one after every Torque."""
-
-    def on_grasp(self, result: GraspResult) -> None:
-        """The gripper has just closed with `result`."""
-
-    def on_release(self) -> None:
-        """The gripper is about to open (at the release, or after an abort: `run.stats.failure` then says why)."""
-
-
-def run_in_world(run: PrimitiveRun, world: ClothWorld, gripper: SimGripper,
-                 listener: RunListener | None = None) -> RunStats:
-    """Execute `run` in-process on a ClothWorld with the arm and its ArmGripper: one physics step per Torque,
-    as sim_node steps once per torque command over the lockstep."""
-    listen = listener or RunListener()
-    panda = world.panda
-    if panda is None:
-        raise ValueError("run_in_world needs a world with the arm (SimConfig.with_arm = true)")
-    js = panda.joint_state()
-    listen.on_state(js.q_rad, js.dq_rad_s)
-    request = run.start(js.q_rad, js.dq_rad_s)
-    while request is not None:
-        if isinstance(request, Torque):
-            panda.apply_torques(request.torque_nm)
-            world.step(1)
-            js = panda.joint_state()
-            listen.on_state(js.q_rad, js.dq_rad_s)
-            request = run.send_state(js.q_rad, js.dq_rad_s)
-        elif request.close:
-            result = gripper.grasp()
-            listen.on_grasp(result)
-            request = run.send_gripper(result.success)
-        else:
-            listen.on_release()
-            gripper.release()
-            request = run.send_gripper(False)
-    return run.stats

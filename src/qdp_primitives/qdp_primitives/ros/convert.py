@@ -5,12 +5,10 @@ from __future__ import annotations
 import numpy as np
 from geometry_msgs.msg import Point
 
-from qdp_common.ros.convert import time_from_ns
+from qdp_common.ros.convert import WORLD_FRAME, time_from_ns
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
 from qdp_interfaces.msg import PrimitiveStatus
 from qdp_primitives.core.primitives import GoalError, PrimitiveGoal
-
-WORLD_FRAME = "world"
 
 
 def point_array(p: Point) -> np.ndarray:

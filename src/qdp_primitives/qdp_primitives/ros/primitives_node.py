@@ -36,12 +36,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from qdp_common.ros import qos
-from qdp_common.ros.convert import ns_from_time
+from qdp_common.ros.convert import MessageError, ns_from_time
+from qdp_common.ros.joints import joint_state_arrays, torque_command_msg
 from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_common.workspace import Workspace
-from qdp_franka_sim.ros.convert import MessageError, joint_state_arrays, torque_command_msg
 from qdp_interfaces.action import ExecutePrimitive
 from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg

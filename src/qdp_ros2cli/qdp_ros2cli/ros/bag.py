@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from qdp_common.cli import writable_dir_problem
 from qdp_ros2cli.core.ament import CliError
 from qdp_ros2cli.core.baginfo import format_bag_info, read_metadata
 from qdp_ros2cli.core.fields import interface_class
@@ -38,8 +39,6 @@ def _output(args: argparse.Namespace) -> Path:
     out = Path(args.output) if args.output else Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     if out.exists():
         raise CliError(f"Output folder '{out}' already exists.")
-    from qdp_common.cli import writable_dir_problem
-
     problem = writable_dir_problem(out.parent)
     if problem:
         raise CliError(f"Output folder '{out}' cannot be created: {problem}")
