@@ -187,8 +187,8 @@ def loop_rate(cfg: TrainConfig, ray_address: str | None = None) -> dict[str, flo
     measured = arrivals[warm - 1:]
     span = measured[-1] - measured[0] if len(measured) > 1 else float("nan")
     c = result.counters
-    return {"rate": (len(measured) - 1) / span * 3600, "done_per_asked": c["updates"] /
-            max(1.0, (c["env_steps"] - warm) * cfg.updates_per_env_step), "updates_per_s": c["updates"] / span,
+    return {"rate": (len(measured) - 1) / span * 3600, "done_per_asked": c.updates /
+            max(1.0, (c.env_steps - warm) * cfg.updates_per_env_step), "updates_per_s": c.updates / span,
             "measured": len(measured) - 1, "nodes": len(result.env_steps_by_node)}
 
 
@@ -261,9 +261,20 @@ def mvp_update_ms(cfg, repeats: int, channels_last: bool, precision: str = "fp32
                          torch.device("cpu"), channels_last=channels_last, precision=precision)
     d, b = cfg.image_side_px, 32
     rng = np.random.default_rng(0)
-    args = (rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2)), rng.random(b, dtype=np.float32),
-            rng.random((b, d, d), dtype=np.float32), np.ones((b, d, d), bool), np.zeros(b, np.float32))
-    return _ms_per_call(lambda: learner.update(*args), repeats)
+    batch = mvp_batch(rng, b, d)
+    return _ms_per_call(lambda: learner.update(batch), repeats)
+
+
+def mvp_batch(rng: np.random.Generator, b: int, d: int):
+    """A random batch of `b` MVP transitions on (d, d) images, drawn in the order its fields are listed."""
+    from qdp_policy.core.replay import Batch
+
+    gray, pick = rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2))
+    reward = rng.random(b, dtype=np.float32)
+    zeros = np.zeros((b, 2), np.int64)
+    masks = np.ones((b, d, d), bool)
+    return Batch(gray, pick, zeros, zeros[:, 0], reward, rng.random((b, d, d), dtype=np.float32), masks, masks,
+                 np.zeros(b, np.float32))
 
 
 def main() -> None:

@@ -32,7 +32,7 @@ qdp_train:
       crop_channels: [8, 16, 32]
       theta_hidden: 128
       place_pick_offset: false   # true: the place decoder also sees each pixel's offset from the pick (not the paper's)
-      num_theta: 5
+      # num_theta (the theta-net's outputs) is derived from the action: one per value of its parameter
     sdqn:
       gamma: 0.5
       learning_rate: 0.0001

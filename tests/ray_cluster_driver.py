@@ -50,7 +50,7 @@ def main() -> int:
     result = run_training(cfg, run_dir, on_result=kill_node_1_worker_mid_episode)
     replay = ReplayBuffer(cfg.replay_capacity, cfg.net.image_side_px)
     replay.load(run_dir / "replay.npz")
-    print(json.dumps({"counters": result.counters, "ray_mode": result.ray_mode, "killed": killed,
+    print(json.dumps({"counters": result.counters.to_dict(), "ray_mode": result.ray_mode, "killed": killed,
                       "by_node": {names.get(k, k): v for k, v in result.env_steps_by_node.items()},
                       "replay": len(replay)}))
     return 0

@@ -27,25 +27,35 @@ def manifest_rows() -> list[dict[str, str]]:
     return [dict(zip(header, row)) for row in rows]
 
 
-def last_training_command(cell: str) -> list[str]:
-    commands = [c for c in re.findall(r"`([^`]+)`", cell) if c.startswith("qdp_train ")]
+def training_commands(cell: str) -> list[list[str]]:
+    commands = [shlex.split(c)[1:] for c in re.findall(r"`([^`]+)`", cell) if c.startswith("qdp_train ")]
     assert commands, f"no `qdp_train ...` command in {cell!r}"
-    return shlex.split(commands[-1])[1:]
+    return commands
+
+
+def last_training_command(cell: str) -> list[str]:
+    return training_commands(cell)[-1]
+
+
+def command_arguments(argv: list[str]) -> argparse.Namespace:
+    """A checkpoint's `qdp_train` command: its recipe is one --config overlay; the rest says where the run goes,
+    what it starts from, how long it runs and where it is exported (argparse exits on any other option)."""
+    parser = argparse.ArgumentParser(prog="qdp_train")
+    parser.add_argument("--config", type=Path, required=True)
+    parser.add_argument("--run-dir", type=Path, required=True)
+    parser.add_argument("--init-from", type=Path)
+    parser.add_argument("--total-env-steps", type=int)
+    parser.add_argument("--export", type=Path)
+    return parser.parse_args(argv)
 
 
 def config_of_command(argv: list[str]):
-    """The TrainConfig a `qdp_train` command line trains with (its --config, --set and --total-env-steps)."""
+    """The TrainConfig a checkpoint's `qdp_train` command line trains with (its --config and --total-env-steps)."""
     from qdp_policy.core.train_config import load_train_config
 
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--config", type=Path)
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--total-env-steps", type=int)
-    args, _ = parser.parse_known_args(argv)
-    overrides = list(args.overrides)
-    if args.total_env_steps is not None:
-        overrides.append(f"total_env_steps={args.total_env_steps}")
-    return load_train_config(REPO / args.config if args.config else None, overrides)
+    args = command_arguments(argv)
+    steps = [] if args.total_env_steps is None else [f"total_env_steps={args.total_env_steps}"]
+    return load_train_config(REPO / args.config, steps)
 
 
 def test_models_holds_exactly_the_manifest_files_with_their_sha256() -> None:
@@ -89,7 +99,30 @@ def leaves(tree: dict, prefix: str = "") -> dict[str, object]:
     return out
 
 
-@pytest.mark.parametrize("name", ["train_8x8.yaml", "train_mvp.yaml", "train_paper.yaml"])
+@pytest.mark.parametrize("row", manifest_rows(), ids=lambda row: row["file"].strip("`"))
+def test_each_checkpoints_commands_are_one_overlay_and_where_the_run_goes(row: dict[str, str]) -> None:
+    """Every command of a checkpoint (a continued run names two) takes its recipe from one --config file and
+    nothing else: no --set, no --workers."""
+    for argv in training_commands(row["training commands"]):
+        args = command_arguments(argv)
+        assert (REPO / args.config).is_file(), args.config
+        assert yaml.safe_load((REPO / args.config).read_text()).get("base"), f"{args.config} is not an overlay"
+
+
+def test_a_command_with_another_option_is_refused_by_the_manifest_check() -> None:
+    with pytest.raises(SystemExit):
+        command_arguments(["--config", "config/train_drag.yaml", "--run-dir", "r", "--set", "seed=1"])
+
+
+OVERLAYS = sorted(p.name for p in (REPO / "config").glob("train_*.yaml"))
+
+
+def test_the_overlays_are_the_recipes_the_docs_name() -> None:
+    assert {"train_8x8.yaml", "train_deploy.yaml", "train_drag.yaml", "train_drag_s2.yaml", "train_mvp.yaml",
+            "train_mvp_drag.yaml", "train_paper.yaml"} <= set(OVERLAYS)
+
+
+@pytest.mark.parametrize("name", OVERLAYS)
 def test_an_overlay_names_only_what_differs_from_its_base(name: str) -> None:
     doc = yaml.safe_load((REPO / "config" / name).read_text())
     base = yaml.safe_load((REPO / "config" / doc["base"]).read_text())["qdp_train"]["ros__parameters"]
@@ -103,10 +136,13 @@ def test_the_overlays_load_to_the_configs_their_checkpoints_recorded() -> None:
 
     assert load_train_config() == TrainConfig(), "config/train.yaml and TrainConfig's defaults disagree"
     assert recorded_train_config(MODELS / "qdp_policy.pt") == load_train_config(REPO / "config" / "train_8x8.yaml")
-    mvp = load_train_config(REPO / "config" / "train_mvp.yaml", [
-        "mvp.theta_value=12", "action.primitive=drag", "action.parameter=duration_s", "epsilon_decay_env_steps=600",
-        "sdqn.reward=coverage_change", "workers=1", "checkpoint_every_env_steps=50", "total_env_steps=1000"])
-    assert recorded_train_config(MODELS / "mvp_drag_delta_t12_1k.pt") == mvp
+    # the drag overlays give what the --set flags they replace gave
+    drag = ["action.primitive=drag", "action.parameter=duration_s", "epsilon_decay_env_steps=600",
+            "sdqn.reward=coverage_change", "workers=1", "checkpoint_every_env_steps=50"]
+    assert load_train_config(REPO / "config" / "train_drag.yaml") == load_train_config(None, drag)
+    mvp = load_train_config(REPO / "config" / "train_mvp.yaml", ["mvp.theta_value=12", *drag, "total_env_steps=1000"])
+    assert recorded_train_config(MODELS / "mvp_drag_delta_t12_1k.pt") == mvp == load_train_config(
+        REPO / "config" / "train_mvp_drag.yaml", ["total_env_steps=1000"])
     paper = load_train_config(REPO / "config" / "train_paper.yaml")
     assert (paper.total_env_steps, paper.net.channels, paper.sim.grid_per_edge) == (40000, (32, 64, 128, 256, 512), 16)
     assert dataclasses.replace(paper, total_env_steps=3000) != load_train_config()
@@ -127,3 +163,26 @@ def test_an_overlay_loop_and_a_bad_base_are_errors_naming_the_file(tmp_path: Pat
     (tmp_path / "d.yaml").write_text("base: missing.yaml\n" + body)
     with pytest.raises(ConfigError, match=r"missing.yaml: cannot read config file"):
         load_train_config(tmp_path / "d.yaml")
+
+
+def test_a_configured_theta_count_that_disagrees_with_the_action_is_an_error_naming_both(tmp_path: Path) -> None:
+    """net.num_theta derives from the action (config/train.yaml leaves it out): a value that disagrees is refused,
+    one that agrees is accepted, and every shipped checkpoint, which records it, loads with its own."""
+    from qdp_common.config import ConfigError
+    from qdp_policy.core.checkpoint import load_checkpoint
+    from qdp_policy.core.train_config import load_train_config, recorded_train_config
+
+    assert "num_theta" not in yaml.safe_load((REPO / "config" / "train.yaml").read_text())[
+        "qdp_train"]["ros__parameters"]["net"]
+    assert load_train_config(REPO / "config" / "train_drag.yaml").net.num_theta == 6
+    assert load_train_config(None, ["net.num_theta=5"]).net.num_theta == 5
+    with pytest.raises(ConfigError, match=r"num_theta = 5 disagrees with the action \(drag learning duration_s: 6 "
+                                          r"values \[10.0, 11.0, 12.0, 13.0, 14.0, 15.0\]\).*set it to 6"):
+        load_train_config(REPO / "config" / "train_drag.yaml", ["net.num_theta=5"])
+    overlay = tmp_path / "k3.yaml"
+    overlay.write_text(f"base: {REPO / 'config' / 'train.yaml'}\nqdp_train:\n  ros__parameters:\n    net:\n"
+                       f"      num_theta: 3\n")
+    with pytest.raises(ConfigError, match=r"k3.yaml \[qdp_train\].net: num_theta = 3 disagrees .*5 values"):
+        load_train_config(overlay)
+    for path in sorted(MODELS.glob("*.pt")):
+        assert recorded_train_config(path).net.num_theta == load_checkpoint(path)["net_config"].num_theta

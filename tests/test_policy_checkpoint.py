@@ -237,16 +237,16 @@ def test_training_can_start_from_the_shipped_policy_only_checkpoint(tmp_path) ->
         for name, tensor in payload["net"].items():
             assert torch.equal(trainer.learner.net.state_dict()[name], tensor)
             assert torch.equal(trainer.learner.target.state_dict()[name], tensor)
-        assert trainer.counters["env_steps"] == payload["counters"]["env_steps"] > 0
+        assert trainer.counters.env_steps == payload["counters"]["env_steps"] > 0
         assert len(trainer.buffer) == 0
         # The update schedule starts again: no catch-up of the source run's updates, a new warm-up.
         assert trainer.updates_due() == 0
-        trainer.counters["env_steps"] += cfg.warmup_env_steps + 9
+        trainer.counters.env_steps += cfg.warmup_env_steps + 9
         for i in range(cfg.sdqn.batch_size):
             trainer.buffer.add(transition(i, cfg.net.image_side_px))
         assert trainer.updates_due() == int(10 * cfg.updates_per_env_step)
     finally:
-        trainer.writer.close()
+        trainer.close()
 
 
 DRAG = ("action.primitive=drag", "action.parameter=duration_s", "sdqn.reward=coverage_change")
@@ -272,10 +272,10 @@ def test_an_mvp_run_can_start_from_a_shipped_mvp_checkpoint_and_the_methods_do_n
         for name, tensor in payload["net"].items():
             assert torch.equal(trainer.learner.net.state_dict()[name], tensor)
             assert torch.equal(trainer.learner.target.state_dict()[name], tensor)
-        assert trainer.counters["env_steps"] == payload["counters"]["env_steps"] == 1000
+        assert trainer.counters.env_steps == payload["counters"]["env_steps"] == 1000
         assert len(trainer.buffer) == 0
     finally:
-        trainer.writer.close()
+        trainer.close()
     with pytest.raises(CheckpointError, match=r"holds a 'mvp' network, this run trains 'qdp'"):
         Trainer(load_train_config(None, DRAG), tmp_path / "qdp", None, resume=False, init_from=shipped)
     with pytest.raises(CheckpointError, match=r"mvp.rotations = 12, this run's config has 8"):
@@ -396,7 +396,7 @@ def test_trainer_stores_the_configured_reward_and_resume_refuses_another(tmp_pat
         assert trainer.buffer.gather(np.array([0])).reward[0] == pytest.approx(expected)
         trainer.save()
     finally:
-        trainer.writer.close()
+        trainer.close()
     other = "coverage" if reward == "coverage_change" else "coverage_change"
     with pytest.raises(CheckpointError, match=f"holds '{reward}' rewards, the config asks for '{other}'"):
         Trainer(load_train_config(None, [*SMALL_NET, f"sdqn.reward={other}"]), tmp_path / "run", None, resume=True)
@@ -410,7 +410,7 @@ def test_a_bf16_trainer_warns_before_it_trains_and_an_fp32_one_does_not(tmp_path
     for precision in ("fp32", "bf16"):
         trainer = Trainer(load_train_config(None, [*SMALL_NET, f"sdqn.precision={precision}"]), tmp_path / precision,
                           None, resume=False)
-        trainer.writer.close()
+        trainer.close()
         warned = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[train] warning:")]
         if precision == "fp32":
             assert warned == []
@@ -432,7 +432,7 @@ def test_resume_reads_the_config_the_checkpoint_records(tmp_path: Path) -> None:
         trainer.save()
         ckpt = trainer.checkpoint_path
     finally:
-        trainer.writer.close()
+        trainer.close()
     assert recorded_train_config(ckpt) == cfg != load_train_config()
     longer = recorded_train_config(ckpt, ["total_env_steps=5000"])
     assert longer == dataclasses.replace(cfg, total_env_steps=5000)
@@ -451,11 +451,67 @@ def test_the_trainer_reports_the_updates_it_did_per_env_step_and_a_shortfall(tmp
     trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
     try:
         assert trainer.update_rate() == 0.0
-        trainer.counters["env_steps"], trainer.counters["updates"] = 64 + 199, 88  # 200 steps owe 400 updates
+        trainer.counters.env_steps, trainer.counters.updates = 64 + 199, 88  # 200 steps owe 400 updates
         assert trainer.update_rate() == pytest.approx(0.44)
     finally:
-        trainer.writer.close()
+        trainer.close()
     message = update_shortfall(0.44, 2.0, 200)
     assert message is not None and "0.44 updates per env step, under 50% of the 2 asked" in message
     assert update_shortfall(1.0, 2.0, 200) is None  # half is enough
     assert update_shortfall(0.1, 2.0, 99) is None  # too early to tell
+
+
+@pytest.mark.parametrize("config", [None, "train_mvp.yaml"])
+def test_the_trainer_updates_either_method_through_the_one_learner_interface(tmp_path, config) -> None:
+    """QDP's SdqnLearner and the MVP baseline's MvpLearner are both a `Learner`: `update(batch) -> metrics` on a
+    replay batch, which the trainer samples and logs the same way for either."""
+    from qdp_policy.core.learner import Learner, Trainer, replay_side_px
+    from qdp_policy.core.train_config import load_train_config
+
+    path = None if config is None else Path(__file__).resolve().parents[1] / "config" / config
+    cfg = load_train_config(path, [*SMALL_NET, "sdqn.batch_size=4", "warmup_env_steps=0"])
+    trainer = Trainer(cfg, tmp_path / "run", None, resume=False)
+    try:
+        assert isinstance(trainer.learner, Learner)
+        for _ in range(4):
+            trainer.add(0, _trainer_transition(replay_side_px(cfg), before=0.4, after=0.55))
+        assert trainer.updates_due() == int((4 + 1) * cfg.updates_per_env_step)  # no warm-up: 4 steps past it
+        trainer.update()
+        assert trainer.counters.updates == trainer.learner.updates == 1
+        assert np.isfinite(trainer.last_metrics["loss"])
+    finally:
+        trainer.close()
+
+
+def test_the_counters_are_a_record_that_reads_every_checkpoint_and_refuses_a_foreign_key(tmp_path) -> None:
+    """A checkpoint records the counters as a dict of every field; one that lacks some (written by a run that had
+    no such counter, or a policy-only export) reads them as 0, and a resumed run goes on counting from there."""
+    from qdp_policy.core.learner import Counters, Trainer
+    from qdp_policy.core.train_config import load_train_config
+
+    counters = Counters(env_steps=7, updates=3, worker_errors=1)
+    assert Counters.from_dict(counters.to_dict(), "here") == counters
+    shipped = Path(__file__).resolve().parents[1] / "models" / "qdp_policy.pt"
+    recorded = load_checkpoint(shipped)["counters"]
+    assert set(recorded) < set(Counters().to_dict())
+    read = Counters.from_dict(recorded, str(shipped))
+    assert (read.env_steps, read.updates, read.resumes, read.dropped_episodes) == (4000, 10577, 1, 0)
+    with pytest.raises(CheckpointError, match=r"x.pt: unknown counters \['steps'\]; a training checkpoint counts"):
+        Counters.from_dict({"steps": 3}, "x.pt")
+
+    cfg = load_train_config(None, SMALL_NET)
+    first = Trainer(cfg, tmp_path / "run", None, resume=False)
+    first.close()
+    save_checkpoint(first.checkpoint_path, net_state=first.learner.net.state_dict(), net_config=cfg.net,
+                    action=first.spec, target_state=first.learner.target.state_dict(),
+                    optimizer_state=first.learner.optimizer.state_dict(), train_config=cfg.to_dict(),
+                    counters={"env_steps": 12, "updates": 9, "episodes": 1, "failed_episodes": 0, "resumes": 0,
+                              "wall_s": 30})
+    resumed = Trainer(cfg, tmp_path / "run", None, resume=True)
+    try:
+        assert resumed.counters == Counters(env_steps=12, updates=9, episodes=1, resumes=1, wall_s=30)
+        assert resumed.learner.updates == 9
+        resumed.save()
+        assert load_checkpoint(resumed.checkpoint_path)["counters"] == resumed.counters.to_dict()
+    finally:
+        resumed.close()

@@ -10,6 +10,7 @@ import torch
 from test_policy_observation import scene_observation
 
 from qdp_policy.core.mvp import MvpConfig, MvpNet, MvpPolicy, NoValidAction, downsample, theta_index, unwarp_pixel, warp
+from qdp_policy.core.replay import Batch
 from qdp_policy.core.train_config import TrainConfig
 
 CFG = MvpConfig(channels=(4, 8), rotations=4, scales=(1.0, 2.0))
@@ -59,6 +60,17 @@ def test_no_cloth_in_view_is_a_no_valid_action_error() -> None:
         policy().act(blank, np.random.default_rng(0), epsilon=0.0)
 
 
+def mvp_batch(rng: np.random.Generator, b: int, d: int, reward: np.ndarray | None = None) -> Batch:
+    """A batch of `b` MVP transitions on random (d, d) images, every pixel on the cloth (`reward` random unless
+    given)."""
+    gray, pick = rng.random((b, d, d), dtype=np.float32), rng.integers(0, d, (b, 2))
+    reward = rng.random(b, dtype=np.float32) if reward is None else reward
+    unused = np.zeros((b, 2), np.int64)  # MVP's place and copy index play no part in its update
+    masks = np.ones((b, d, d), bool)
+    return Batch(gray, pick, unused, unused[:, 0], reward, rng.random((b, d, d), dtype=np.float32), masks, masks,
+                 np.zeros(b, np.float32))
+
+
 def test_the_mvp_learner_trains_channels_last_and_matches_the_default_layout() -> None:
     from qdp_policy.core.mvp import MvpLearner
 
@@ -69,9 +81,7 @@ def test_the_mvp_learner_trains_channels_last_and_matches_the_default_layout() -
     assert all(m.weight.is_contiguous() for m in plain.net.modules() if isinstance(m, torch.nn.Conv2d))
     rng = np.random.default_rng(0)
     for _ in range(3):
-        args = (rng.random((4, 32, 32), dtype=np.float32), rng.integers(0, 32, (4, 2)),
-                rng.random(4, dtype=np.float32), rng.random((4, 32, 32), dtype=np.float32),
-                np.ones((4, 32, 32), bool), np.zeros(4, np.float32))
-        assert fast.update(*args) == pytest.approx(plain.update(*args), rel=1e-4, abs=1e-6)
+        batch = mvp_batch(rng, 4, 32)
+        assert fast.update(batch)["loss"] == pytest.approx(plain.update(batch)["loss"], rel=1e-4, abs=1e-6)
     for a, b in zip(fast.net.parameters(), plain.net.parameters()):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)

@@ -158,8 +158,8 @@ def test_a_worker_sigkilled_mid_episode_is_restarted_its_episode_dropped_and_cou
                           on_result=lambda w, m: seen.append((w, m["pid"])))
     assert marker.exists(), "the worker never killed itself"
     c = result.counters
-    assert c["env_steps"] == 40 and c["worker_restarts"] == 1 and c["dropped_episodes"] == 1
-    assert c["failed_episodes"] == 0 and c["updates"] > 0
+    assert c.env_steps == 40 and c.worker_restarts == 1 and c.dropped_episodes == 1
+    assert c.failed_episodes == 0 and c.worker_errors == 0 and c.updates > 0
     replay = ReplayBuffer(100, 64)
     replay.load(tmp_path / "run" / "replay.npz")
     assert len(replay) == 40
@@ -168,7 +168,7 @@ def test_a_worker_sigkilled_mid_episode_is_restarted_its_episode_dropped_and_cou
     # worker 1 delivered 2 interactions of its first episode, then died: the other 38 steps are whole 5-step
     # episodes or the episodes still open at the end; every history record is a whole episode
     history = result_history(tmp_path)
-    assert c["episodes"] == len(history) >= 6
+    assert c.episodes == len(history) >= 6
     assert all(abs(h["final"] - 5 * ray_fakes.REWARD_STEP) < 1e-9 for h in history)
     assert sum(result.env_steps_by_node.values()) == 40
 

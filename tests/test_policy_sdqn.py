@@ -434,14 +434,13 @@ def test_an_mvp_learner_trains_in_bf16_too() -> None:
     with pytest.raises(ValueError, match="precision"):
         MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU, precision="half")
     learner = MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU, precision="bf16")
-    rng = np.random.default_rng(0)
-    reward = np.array([0.1, 0.5, 0.9, 0.3], np.float32)
-    args = (rng.random((4, 32, 32), dtype=np.float32), rng.integers(0, 32, (4, 2)), reward,
-            rng.random((4, 32, 32), dtype=np.float32), np.ones((4, 32, 32), bool), np.zeros(4, np.float32))
-    losses = [learner.update(*args) for _ in range(30)]
+    from test_policy_mvp import mvp_batch
+
+    batch = mvp_batch(np.random.default_rng(0), 4, 32, reward=np.array([0.1, 0.5, 0.9, 0.3], np.float32))
+    losses = [learner.update(batch)["loss"] for _ in range(30)]
     assert losses[-1] < 0.5 * losses[0], losses
     fp32 = MvpLearner(mvp, 0.5, 1e-2, 1.0, 100_000, CPU)
-    first = fp32.update(*args)
+    first = fp32.update(batch)["loss"]
     assert first != losses[0] and first == pytest.approx(losses[0], rel=0.05), "bf16 rounding, nothing more"
     assert all(p.dtype == torch.float32 for p in learner.net.parameters())
 

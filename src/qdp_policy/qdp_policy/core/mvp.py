@@ -27,6 +27,7 @@ from torch import nn
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.nets import NetConfig, _Decoder, _Encoder, training_layout
 from qdp_policy.core.observation import Observation, background_gray, pick_point_m, place_point_m
+from qdp_policy.core.replay import Batch
 from qdp_policy.core.sdqn import learner_autocast
 
 
@@ -206,10 +207,12 @@ class MvpLearner:
         """The target network := the online one (after loading weights into the online network)."""
         self.target.load_state_dict(self.net.state_dict())
 
-    def update(self, warped: np.ndarray, pick_uv: np.ndarray, reward: np.ndarray, next_gray: np.ndarray,
-               next_pick_mask: np.ndarray, done: np.ndarray) -> float:
-        """One step on a batch: warped (B, d, d), pick_uv (B, 2) in the warped image, next images (B, d, d)."""
+    def update(self, batch: Batch) -> dict[str, float]:
+        """One step on a replay batch of MVP transitions: `gray` the warped copy acted on (B, d, d), `pick_uv`
+        (B, 2) in it, `next_gray` and `next_pick_mask` the next images (B, d, d); returns {"loss": ...}."""
         dev, cfg = self.device, self.cfg
+        warped, pick_uv, reward, done = batch.gray, batch.pick_uv, batch.reward, batch.done
+        next_gray, next_pick_mask = batch.next_gray, batch.next_pick_mask
         with torch.no_grad():
             ks = self.rng.choice(len(cfg.transforms), size=cfg.target_transforms, replace=False)
             copies, masks = [], []
@@ -237,4 +240,4 @@ class MvpLearner:
         self.updates += 1
         if self.updates % self.target_update_every == 0:
             self.sync_target()
-        return loss.item()
+        return {"loss": loss.item()}

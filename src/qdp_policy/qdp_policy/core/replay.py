@@ -15,7 +15,9 @@ import numpy as np
 
 
 class Batch(NamedTuple):
-    """A sampled batch; images (B, D, D) float32 in [0, 1], masks (B, D, D) bool."""
+    """A sampled batch, what every learner's `update` takes; images (B, D, D) float32 in [0, 1], masks (B, D, D)
+    bool. An MVP transition's `gray` is the warped copy it acted on, `pick_uv` its pixel there, `theta` the copy's
+    index and `place_uv` (0, 0)."""
 
     gray: np.ndarray
     pick_uv: np.ndarray
@@ -24,8 +26,8 @@ class Batch(NamedTuple):
     theta: np.ndarray
     """(B,) int64."""
     reward: np.ndarray
-    """(B,) float32, the step's unscaled reward as the learner computed it from the coverage before and after
-    (`sdqn.reward`: C(s')/C_max or (C(s') - C(s))/C_max)."""
+    """(B,) float32, the step's unscaled reward as stored: `sdqn.reward` of the coverage before and after the step,
+    C(s')/C_max or (C(s') - C(s))/C_max, computed when the transition was added."""
     next_gray: np.ndarray
     next_pick_mask: np.ndarray
     next_workspace_mask: np.ndarray

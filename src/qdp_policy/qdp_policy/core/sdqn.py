@@ -39,7 +39,7 @@ def step_reward(kind: str, coverage_before: float, coverage_after: float) -> flo
 
 
 def recorded_reward(train_config: dict | None) -> str:
-    """The reward a checkpoint's recorded train config used (checkpoints from before the option: "coverage")."""
+    """The reward a checkpoint's recorded train config used; "coverage" (the default) where it records none."""
     return str(((train_config or {}).get("sdqn") or {}).get("reward", "coverage"))
 
 
@@ -74,16 +74,16 @@ def cpu_flags(cpuinfo: Path = Path("/proc/cpuinfo")) -> set[str] | None:
 
 
 def precision_warnings(precision: str, device: torch.device, flags: set[str] | None = None) -> list[str]:
-    """What a training run in `precision` on `device` should be told before it starts: for "bf16", that its one
-    online test trained worse than float32, and, on a CPU whose flags (`flags`,
-    default `cpu_flags()`) show no native bfloat16, that oneDNN emulates it there."""
+    """What a training run in `precision` on `device` should be told before it starts: for "bf16", that it trained
+    worse than float32 in its online test, and, on a CPU whose flags (`flags`, default `cpu_flags()`) show no native
+    bfloat16, that oneDNN emulates it there."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision {precision!r} is not one of {list(PRECISIONS)}")
     if precision == "fp32":
         return []
-    out = ["sdqn.precision=bf16: the only online run in bfloat16 so far (MVP drag, 500 env steps) evaluated 9.7 pp "
-           "below a float32 run of the same recipe, seed and code (docs/training.md, learner precision); use it for "
-           "speed probes, and compare against a float32 run before reporting results"]
+    out = ["sdqn.precision=bf16: its online test in bfloat16 (MVP drag, 500 env steps) evaluated 9.7 pp below a "
+           "float32 run of the same recipe, seed and code (docs/training.md, learner precision); use it for speed "
+           "probes, and compare against a float32 run before reporting results"]
     if device.type == "cpu":
         flags = cpu_flags() if flags is None else flags
         if flags is not None and not flags & set(BF16_CPU_FLAGS):

@@ -194,6 +194,9 @@ def recorded_train_config(checkpoint: Path, overrides: list[str] | tuple[str, ..
 
 
 def _train_config(params: dict, where: str, overrides: list[str] | tuple[str, ...]) -> TrainConfig:
+    """The TrainConfig of `params` with `overrides` applied. `net.num_theta`, the theta-net's outputs, derives from
+    the action (one per value of its parameter): where the parameters leave it out it is set to that count, and a
+    configured value that differs from it is an error naming both."""
     for item in overrides:
         _apply_override(params, item)
     try:
@@ -204,13 +207,17 @@ def _train_config(params: dict, where: str, overrides: list[str] | tuple[str, ..
             raise
         except ValueError as exc:
             raise ConfigError(f"{where}.action: {exc}") from exc
+        configured = (params.get("net") or {}).get("num_theta")
+        if configured is not None and cfg.net.num_theta != spec.num_values:
+            raise ConfigError(f"{where}.net: num_theta = {cfg.net.num_theta} disagrees with the action "
+                              f"({spec.primitive} learning {spec.parameter}: {spec.num_values} values "
+                              f"{list(spec.values)}); leave net.num_theta out, it is derived from the action, or "
+                              f"set it to {spec.num_values}")
     except ConfigError as exc:
         if not overrides:
             raise
         raise ConfigError(f"{exc} (after the overrides {list(overrides)})") from exc
-    if cfg.net.num_theta != spec.num_values:
-        cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, num_theta=spec.num_values))
-    return cfg
+    return dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, num_theta=spec.num_values))
 
 
 def add_override_argument(parser) -> None:

@@ -38,6 +38,7 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     import torch
 
     from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+    from qdp_policy.core.learner import Counters
     from qdp_policy.core.replay import ReplayBuffer
     from qdp_policy.core.sdqn import SdqnLearner, choose_device, recorded_reward
 
@@ -67,7 +68,8 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     if len(buffer) < cfg.sdqn.batch_size:
         raise ValueError(f"{source_replay} holds {len(buffer)} transitions, fewer than a batch "
                          f"({cfg.sdqn.batch_size})")
-    total = int(updates if updates is not None else source["counters"].get("updates", 0))
+    source_counters = Counters.from_dict(source["counters"], str(source_ckpt))
+    total = int(updates if updates is not None else source_counters.updates)
     if total < 1:
         raise ValueError(f"updates = {total} must be >= 1 (the source run records none)")
 
@@ -87,12 +89,12 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
                   f"{np.mean(losses[-log_every:]):.3f}, {rate:.1f} updates/s, "
                   f"ETA {(total - k - 1) / rate / 60:.1f} min",
                   flush=True)
-    counters = {"env_steps": len(buffer), "updates": learner.updates, "episodes": int(source["counters"].get(
-        "episodes", 0)), "wall_s": int(time.perf_counter() - t0)}
+    counters = Counters(env_steps=len(buffer), updates=learner.updates, episodes=source_counters.episodes,
+                        wall_s=int(time.perf_counter() - t0))
     run_dir.mkdir(parents=True, exist_ok=True)
     path = save_checkpoint(run_dir / "checkpoint.pt", net_state=learner.net.state_dict(), net_config=cfg.net,
                            action=spec, target_state=learner.target.state_dict(),
-                           optimizer_state=learner.optimizer.state_dict(), counters=counters,
+                           optimizer_state=learner.optimizer.state_dict(), counters=counters.to_dict(),
                            train_config={**cfg.to_dict(), "offline_from": str(source_dir)},
                            history=source.get("history", []))
     print(f"[offline] {total} updates in {(time.perf_counter() - t0) / 60:.1f} min; checkpoint {path}", flush=True)

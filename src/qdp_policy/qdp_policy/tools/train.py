@@ -7,9 +7,10 @@ Each worker (qdp_policy.tools.actor, one CPU) owns a ClothWorld and a copy of th
 epsilon-greedy episodes (random rotation of the observation at each step); its transitions come back to the
 learner in this process (qdp_policy.core.learner), which fills the replay buffer, runs `updates_per_env_step`
 SDQN updates per collected step (on CUDA when present) and sends its weights out every
-`weight_sync_every_updates` updates (qdp_policy.tools.loop). By default Ray runs embedded, on this machine's
-cores and on loopback only; `--ray-address` (or RAY_ADDRESS) joins a running cluster, where `--workers` may
-exceed one machine's cores (docs/training_cluster.md). Every `checkpoint_every_env_steps` the run directory gets
+`weight_sync_every_updates` updates (qdp_policy.tools.loop, over the transport qdp_policy.tools.workers). By
+default Ray runs embedded, on this machine's cores and on loopback only; `--ray-address` (or RAY_ADDRESS) joins
+a running cluster, where `--workers` may exceed one machine's cores (docs/training_cluster.md). Each recipe is a
+config overlay (config/train_*.yaml). Every `checkpoint_every_env_steps` the run directory gets
 `checkpoint.pt` and `replay.npz`; `--resume` continues from them, with the config the checkpoint records (plus
 any --set; --config gives another file, which must then agree with it on the network, the action and the
 reward). TensorBoard scalars go to `<run-dir>/tb` (loss, epsilon, Q-values, coverage).
