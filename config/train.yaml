@@ -14,6 +14,7 @@ qdp_train:
     epsilon_start: 1.0           # the paper: 1.0 -> 0.01
     epsilon_end: 0.01
     epsilon_decay_env_steps: 1000
+    theta_epsilon: 0.0           # chance a greedy move's theta alone is drawn at random (0: the paper's joint exploration)
     checkpoint_every_env_steps: 100
     weight_sync_every_updates: 20
     device: ""                   # "" = CUDA when available, else CPU
@@ -32,6 +33,7 @@ qdp_train:
       crop_channels: [8, 16, 32]
       theta_hidden: 128
       place_pick_offset: false   # true: the place decoder also sees each pixel's offset from the pick (not the paper's)
+      theta_sees_place: false    # true: the theta-net also sees the chosen place (its crop, offset and Q2; not the paper's)
       # num_theta (the theta-net's outputs) is derived from the action: one per value of its parameter
     sdqn:
       gamma: 0.5

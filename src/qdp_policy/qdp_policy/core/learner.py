@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
@@ -128,6 +129,7 @@ class Trainer:
         self.counters = Counters()
         self.history: list[dict[str, float]] = []
         self._episode_rewards: dict[int, list[float]] = {}
+        self._greedy_thetas: deque[int] = deque(maxlen=THETA_WINDOW)
         self._clock: tuple[float, int] | None = None
         run_dir.mkdir(parents=True, exist_ok=True)
         if resume:
@@ -248,14 +250,17 @@ class Trainer:
         self._writer.add_scalar("env/coverage_delta", info["coverage_after"] - info["coverage_before"], step)
         self._writer.add_scalar("env/grasp_success", float(info["grasp_success"]), step)
         self._writer.add_scalar("env/epsilon", self.epsilon(), step)
+        if not (data["random"] or data.get("theta_random", False)):
+            self._greedy_thetas.append(int(data["theta"]))
         rewards = self._episode_rewards.setdefault(worker_id, [])
         rewards.append(data["reward"])
         if not data["episode_end"]:
             return None
         self.counters.episodes += 1
         record = {"env_steps": step, "start": data["start_coverage"], "final": rewards[-1], "max": max(rewards),
-                  "epsilon": self.epsilon()}
+                  "epsilon": self.epsilon(), "theta_entropy_bits": theta_entropy_bits(self._greedy_thetas)}
         self.history.append(record)
+        self._writer.add_scalar("episode/theta_entropy_bits", record["theta_entropy_bits"], step)
         self._writer.add_scalar("episode/final_coverage", record["final"], step)
         self._writer.add_scalar("episode/max_coverage", record["max"], step)
         self._writer.add_scalar("episode/improvement", record["max"] - record["start"], step)
@@ -332,6 +337,21 @@ class Trainer:
     def close(self) -> None:
         """Flush and close the TensorBoard log."""
         self._writer.close()
+
+
+THETA_WINDOW = 200
+"""Greedy moves over which the theta entropy of the training log is taken (the most recent ones)."""
+
+
+def theta_entropy_bits(thetas) -> float:
+    """Entropy [bits] of the theta indices' empirical distribution: 0 when one value is chosen every time,
+    log2(K) when K values are chosen equally often; NaN for none."""
+    values = np.asarray(list(thetas), dtype=np.int64)
+    if values.size == 0:
+        return float("nan")
+    p = np.bincount(values) / values.size
+    p = p[p > 0]
+    return float(-(p * np.log2(p)).sum()) + 0.0
 
 
 def export_policy(checkpoint: Path, out: Path) -> Path:

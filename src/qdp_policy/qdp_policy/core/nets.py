@@ -3,6 +3,7 @@
     h1: s -> (g(s), Q1(s, a_pick))
     h2: (g(s), f(s, a_pick)) -> (w(f(s, a_pick)), Q2(s, a_place))
     h3: (g(s), w(f(s, a_pick)), Q2) -> Q3(s, a_theta)
+        with `theta_sees_place`: (g(s), w(f(s, a_pick)), Q2, a_place, Q2(a_place), w(f(s, a_place))) -> Q3
 
 - s is a (B, 1, D, D) float32 grayscale image in [0, 1]; Q1 and Q2 are (B, D, D) maps over pixels;
   Q3 is (B, K) over the primitive's discrete parameter values.
@@ -53,6 +54,12 @@ class NetConfig:
     """False: the paper's place-net, which knows the pick only through the crop's content and must find where it
     was taken from. True: the place decoder also gets, at every level, two channels holding each pixel's offset
     from the pick ((u - u_pick) / D, (v - v_pick) / D), so Q2 can depend on the pick-to-place vector."""
+    theta_sees_place: bool = False
+    """False: the paper's theta-net, which sees the whole Q2 map but not the place the action goes to, so every
+    parameter value is valued for "a place" rather than the chosen one. True: it also gets, at every cell, the
+    offset from the chosen place and from the pick (four channels, as `place_pick_offset`), the encoding of the
+    E x E crop at the place (the crop encoder shared with the pick's), and Q2 at the place: Q3(s, pick, place,
+    theta) as the sequential factorisation means it, so the values of theta can differ between places."""
 
     def __post_init__(self) -> None:
         if self.architecture not in ARCHITECTURES:
@@ -168,21 +175,47 @@ class _ThetaHead(nn.Module):
     def __init__(self, cfg: NetConfig, g_channels: int, w_channels: int) -> None:
         super().__init__()
         self.side_px, self.stem_stride = cfg.image_side_px, cfg.stem_stride
-        self.conv = nn.Sequential(nn.Conv2d(g_channels + w_channels + 1, cfg.theta_hidden // 2, 3, padding=1),
-                                  nn.ReLU(inplace=True))
-        self.fc = nn.Sequential(nn.Linear(cfg.theta_hidden // 2, cfg.theta_hidden), nn.ReLU(inplace=True),
-                                nn.Linear(cfg.theta_hidden, cfg.num_theta))
+        self.sees_place = cfg.theta_sees_place
+        extra_maps = w_channels + 4 if self.sees_place else 0  # the place crop's encoding, place and pick offsets
+        self.conv = nn.Sequential(nn.Conv2d(g_channels + w_channels + 1 + extra_maps, cfg.theta_hidden // 2, 3,
+                                            padding=1), nn.ReLU(inplace=True))
+        self.fc = nn.Sequential(nn.Linear(cfg.theta_hidden // 2 + int(self.sees_place), cfg.theta_hidden),
+                                nn.ReLU(inplace=True), nn.Linear(cfg.theta_hidden, cfg.num_theta))
 
-    def forward(self, g: torch.Tensor, w: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
-        """`q2`: the (B, D, D) Q2, or its (B, D / stem, D / stem) map before the up-sampling (the same Q3)."""
+    def forward(self, g: torch.Tensor, w: torch.Tensor, q2: torch.Tensor,
+                place: PlaceInput | None = None) -> torch.Tensor:
+        """`q2`: the (B, D, D) Q2, or its (B, D / stem, D / stem) map before the up-sampling (the same Q3).
+        `place`: the chosen place, required when the net was built with `theta_sees_place`."""
         size = g.shape[-2:]
         if q2.shape[-1] == self.side_px:
             q2_small = F.adaptive_avg_pool2d(q2[:, None], size)
         else:
             q2_small = in_float32(lambda q: pool_upsampled(q, self.stem_stride, size[-1]), q2)
-        w_map = w[:, :, None, None].expand(-1, -1, *size)
-        x = self.conv(torch.cat([g, w_map, q2_small.to(g.dtype)], 1))
-        return in_float32(self.fc, x.amax(dim=(-2, -1)))
+        maps = [g, w[:, :, None, None].expand(-1, -1, *size), q2_small.to(g.dtype)]
+        if self.sees_place:
+            if place is None:
+                raise ValueError("this theta-net (net.theta_sees_place) needs the chosen place: theta(..., place=)")
+            maps += [place.w[:, :, None, None].expand(-1, -1, *size),
+                     pick_offset_maps(place.place_uv, self.side_px, tuple(size)).to(g.dtype),
+                     pick_offset_maps(place.pick_uv, self.side_px, tuple(size)).to(g.dtype)]
+        x = self.conv(torch.cat(maps, 1)).amax(dim=(-2, -1))
+        if self.sees_place:
+            stride = self.side_px // q2.shape[-1]
+            q2_at = in_float32(lambda q: value_at_upsampled(q, place.place_uv, stride), q2)
+            x = torch.cat([x, q2_at[:, None].to(x.dtype)], 1)
+        return in_float32(self.fc, x)
+
+
+@dataclass
+class PlaceInput:
+    """What a place-aware theta-net (`theta_sees_place`) gets of the chosen sub-actions."""
+
+    pick_uv: torch.Tensor
+    """(B, 2) int64 (u, v) in the D x D image."""
+    place_uv: torch.Tensor
+    """(B, 2) int64 (u, v)."""
+    w: torch.Tensor
+    """(B, C): the crop encoder's encoding of the E x E crop centred on the place."""
 
 
 @dataclass
@@ -249,10 +282,18 @@ class QdpNet(nn.Module):
         return w, self.place_decoder(torch.cat([bottom, w_map, offsets(tuple(bottom.shape[-2:]))], 1), feats,
                                      offsets, upsample=upsample)
 
-    def theta(self, s: torch.Tensor, picked: PickOutput, w: torch.Tensor, q_place: torch.Tensor) -> torch.Tensor:
-        """h3: (g(s), w, Q2) -> Q3 (B, K); Q2 up-sampled or not (`place(upsample=)`)."""
+    def theta(self, s: torch.Tensor, picked: PickOutput, w: torch.Tensor, q_place: torch.Tensor,
+              pick_uv: torch.Tensor | None = None, place_uv: torch.Tensor | None = None) -> torch.Tensor:
+        """h3: (g(s), w, Q2) -> Q3 (B, K); Q2 up-sampled or not (`place(upsample=)`). The (B, 2) pick and place
+        pixels are needed when `theta_sees_place` is set (and ignored otherwise)."""
         g = picked.features[-1] if self.theta_encoder is None else self.theta_encoder(s)[-1]
-        return self.theta_head(g, w, q_place)
+        place = None
+        if self.cfg.theta_sees_place:
+            if pick_uv is None or place_uv is None:
+                raise ValueError("this theta-net (net.theta_sees_place) needs the pick and place pixels: "
+                                 "theta(..., pick_uv=, place_uv=)")
+            place = PlaceInput(pick_uv, place_uv, self.crop_encoder(crop_at(s, place_uv, self.cfg.crop_px)))
+        return self.theta_head(g, w, q_place, place)
 
 
 def upsampling_matrix(size: int, stride: int, dtype: torch.dtype = torch.float32,

@@ -14,6 +14,7 @@ edge than it. The pick is unchanged by either; theta is chosen from the unmasked
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -61,6 +62,7 @@ class Action:
     place_m: np.ndarray
     goal: PrimitiveGoal
     random: bool
+    """The whole action drawn at random (epsilon)."""
     q_pick: np.ndarray | None = None
     """(D, D) float32 Q1 of the rotated view (masked pixels at -1e9); None for a random action."""
     q_place: np.ndarray | None = None
@@ -68,6 +70,8 @@ class Action:
     """(K,) float32."""
     gray_rot: np.ndarray | None = None
     """(D, D) float32: the image the action was chosen on (what replay stores)."""
+    theta_random: bool = False
+    """Theta alone drawn at random with the greedy pick and place (`theta_epsilon`)."""
 
 
 def _table_px(camera: Camera, length_m: float) -> float:
@@ -139,10 +143,15 @@ class QdpPolicy:
         return greedy(self.net, gray, pick_mask, ws_mask, min_px, region)
 
     def act(self, obs: Observation, rng: np.random.Generator, epsilon: float = 0.0, angle_deg: float | None = None,
-            rotations: int = 1, correct: bool = False, check: GoalCheck | None = None) -> Action:
+            rotations: int = 1, correct: bool = False, check: GoalCheck | None = None,
+            theta_epsilon: float = 0.0) -> Action:
         """Choose an action. `angle_deg` None with rotations = 1: a random angle (training augmentation);
         rotations > 1: search 0-180 degrees and take the rotation with the highest pick Q-value. With
-        `check`, a greedy goal it refuses gives way to the next-best valid place (see the module doc)."""
+        `check`, a greedy goal it refuses gives way to the next-best valid place (see the module doc).
+        `epsilon`: the chance of a random action (pick, place and theta drawn together). `theta_epsilon`: the
+        chance, when the action is greedy, that theta alone is drawn uniformly with the greedy pick and place
+        (per-sub-action exploration: a value is tried where the pick and place are good; 0 = none, and then no
+        random number is drawn for it)."""
         min_px = min_place_distance_px(obs.camera, self.spec, self.min_dynamic_distance_m, self.min_move_m)
         if rotations > 1:
             angles = angles_deg(rotations)
@@ -158,7 +167,12 @@ class QdpPolicy:
         q_pick, q_place, q_theta = (best.q_pick[k].cpu().numpy(), best.q_place[k].cpu().numpy(),
                                     best.q_theta[k].cpu().numpy())
         theta = int(best.theta[k])
+        theta_random = theta_epsilon > 0.0 and rng.random() < theta_epsilon
+        if theta_random:
+            theta = int(rng.integers(self.spec.num_values))
         action = self._finish(obs, views[k], pick_rot, place_rot, theta, False, correct, q_pick, q_place, q_theta)
+        if theta_random:
+            action = dataclasses.replace(action, theta_random=True)
         if check is None or check(action.goal) is None:
             return action
         order = np.argsort(-q_place, axis=None, kind="stable")[1 : MAX_PLACE_TRIES + 1]
@@ -169,7 +183,7 @@ class QdpPolicy:
             other = self._finish(obs, views[k], pick_rot, (int(u), int(v)), theta, False, correct, q_pick, q_place,
                                  q_theta)
             if check(other.goal) is None:
-                return other
+                return dataclasses.replace(other, theta_random=theta_random)
         return action  # none valid: the executor rejects it and says why
 
     def _random(self, obs: Observation, view: RotatedView, rng: np.random.Generator, min_px: int) -> Action:

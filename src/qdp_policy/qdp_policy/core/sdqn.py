@@ -194,7 +194,7 @@ def greedy(net: QdpNet, gray: torch.Tensor, pick_mask: torch.Tensor, workspace_m
         place_mask = place_mask & _distance_mask(pick_uv, gray.shape[-1], min_place_distance_px)
     q2 = q2_raw.masked_fill(~place_mask, NEG_INF)
     place_uv = _argmax_uv(q2)
-    q3 = net.theta(gray, picked, w, q2_raw)
+    q3 = net.theta(gray, picked, w, q2_raw, pick_uv, place_uv)
     return GreedyChoice(pick_uv, place_uv, q3.argmax(dim=1), q1, q2, q3)
 
 
@@ -239,7 +239,7 @@ class SdqnLearner:
         full = not self.stem_maps
         picked = self.net.pick(gray, upsample=full)
         w, q2 = self.net.place(gray, picked, crop_at(gray, pick, self.net_config.crop_px), pick, upsample=full)
-        q3 = self.net.theta(gray, picked, w, q2)
+        q3 = self.net.theta(gray, picked, w, q2, pick, place)
         stride = 1 if full else self.net_config.stem_stride
         return (in_float32(lambda q: value_at_upsampled(q, pick, stride), picked.q_pick),
                 in_float32(lambda q: value_at_upsampled(q, place, stride), q2), q3.gather(1, theta[:, None])[:, 0])

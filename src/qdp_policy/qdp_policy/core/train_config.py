@@ -84,6 +84,10 @@ class TrainConfig:
     epsilon_end: float = 0.01
     epsilon_decay_env_steps: int = 1000
     """Linear decay from start to end over this many env steps (the paper: 20 000 of its 40 000)."""
+    theta_epsilon: float = 0.0
+    """The chance that a greedy action's theta alone is drawn uniformly, its pick and place kept (per-sub-action
+    exploration, at a rate that does not fall with epsilon: a value is tried where the pick and place are good,
+    for as long as the run lasts). 0 = the paper's joint exploration only. QDP only (MVP's theta is fixed)."""
     checkpoint_every_env_steps: int = 100
     weight_sync_every_updates: int = 20
     """Send the learner's weights to the workers this often."""
@@ -110,6 +114,11 @@ class TrainConfig:
         if not 0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0:
             raise ValueError(f"epsilon_start {self.epsilon_start} / epsilon_end {self.epsilon_end} need "
                              f"0 <= end <= start <= 1")
+        if not 0.0 <= self.theta_epsilon <= 1.0:
+            raise ValueError(f"theta_epsilon = {self.theta_epsilon} must be in [0, 1]")
+        if self.theta_epsilon > 0.0 and self.method != "qdp":
+            raise ValueError(f"theta_epsilon = {self.theta_epsilon} needs method qdp: {self.method}'s parameter is "
+                             f"fixed (set theta_epsilon: 0)")
         if self.workers > MAX_WORKERS:
             raise ValueError(f"workers = {self.workers} must be <= {MAX_WORKERS}")
 

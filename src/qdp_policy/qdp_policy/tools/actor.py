@@ -103,7 +103,8 @@ class EnvWorker:
             if self.obs is None or self.env.done:
                 self.obs = self.env.reset(self.rng)
                 started = self.env.start_coverage
-            action = self.policy.act(self.obs, self.rng, epsilon=epsilon)
+            explore = {"theta_epsilon": self.cfg.theta_epsilon} if self.cfg.theta_epsilon > 0.0 else {}
+            action = self.policy.act(self.obs, self.rng, epsilon=epsilon, **explore)
             next_obs, reward, info = self.env.step(action.goal)
         except (EpisodeFailed, NoValidAction) as exc:
             self.obs = None
@@ -113,7 +114,8 @@ class EnvWorker:
             raise
         data = {**transition_images(self.cfg, action, next_obs), "reward": reward,
                 "done": False,  # a 10-step limit is a truncation: the next state still has a value
-                "episode_end": self.env.done, "random": action.random, "info": dataclasses.asdict(info),
+                "episode_end": self.env.done, "random": action.random,
+                "theta_random": getattr(action, "theta_random", False), "info": dataclasses.asdict(info),
                 "start_coverage": self.env.start_coverage}
         self.obs = next_obs
         return self._reply({**meta, "kind": "transition", "data": data, "episode_start": started,
