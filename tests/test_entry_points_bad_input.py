@@ -5,7 +5,8 @@ a new entry point without bad-input rows fails `test_every_entry_point_has_a_tab
 
 Default run: each entry point's `main(argv)` in process with QDP_CHECK_ONLY=1 (a row that wrongly passes stops
 before real work and fails on its exit code), the shell scripts as subprocesses; a hypothesis fuzz of argument
-lists for qdp_bringup and qdp_bag_report (a few examples; >= 1000 each in the slow variant). Slow (CI): a
+lists for qdp_bringup, qdp_bag_report, qdp_evaluate and qdp_compare (a few examples; >= 1000 each in the slow
+variant). Slow (CI): a
 subprocess sample of the table through the installed console scripts."""
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ VENV_BIN = Path(sys.prefix) / "bin"
 
 PENDING: dict[str, str] = {
     **{name: "contract applied in phase 2" for name in (
-        "qdp_train", "qdp_evaluate", "qdp_compare", "qdp_report", "qdp_train_offline", "qdp_probe_place",
+        "qdp_train", "qdp_train_offline",
         "policy_node", "primitives_node", "camera_node", "sim_node", "recorder_node", "arm_container")},
     "setup.sh": "takes no arguments (ignores them); contract applied in phase 2",
 }
@@ -70,7 +71,8 @@ def C(argv: str | list[str], code: int, names: str, **env: str) -> Case:  # noqa
 # with an unknown sim_node key, {kb} a killed bag with a corrupt .mcap, {cb} a complete bag with corrupt
 # metadata, {gb} a good bag (one goal), {nb} a complete bag without goals, {eb} an empty directory, {u} a regular
 # file that cannot be read (/proc/self/mem: EIO; root reads any file mode), {out} the output directory whose
-# contents must not change.
+# contents must not change; qdp_policy's (`_policy_files`): {ck} {ckd} {cs} {mk} checkpoints, {ev} {nq} {ec} {cc}
+# evaluations, {rc} {rm} {rk} results folders.
 TABLE: dict[str, list[Case]] = {
     "qdp_bringup": [
         C("--seed abc", 2, "--seed"), C("--seed -1", 2, "--seed"), C("--seed 4294967296", 2, "--seed"),
@@ -125,6 +127,97 @@ TABLE: dict[str, list[Case]] = {
         C("--steps -2", 2, "--steps"), C("--out {f}", 2, "--out"), C("--out {f}/demo", 2, "--out"),
         C("--out {ro}/demo", 2, "--out"), C("--config {ly}", 2, "--config"), C("--config {bs}", 2, "--config"),
     ],
+    "qdp_evaluate": [
+        C([], 2, "--methods"), C("--methods", 2, "--methods"), C("--methods bogus", 2, "--methods"),
+        C(["--methods", ""], 2, "--methods"), C("--methods qdp=", 2, "--methods"),
+        C("--methods qdp={m}", 2, "--methods"),
+        C("--methods qdp={d}", 2, "--methods"), C("--methods qdp={pt}", 2, "--methods"),
+        C("--methods qdp={f}", 2, "--methods"), C("--methods qdp={u}", 2, "--methods"),
+        C("--methods qdp={mk}", 2, "--methods"), C("--methods fixed={ck}", 2, "--methods"),
+        C("--methods fixed={ck}:x", 2, "--methods"), C("--methods fixed={ck}:0.33", 2, "--methods"),
+        C("--methods fixed={ck}:nan", 2, "--methods"), C("--methods mvp={ck}", 2, "--methods"),
+        C("--methods mvp={mk}:0.15", 2, "--methods"), C("--methods random random", 2, "--methods"),
+        C("--methods qdp={ck} qdp={ckd}", 2, "--methods"), C("--methods random=x", 2, "--methods"),
+        C("--methods random --sets bogus", 2, "--sets"), C("--methods random --sets normal normal", 2, "--sets"),
+        C(["--methods", "random", "--sets", ""], 2, "--sets"), C("--methods random --sets", 2, "--sets"),
+        C("--methods random --count 0", 2, "--count"), C("--methods random --count -1", 2, "--count"),
+        C("--methods random --count x", 2, "--count"), C("--methods random --count 1.5", 2, "--count"),
+        C("--methods random --count 1000001", 2, "--count"),
+        C("--methods random --first-index 999999 --count 2", 2, "--count"),
+        C("--methods random --first-index -1", 2, "--first-index"),
+        C("--methods random --first-index 1000000", 2, "--first-index"),
+        C("--methods random --interactions 0", 2, "--interactions"),
+        C("--methods random --interactions -2", 2, "--interactions"),
+        C("--methods random --interactions x", 2, "--interactions"),
+        C("--methods random --min-move-m -0.1", 2, "--min-move-m"),
+        C("--methods random --min-move-m 0.5", 2, "--min-move-m"),
+        C("--methods random --min-move-m nan", 2, "--min-move-m"),
+        C("--methods random --place-margin-m 0.2", 2, "--place-margin-m"),
+        C("--methods random --place-margin-m x", 2, "--place-margin-m"),
+        C("--methods random --train-config {m}", 2, "--train-config"),
+        C("--methods random --train-config {d}", 2, "--train-config"),
+        C("--methods random --train-config {y}", 2, "--train-config"),
+        C("--methods random --train-config {ly}", 2, "--train-config"),
+        C("--methods random --train-config {u}", 2, "--train-config"),
+        C("--methods random --train-config {bs}", 2, "--train-config"),
+        C("--methods random --set sim.bogus=1", 2, "--set"), C("--methods random --set bogus.x=1", 2, "--set"),
+        C("--methods random --set nodot", 2, "--set"), C("--methods random --set sim.grid_per_edge=abc", 2, "--set"),
+        C("--methods random --set action.primitive=nope", 2, "--set"),
+        C(["--methods", "random", "--set", "sim.grid_per_edge=[1,"], 2, "--set"),
+        C("--methods random --workers 0", 2, "--workers"), C("--methods random --workers -1", 2, "--workers"),
+        C("--methods random --workers x", 2, "--workers"),
+        C("--methods random --workers 100000 --count 100000", 2, "--workers"),
+        C(["--methods", "random", "--ray-address", ""], 2, "--ray-address"),
+        C("--methods random --target-coverage 2", 2, "--target-coverage"),
+        C("--methods random --target-coverage -0.1", 2, "--target-coverage"),
+        C("--methods random --target-coverage nan", 2, "--target-coverage"),
+        C("--methods random --stop-q x", 2, "--stop-q"), C("--methods random --stop-q inf", 2, "--stop-q"),
+        C("--methods random --stop-q 0", 2, "--stop-q"), C("--methods qdp={ck} --stop-q 0", 2, "--stop-q"),
+        C("--methods random --no-self-filter", 2, "--no-self-filter"),
+        C("--methods random --out {f}", 2, "--out"), C("--methods random --out {f}/sub", 2, "--out"),
+        C("--methods random --out {ro}/eval", 2, "--out"), C(["--methods", "random", "--out", ""], 2, "--out"),
+        C("--methods random --bogus", 2, "--bogus"),
+    ],
+    "qdp_compare": [
+        C([], 2, "EVALUATION"), C("{m} {ev}", 2, "EVALUATION"), C("{f} {ev}", 2, "EVALUATION"),
+        C("{d} {ev}", 2, "EVALUATION"), C("{ec} {ev}", 2, "holds no episodes"), C("{cc} {ev}", 2, "EVALUATION"),
+        C("{ev} {cc}/episodes.csv", 2, "line 2"), C("{u} {ev}", 2, "EVALUATION"), C(["", "{ev}"], 2, "EVALUATION"),
+        C("{ev}", 2, "EVALUATION"), C("{ev} {ev}@mvp", 2, "no method starting with 'mvp'"),
+        C("{ev} {ev}+{ev}", 2, "evaluates a cloth twice"), C("{ev} vs", 2, "EVALUATION"),
+        C("{ev} --moves --short-m 0", 2, "--short-m"), C("{ev} --moves --short-m -1", 2, "--short-m"),
+        C("{ev} --moves --short-m 2", 2, "--short-m"), C("{ev} --moves --short-m x", 2, "--short-m"),
+        C("{ev} --moves --short-m nan", 2, "--short-m"), C("{ev} --moves --edge-m 0", 2, "--edge-m"),
+        C("{ev} --moves --edge-m 0.5", 2, "--edge-m"), C("{ev} --moves --edge-m x", 2, "--edge-m"),
+        C("{ev} --moves --sim-config {m}", 2, "--sim-config"), C("{ev} --moves --sim-config {d}", 2, "--sim-config"),
+        C("{ev} --moves --sim-config {y}", 2, "--sim-config"), C("{ev} --moves --sim-config {bs}", 2, "--sim-config"),
+        C("{ev} --stop-q x", 2, "--stop-q"), C(["{ev}", "--stop-q", ""], 2, "--stop-q"),
+        C("{ev} --stop-q 1,nan", 2, "--stop-q"), C("{nq} --stop-q 0", 2, "--stop-q"),
+        C("{nq} --executor", 2, "--executor"), C("{ev} --target-coverage 0.9", 2, "--target-coverage"),
+        C("{ev} --choose-stop-q", 2, "--choose-stop-q"), C("{ev} --choose-stop-q --target-coverage 2", 2,
+                                                           "--target-coverage"),
+        C("{ev} --choose-stop-q --moves", 2, "--moves"), C("{ev} {ev} --choose-stop-q", 2, "EVALUATION"),
+        C("--pool {ev} {ev}", 2, "--pool"), C("--pool {ev} vs {m}", 2, "EVALUATION"),
+        C("--pool vs {ev}", 2, "--pool"), C("--pool {ev} vs {ev} --moves", 2, "--moves"),
+        C("{ev} {ev} --bogus", 2, "--bogus"),
+    ],
+    "qdp_report": [
+        C([], 2, "REPORT"), C("bogus", 2, "REPORT"), C("results --bogus", 2, "--bogus"),
+        C("results --results {m}", 2, "--results"), C("results --results {f}", 2, "--results"),
+        C("results --results {d}", 2, "--results"), C(["results", "--results", ""], 2, "--results"),
+        C("results --results {rc}", 2, "--results"), C("results --results {rm}", 2, "--results"),
+        C("results --results {rk}", 2, "--results"), C("results --out {f}/results.md", 2, "--out"),
+        C("results --out {d}", 2, "--out"), C("results --out {ro}/results.md", 2, "--out"),
+        C(["results", "--out", ""], 2, "--out"), C("results --readme {m}", 2, "--readme"),
+        C("results --readme {d}", 2, "--readme"), C("results --readme {f}", 2, "--readme"),
+        C("results --readme {u}", 2, "--readme"),
+    ],
+    "qdp_probe_place": [
+        C([], 2, "CHECKPOINT"), C("{m}", 2, "CHECKPOINT"), C("{d}", 2, "CHECKPOINT"), C("{f}", 2, "CHECKPOINT"),
+        C("{pt}", 2, "CHECKPOINT"), C("{mk}", 2, "MVP has no place-net"), C("{u}", 2, "CHECKPOINT"),
+        C([""], 2, "CHECKPOINT"), C("{ck} {cs}", 2, "CHECKPOINT"), C("{ck} --cloths 0", 2, "--cloths"),
+        C("{ck} --cloths 51", 2, "--cloths"), C("{ck} --cloths x", 2, "--cloths"), C("{ck} --picks 1", 2, "--picks"),
+        C("{ck} --picks 501", 2, "--picks"), C("{ck} --picks -3", 2, "--picks"), C("{ck} --bogus", 2, "--bogus"),
+    ],
     "ros2": [
         C("bogus", 2, "bogus"), C("topic pub /x std_msgs/msg/String {data:[} --once", 1, "YAML"),
         C("topic pub /x std_msgs/msg/Nope {} --once", 1, "std_msgs/msg/Nope"),
@@ -176,7 +269,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
               "f": base / "file", "d": base / "dir", "m": base / "missing", "ro": ro if mounted else None,
               "y": base / "corrupt.yaml", "ly": base / "list.yaml", "pt": base / "corrupt.pt",
               "bs": base / "bad_sim.yaml", "bp": base / "bad_profile.yaml", "kb": base / "killed",
-              "cb": base / "complete", "eb": base / "empty_bag", "base": base}
+              "cb": base / "complete", "eb": base / "empty_bag", "base": base, **_policy_files(base)}
     yield {k: (str(v) if v is not None else "") for k, v in values.items()}
     if mounted:
         subprocess.run(["umount", str(ro)], check=False)
@@ -192,6 +285,51 @@ def _write_bags(base: Path) -> None:
     writer = BagWriter(base / "no_goal_bag")
     writer.add_topic("/episode", "qdp_interfaces/msg/EpisodeState")
     writer.close()
+
+
+def _policy_files(base: Path) -> dict[str, Path]:
+    """{ck} a small untrained QDP checkpoint, {ckd} a copy of the same name in another folder, {cs} one whose net
+    sees 64 px images, {mk} an MVP checkpoint; {ev} an evaluation (episodes.csv with q_values, moves.csv), {nq} one
+    without q_values or moves.csv, {ec} an episodes.csv of no episodes, {cc} one with a corrupt line; {rc} a
+    results folder with corrupt rows.yaml, {rm} one naming an evaluation that is not there, {rk} one without
+    evaluations or claims."""
+    import dataclasses
+    import shutil
+
+    import numpy as np
+
+    from qdp_policy.core.checkpoint import save_checkpoint
+    from qdp_policy.core.episodes import EPISODE_COLUMNS, MOVE_COLUMNS, Episode
+    from qdp_policy.core.inference import write_untrained_checkpoint
+    from qdp_policy.core.mvp import MvpConfig, MvpNet
+    from qdp_policy.core.nets import NetConfig
+    from qdp_policy.core.train_config import TrainConfig
+    from qdp_policy.tools.eval_outputs import summarise, write_outputs
+
+    small = NetConfig(channels=(4, 8), crop_channels=(4,), theta_hidden=16)
+    ck = write_untrained_checkpoint(base / "tiny_qdp.pt", net_config=small)
+    (base / "dup").mkdir()
+    ckd = Path(shutil.copy(ck, base / "dup" / ck.name))
+    cs = write_untrained_checkpoint(base / "tiny_qdp_64.pt", net_config=dataclasses.replace(small, image_side_px=64))
+    cfg = dataclasses.replace(TrainConfig(), method="mvp", mvp=MvpConfig(channels=(4, 8), rotations=2, scales=(1.0,)))
+    mk = save_checkpoint(base / "tiny_mvp.pt", net_state=MvpNet(cfg.mvp).state_dict(), net_config=cfg.net,
+                         action=cfg.action.spec(cfg.primitives()), train_config=cfg.to_dict())
+    move = {k: 0.01 for k in MOVE_COLUMNS} | {"step": 1, "grasp": 1, "failure": "", "home_failure": "", "rejected": ""}
+    episodes = [Episode("qdp(x)", "normal", i, np.array([0.3, 0.5]), np.array([[0.5, 0.0, 0.6, 0.0]]),
+                        np.array([0.4]), np.array([0.2]), grasps=1, wall_s=1.0, moves=(move,)) for i in range(2)]
+    write_outputs(base / "eval", episodes, summarise(episodes), "# an evaluation")
+    texts = {"no_q/episodes.csv": "method,set,index,coverages\nqdp(x),normal,0,0.3 0.5\n",
+             "no_episodes/episodes.csv": ",".join(EPISODE_COLUMNS) + "\n",
+             "corrupt_csv/episodes.csv": "method,set,index,coverages\nqdp(x),normal,zero,0.3\n",
+             "results_corrupt/rows.yaml": "evaluations: [unclosed\n",
+             "results_missing/rows.yaml": "evaluations:\n  gone:\n    title: gone\nclaims: []\nset_order: [normal]\n",
+             "results_no_keys/rows.yaml": "intro: no evaluations, no claims\n"}
+    for name, text in texts.items():
+        (base / name).parent.mkdir()
+        (base / name).write_text(text)
+    return {"ck": ck, "ckd": ckd, "cs": cs, "mk": mk, "ev": base / "eval", "nq": base / "no_q",
+            "ec": base / "no_episodes", "cc": base / "corrupt_csv", "rc": base / "results_corrupt",
+            "rm": base / "results_missing", "rk": base / "results_no_keys"}
 
 
 def _fill(case: Case, files: dict[str, str], out: Path) -> tuple[list[str], str]:
@@ -396,7 +534,33 @@ def _tokens(files: dict[str, str], out: str) -> list[str]:
 
 FLAGS = {"qdp_bringup": ["--seed", "--interactions", "--checkpoint", "--bag", "--profile", "--sim-param",
                          "--policy-param", "--timeout-s", "--no-policy", "--separate-arm"],
-         "qdp_bag_report": ["--out"]}
+         "qdp_bag_report": ["--out"],
+         "qdp_evaluate": ["--methods", "--sets", "--count", "--first-index", "--interactions", "--min-move-m",
+                          "--place-margin-m", "--train-config", "--set", "--with-arm", "--no-self-filter", "--workers",
+                          "--ray-address", "--target-coverage", "--stop-q", "--out"],
+         "qdp_compare": ["--moves", "--short-m", "--edge-m", "--stop-q", "--choose-stop-q", "--target-coverage",
+                         "--executor", "--pool", "--sim-config"]}
+
+
+def _policy_tokens(files: dict[str, str]) -> list[str]:
+    """Values qdp_evaluate's and qdp_compare's arguments take, good and bad."""
+    ck, mk, ev = files["ck"], files["mk"], files["ev"]
+    return ["random", "scripted", f"qdp={ck}", f"fixed={ck}:0.5", f"fixed={ck}:0.33", f"mvp={mk}", f"mvp={mk}:0.1",
+            f"qdp={files['pt']}", f"qdp={mk}", "qdp=", "normal", "towel", "train", "tablecloth", "0.02", "0.95",
+            "sim.grid_per_edge=8", "sim.bogus=1", "bogus.x=1", "action.primitive=drag", ev, f"{ev}@qdp", f"{ev}@mvp",
+            f"{ev}+{ev}", files["nq"], files["ec"], files["cc"], "vs", "-2,0", "1,x"]
+
+
+def _leading(entry: str, files: dict[str, str]) -> list[list[str]]:
+    """The arguments an entry point's lists start with, in part of the examples (its positionals, --methods)."""
+    if entry == "qdp_bag_report":
+        return [[files[k]] for k in ("gb", "nb", "cb", "kb", "eb", "m", "f")]
+    if entry == "qdp_compare":
+        return [[files[k]] for k in ("ev", "nq", "ec", "cc", "m", "f")]
+    if entry == "qdp_evaluate":
+        return [["--methods", m] for m in ("random", "scripted", f"qdp={files['ck']}", f"fixed={files['ck']}:0.2",
+                                           f"mvp={files['mk']}", f"qdp={files['m']}")]
+    return []
 
 
 def _fuzz(entry: str, examples: int, files: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> None:
@@ -404,13 +568,13 @@ def _fuzz(entry: str, examples: int, files: dict[str, str], tmp_path_factory: py
     from hypothesis import strategies as st
 
     out = tmp_path_factory.mktemp(f"fuzz_{entry}")
-    tokens = _tokens(files, str(out))
+    tokens = _tokens(files, str(out)) + (_policy_tokens(files) if entry in ("qdp_evaluate", "qdp_compare") else [])
     flags = FLAGS[entry]
     chunk = (st.tuples(st.sampled_from(flags), st.sampled_from(tokens)).map(list)  # a flag and a value
              | st.sampled_from(flags + tokens).map(lambda t: [t]) | st.text(max_size=8).map(lambda t: [t]))
     rest = st.lists(chunk, max_size=5).map(lambda chunks: [t for c in chunks for t in c])
-    bags = st.sampled_from([files[k] for k in ("gb", "nb", "cb", "kb", "eb", "m", "f")])
-    argv_strategy = rest if entry != "qdp_bag_report" else st.tuples(bags, rest).map(lambda b: [b[0], *b[1]]) | rest
+    leading = _leading(entry, files)
+    argv_strategy = st.tuples(st.sampled_from(leading), rest).map(lambda b: [*b[0], *b[1]]) | rest if leading else rest
     counts = {"examples": 0, "exit 0": 0, "exit 1": 0, "exit 2": 0, "tracebacks": 0, "partial outputs": 0}
     main = _main(entry)
     before, shared = snapshot(out), snapshot(Path(files["base"]))

@@ -97,7 +97,7 @@ def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     assert "| random (old) | 2 | +0.050 ± 0.000 | +10.0 ± 5.0 pp | 2 of 2 |" in text
     assert "| random (old) | not recorded" in text
     assert main([str(a)]) == 2
-    assert "give a base and at least one evaluation" in capsys.readouterr().err
+    assert "expected a base and at least one evaluation to compare with it" in capsys.readouterr().err
     assert main([str(tmp_path / "missing"), str(a)]) == 2
     assert "missing does not exist: give an evaluation" in capsys.readouterr().err
     assert main([str(a), f"{a}@mvp"]) == 2
@@ -115,10 +115,30 @@ def test_report_and_cli_errors(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert "places under 10 cm" in out and "within 2 cm of the workspace edge" in out
     assert main([str(a), "--moves", "--edge-m", "0"]) == 2
-    assert "--edge-m 0.0 must be in (0, 0.5) m" in capsys.readouterr().err
+    assert "--edge-m: 0 is not allowed; expected a number in (0, 0.5) m" in capsys.readouterr().err
     (tmp_path / "sim.yaml").write_text("sim_node:\n  ros__parameters:\n    workspace:\n      y_abs_max_m: oops\n")
     assert main([str(a), "--moves", "--sim-config", str(tmp_path / "sim.yaml")]) == 2
     assert "y_abs_max_m" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("text", "error"), [
+    ("method,set,index,coverages\nqdp(x),normal,0\n", "line 2: fewer fields than the header's"),
+    ("method,set,index,coverages\nqdp(x),normal,0,0.3,0.4\n", "line 2: more fields than the header's"),
+    ("method,set,index,coverages\nqdp(x),normal,0,0.3\x00\n", "line 2: could not convert string to float"),
+    ("method,set,index,coverages\n\xff\xfe,normal,0,0.3\n", "cannot be read as a CSV file"),
+    ("method,set,index,coverages\n", "holds no episodes"),
+])
+def test_a_malformed_episodes_csv_is_refused_naming_the_file(tmp_path: Path, text: str, error: str,
+                                                             capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "episodes.csv"
+    path.write_bytes(text.encode("latin-1"))
+    with pytest.raises(ValueError, match=error):
+        load_episodes(str(path))
+    good = _write(tmp_path / "good", "qdp(x)", [0.1])
+    assert main([str(good), str(path)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and error in err[0]
+    assert err[0].startswith(f"qdp_compare: error: EVALUATION: {path} is not allowed")
 
 
 def test_probe_tells_a_place_net_that_ignores_the_pick_from_one_that_uses_it() -> None:
@@ -265,7 +285,7 @@ def test_pool_cli_prints_the_table_and_names_what_is_wrong(tmp_path: Path, capsy
     assert main(["--pool", "vs", str(b0)]) == 2
     assert "at least one run on each side of 'vs'" in capsys.readouterr().err
     assert main(["--pool", str(a0), "vs", str(b0), "--moves"]) == 2
-    assert "does not combine with --moves" in capsys.readouterr().err
+    assert "--moves: 'with --pool' is not allowed; expected --pool without --moves" in capsys.readouterr().err
     far = tmp_path / "far"
     results = [_episode("mvp(s2)", "normal", 7, [0.3, 0.4], [0.2], 1, 1.0, [(0.5, 0.0, 0.6, 0.0)])]
     write_outputs(far, results, summarise(results), "# far")

@@ -24,6 +24,9 @@ def test_evaluation_is_deterministic_for_a_seed_and_writes_its_tables(tmp_path: 
     assert 0.0 < row["max_coverage_mean"] <= 1.2 and row["improvement_mean"] >= 0.0
     for name in ("results.md", "results.csv", "episodes.csv", "coverage.png"):
         assert (tmp_path / "a" / name).stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"], "no partial sibling left behind"
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["coverage.png", "episodes.csv", "moves.csv",
+                                                                  "results.csv", "results.md"]
     episodes = {}
     for run in ("a", "b"):
         with open(tmp_path / run / "episodes.csv") as f:
@@ -56,9 +59,77 @@ def test_two_ray_workers_give_the_episodes_one_process_gives(tmp_path: Path, cap
     assert rows == _episodes_without_times(tmp_path / "one")
     assert [r["index"] for r in rows] == ["0", "1", "2"]
     assert (tmp_path / "two" / "results.md").read_text() == (tmp_path / "one" / "results.md").read_text()
-    with pytest.raises(SystemExit):
-        main(["--methods", "random", "--workers", "0", "--out", str(tmp_path / "zero")])
-    assert "--workers must be 1 or more, got 0" in capsys.readouterr().err
+    assert main(["--methods", "random", "--workers", "0", "--out", str(tmp_path / "zero")]) == 2
+    assert "--workers: 0 is not allowed; expected an integer >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("count", ["-1", "0"])
+def test_a_count_below_one_is_refused_in_one_line_and_nothing_is_written(count: str, tmp_path: Path,
+                                                                         capsys: pytest.CaptureFixture) -> None:
+    """--count -1 and 0 ran no episode and ended in an IndexError traceback from the CSV writer, leaving an empty
+    results.csv; they are refused as typed, before anything is written."""
+    out = tmp_path / "e"
+    assert main(["--methods", "random", "--count", count, "--out", str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"qdp_evaluate: error: --count: {count} is not allowed; expected an integer in [1, 1000000]"]
+    with pytest.raises(ValueError, match=f"--count: {count} is not allowed"):
+        evaluate(["random"], ["towel"], count=int(count), interactions=1, out=out)
+    assert not out.exists()
+
+
+def test_every_method_is_checked_before_the_first_episode_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "e"
+    assert main(["--methods", "random", f"qdp={tmp_path / 'missing.pt'}", "--sets", "towel", "--count", "1",
+                 "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert "[eval]" not in captured.out, "an episode ran before the second method was checked"
+    assert captured.err.splitlines() == [f"qdp_evaluate: error: --methods: qdp={tmp_path / 'missing.pt'} is not "
+                                         "allowed (it does not exist); expected qdp=CKPT with CKPT an existing file"]
+    assert not out.exists()
+
+
+def test_the_files_appear_together_or_not_at_all(tmp_path: Path) -> None:
+    """A failure while the files are written (here episodes.csv refuses an episode read back from a file, after
+    results.csv was written) leaves --out as it was and nothing beside it."""
+    from qdp_policy.core.episodes import Episode
+    from qdp_policy.tools.eval_outputs import summarise, write_outputs
+
+    out = tmp_path / "e"
+    out.mkdir()
+    (out / "results.csv").write_text("an earlier evaluation's\n")
+    run = Episode("random", "towel", 0, np.array([0.3, 0.4]), np.zeros((1, 4)), np.array([np.nan]), np.array([0.2]),
+                  grasps=1, wall_s=1.0)
+    read_back = Episode("random", "towel", 1, np.array([0.3, 0.5]))  # no grasps or time, which episodes.csv holds
+    with pytest.raises(ValueError, match="lacks the grasps"):
+        write_outputs(out, [run, read_back], summarise([run]), "# x")
+    assert [p.name for p in tmp_path.iterdir()] == ["e"] and [p.name for p in out.iterdir()] == ["results.csv"]
+    assert (out / "results.csv").read_text() == "an earlier evaluation's\n"
+    with pytest.raises(ValueError, match="no episodes to write"):
+        write_outputs(tmp_path / "none", [], [], "# none")
+    assert not (tmp_path / "none").exists()
+
+
+def test_the_committed_evaluation_commands_pass_the_check(monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture) -> None:
+    """Every qdp_evaluate command results/rows.yaml records is accepted as it is (QDP_CHECK_ONLY=1: its checkpoints
+    load, its sets and --set keys exist; nothing runs)."""
+    import os
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    spec = yaml.safe_load((root / "results" / "rows.yaml").read_text())
+    commands = [line.split()[1:] for ev in spec["evaluations"].values() for line in ev["command"].splitlines()
+                if line.startswith("qdp_evaluate ")]
+    assert len(commands) == len(spec["evaluations"])
+    monkeypatch.chdir(root)
+    monkeypatch.setenv("QDP_CHECK_ONLY", "1")
+    for argv in commands:
+        workers = int(argv[argv.index("--workers") + 1]) if "--workers" in argv else 1
+        if workers > (os.cpu_count() or 1):
+            continue  # refused on this machine, rightly: it has fewer cores than the command asks for
+        assert main(argv) == 0, f"{argv}: {capsys.readouterr().err}"
+        assert "arguments checked" in capsys.readouterr().out
 
 
 def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
@@ -68,8 +139,10 @@ def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
 
 
 def test_an_unknown_set_names_the_allowed_ones(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="unknown evaluation set 'tablecloth'; allowed"):
-        evaluate(["random"], ["tablecloth"], count=1, interactions=1, out=tmp_path)
+    with pytest.raises(ValueError, match=r"--sets: tablecloth is not allowed \(unknown evaluation set 'tablecloth'\); "
+                                         r"expected one of chequered_rag, large, napkin, normal, towel, train"):
+        evaluate(["random"], ["tablecloth"], count=1, interactions=1, out=tmp_path / "e")
+    assert not (tmp_path / "e").exists()
 
 
 def _tiny_mvp_checkpoint(path: Path) -> Path:
@@ -96,7 +169,7 @@ def test_mvp_runs_at_its_trained_parameter_or_at_a_value_given_after_a_colon(tmp
     assert thetas == {"mvp(mvp)": "0.2", "mvp(mvp, 0.1)": "0.1"}
     with pytest.raises(ValueError, match=r"mvp=.*mvp.pt:0.15: .* is not one of lift_height_m's values \[0.1, "):
         evaluate([f"mvp={ckpt}:0.15"], ["towel"], count=1, interactions=1, out=tmp_path / "f")
-    with pytest.raises(ValueError, match="the value after ':' must be a number"):
+    with pytest.raises(ValueError, match=r"--methods: mvp=.*:high is not allowed; expected one of .*VALUE a number"):
         evaluate([f"mvp={ckpt}:high"], ["towel"], count=1, interactions=1, out=tmp_path / "g")
 
 
@@ -117,7 +190,7 @@ def test_a_move_floor_is_named_in_the_label_and_holds_in_the_episode(tmp_path: P
     assert len(moves) == 2
     for px, py, qx, qy in moves:
         assert np.hypot(qx - px, qy - py) >= 0.25 - 0.03
-    with pytest.raises(ValueError, match=r"min_move_m must be a number from 0 to 0.3 m"):
+    with pytest.raises(ValueError, match=r"--min-move-m: 0.5 is not allowed; expected a number from 0 to 0.3 m"):
         evaluate([f"qdp={ckpt}"], ["towel"], count=1, interactions=1, out=tmp_path / "n", min_move_m=0.5)
 
 

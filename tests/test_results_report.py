@@ -36,8 +36,29 @@ def test_a_changed_csv_makes_the_check_fail(tmp_path: Path, capsys: pytest.Captu
     lines[1] = lines[1].replace(",0.", ",0.9", 1)  # one coverage of the first episode changes
     csv_path.write_text("\n".join(lines) + "\n")
     assert run(*args, "--check") == 1
-    assert "differs from what results/ gives" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and f"{docs / 'results.md'}, " in err and "differ from what results/ gives" in err
     assert run(*args) == 0 and run(*args, "--check") == 0  # regenerating repairs it
+    assert not [f for d in (tmp_path, docs, docs / "img") for f in d.iterdir() if ".partial-" in f.name]
+
+
+def test_a_bad_argument_is_refused_before_anything_is_written(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A README without the results block is refused in one line, and the page and its plots stay as they were
+    (every file is checked and made before any replaces its old version)."""
+    docs = tmp_path / "docs"
+    shutil.copytree(REPO / "docs", docs)
+    before = {p: p.stat().st_mtime_ns for p in docs.rglob("*")}
+    readme = tmp_path / "README.md"
+    readme.write_text("# no results block here\n")
+    assert run("--out", str(docs / "results.md"), "--readme", str(readme)) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"qdp_report: error: --readme: {readme} is not allowed (the README has no <!-- results:begin --> ... "
+        "<!-- results:end --> block to write the results table into); expected a README with a "
+        "<!-- results:begin --> ... <!-- results:end --> block"]
+    assert {p: p.stat().st_mtime_ns for p in docs.rglob("*")} == before
+    from qdp_policy.tools.results import main
+
+    assert main(["nope"]) == 2 and "REPORT: nope is not allowed; expected results" in capsys.readouterr().err
 
 
 def test_a_missing_evaluation_is_an_error_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

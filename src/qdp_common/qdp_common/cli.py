@@ -163,6 +163,18 @@ def apply(argument: str, validate: Callable[[str], Any], text: str, shown: str |
         raise UsageError(argument, text if shown is None else shown, exc.allowed, exc.detail) from exc
 
 
+@contextmanager
+def refused_as(argument: str, value: object, allowed: str,
+               errors: tuple[type[BaseException], ...] = (ValueError,)) -> Iterator[None]:
+    """`errors` raised in the block (a file the argument names is missing or malformed; their message says how)
+    become a UsageError naming `argument`, showing `value` and what is allowed."""
+    try:
+        yield
+    except errors as exc:
+        plain = isinstance(exc, (ValueError, OSError))  # their messages say what is wrong; a KeyError's is the key
+        raise UsageError(argument, value, allowed, one_line(exc if plain else f"{type(exc).__name__}: {exc}")) from exc
+
+
 def _bounds_text(kind: str, low: float | None, high: float | None, low_open: bool) -> str:
     def show(x: float) -> str:
         return str(x) if isinstance(x, int) else f"{x:g}"
@@ -273,11 +285,16 @@ def writable_dir_problem(path: Path) -> str | None:
     base = _nearest_existing(path)
     if not base.is_dir():
         return f"{base} on its way is a file, not a directory"
+    times = base.stat()
     try:
         with tempfile.NamedTemporaryFile(dir=base, prefix=".qdp_write_check."):
             pass
     except OSError as exc:
         return f"cannot create files in {base}: {exc.strerror or exc}"
+    try:  # the check leaves the directory as it was (where this user may set its times: its owner's)
+        os.utime(base, ns=(times.st_atime_ns, times.st_mtime_ns))
+    except OSError:
+        pass
     return None
 
 

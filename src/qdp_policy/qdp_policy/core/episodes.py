@@ -121,37 +121,54 @@ def _numbers(text: str | None) -> np.ndarray | None:
 
 def read_episodes(path: Path, prefix: str = "") -> list[Episode]:
     """Every episode of `path` (an episodes.csv or the --out directory holding it) whose method starts with
-    `prefix`, in the file's order. Errors name the file and line."""
+    `prefix`, in the file's order. ValueError naming the file (and the line) when it is missing, unreadable or
+    not one qdp_evaluate writes."""
     path = Path(path)
     if path.is_dir():
         path = path / "episodes.csv"
     if not path.is_file():
         raise ValueError(f"{path} does not exist: give an evaluation's episodes.csv or its --out directory")
+    try:
+        with path.open(newline="") as fh:
+            return _read_episodes(path, csv.DictReader(fh), prefix)
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} cannot be read as a CSV file: {exc}") from None
+
+
+def _fields(path: Path, line: int, row: dict) -> dict[str, str]:
+    """A CSV row whose every field is there (DictReader fills a short row with None, keeps a long one's rest
+    under None)."""
+    if None in row or None in row.values():
+        raise ValueError(f"{path} line {line}: {'more' if None in row else 'fewer'} fields than the header's")
+    return row
+
+
+def _read_episodes(path: Path, reader: csv.DictReader, prefix: str) -> list[Episode]:
+    missing = {"method", "set", "index", "coverages"} - set(reader.fieldnames or [])
+    if missing:
+        raise ValueError(f"{path} lacks the columns {sorted(missing)}: not a qdp_evaluate episodes.csv")
     episodes = []
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = {"method", "set", "index", "coverages"} - set(reader.fieldnames or [])
-        if missing:
-            raise ValueError(f"{path} lacks the columns {sorted(missing)}: not a qdp_evaluate episodes.csv")
-        for line, row in enumerate(reader, start=2):
-            if not row["method"].startswith(prefix):
-                continue
-            try:
-                coverages = np.array([float(x) for x in row["coverages"].split()])
-                actions = None
-                if row.get("actions"):
-                    actions = np.array([[float(v) for v in a.split(",")] for a in row["actions"].split()])
-                    if actions.shape[1] != 4:
-                        raise ValueError(f"an action has {actions.shape[1]} values, not 4")
-                q_values, thetas = _numbers(row.get("q_values")), _numbers(row.get("thetas"))
-                grasps = int(row["grasps"]) if row.get("grasps") else None
-                wall_s = float(row["wall_s"]) if row.get("wall_s") else None
-            except ValueError as exc:
-                raise ValueError(f"{path} line {line}: {exc}") from None
-            if coverages.size == 0 or not np.isfinite(coverages).all():
-                raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
-            episodes.append(Episode(row["method"], row["set"], int(row["index"]), coverages, actions, q_values,
-                                    thetas, row.get("stop") or MAX_INTERACTIONS, grasps, wall_s))
+    for line, row in enumerate(reader, start=2):
+        row = _fields(path, line, row)
+        if not row["method"].startswith(prefix):
+            continue
+        try:
+            index = int(row["index"])
+            coverages = np.array([float(x) for x in row["coverages"].split()])
+            actions = None
+            if row.get("actions"):
+                actions = np.array([[float(v) for v in a.split(",")] for a in row["actions"].split()])
+                if actions.shape[1] != 4:
+                    raise ValueError(f"an action has {actions.shape[1]} values, not 4")
+            q_values, thetas = _numbers(row.get("q_values")), _numbers(row.get("thetas"))
+            grasps = int(row["grasps"]) if row.get("grasps") else None
+            wall_s = float(row["wall_s"]) if row.get("wall_s") else None
+        except ValueError as exc:
+            raise ValueError(f"{path} line {line}: {exc}") from None
+        if coverages.size == 0 or not np.isfinite(coverages).all():
+            raise ValueError(f"{path} line {line}: the coverages must be one or more finite numbers")
+        episodes.append(Episode(row["method"], row["set"], index, coverages, actions, q_values,
+                                thetas, row.get("stop") or MAX_INTERACTIONS, grasps, wall_s))
     return episodes
 
 
@@ -162,8 +179,12 @@ def read_moves(path: Path, prefix: str = "") -> list[dict]:
     path = (path if path.is_dir() else path.parent) / "moves.csv"
     if not path.is_file():
         raise ValueError(f"{path} does not exist: an evaluation without moves.csv; re-run it for --executor")
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        if not {"method", "grasp_distance_m", "failure"} <= set(reader.fieldnames or []):
-            raise ValueError(f"{path} is not a qdp_evaluate moves.csv")
-        return [r for r in reader if r["method"].startswith(prefix)]
+    try:
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if not {"method", "grasp_distance_m", "failure"} <= set(reader.fieldnames or []):
+                raise ValueError(f"{path} is not a qdp_evaluate moves.csv")
+            rows = [_fields(path, line, r) for line, r in enumerate(reader, start=2)]
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} cannot be read as a CSV file: {exc}") from None
+    return [r for r in rows if r["method"].startswith(prefix)]

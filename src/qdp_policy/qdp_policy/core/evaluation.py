@@ -29,6 +29,9 @@ holds normal cloths from the training distribution that no evaluation uses, for 
 stop rule's threshold) on cloths other than the evaluation's."""
 INTERACTIONS = 10
 """The paper's budget of interactions per episode."""
+_SET_SEEDS = sorted(seed for _, seed in EVAL_SETS.values())
+MAX_CLOTHS = 1000 * min(b - a for a, b in zip(_SET_SEEDS, _SET_SEEDS[1:]))
+"""Cloth indices stay below this (1 000 000), so that no two sets share a cloth's seed (set seed * 1000 + index)."""
 
 Job = tuple[str, str, int]
 """One episode to run: (set, method as given on the command line, cloth index)."""
@@ -61,7 +64,11 @@ class EvalSetup:
 
 def episode_jobs(methods: list[str], sets: list[str], count: int, first_index: int = 0) -> list[Job]:
     """The evaluation's episodes as (set, method, cloth index), in the order results are written: set by set,
-    method by method, cloth by cloth. An unknown set or a method that cannot be parsed is refused here."""
+    method by method, cloth by cloth. An unknown set, a method that cannot be parsed or cloth indices outside
+    0 .. MAX_CLOTHS - 1 (none, too) are refused here."""
+    if not (count >= 1 and first_index >= 0 and first_index + count <= MAX_CLOTHS):
+        raise ValueError(f"cloths {first_index}..{first_index + count - 1} are not allowed: at least one, with indices "
+                         f"from 0 to {MAX_CLOTHS - 1}")
     for cloth_set in sets:
         if cloth_set not in EVAL_SETS:
             raise ValueError(f"unknown evaluation set {cloth_set!r}; allowed: {sorted(EVAL_SETS)}")

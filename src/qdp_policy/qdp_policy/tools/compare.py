@@ -8,7 +8,9 @@ starts with PREFIX (needed when the file holds several). The first input is the 
 the cloths both evaluated (same set and index, hence the same seeded start) are paired: the table gives the
 mean and standard error of base - other in coverage improvement (max - start) and on how many cloths the
 base did better. Paired differences remove most of the
-cloth-to-cloth spread, which is far larger than the gaps between methods on 10 cloths.
+cloth-to-cloth spread, which is far larger than the gaps between methods on 10 cloths. Every input is read before
+a table is printed: a missing, corrupt or empty episodes.csv, a prefix that selects no method, an option the
+report does not use is one line naming it, exit code 2 (qdp_common.cli).
 
 `--moves` adds, per input, what its interactions did (from the `actions` column): how many placed within
 `--short-m` of the pick, the median pick-to-place distance, the mean coverage gain of the short and the long
@@ -42,17 +44,19 @@ three runs cannot measure.
 
 from __future__ import annotations
 
-import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from qdp_common import cli
 from qdp_common.workspace import Workspace
 from qdp_policy.core.episodes import Episode, read_episodes, read_moves
 from qdp_policy.core.move_stats import MissingActions, executor_summary, first_moves, moves
 from qdp_policy.core.stats import pair, pooled, standard_error
 from qdp_policy.core.stop import StopRule, truncate
+from qdp_policy.tools.evaluate import target_coverage_value
 
 
 def load_episodes(spec: str) -> tuple[str, list[Episode]]:
@@ -64,7 +68,8 @@ def load_episodes(spec: str) -> tuple[str, list[Episode]]:
         episodes += read_episodes(Path(path_text), prefix)
     methods = sorted({e.method for e in episodes})
     if not methods:
-        raise ValueError(f"{paths_text} has no method starting with {prefix!r}")
+        raise ValueError(f"{paths_text} has no method starting with {prefix!r}" if prefix else
+                         f"{paths_text} holds no episodes")
     if len(methods) > 1:
         raise ValueError(f"{paths_text} holds {methods}: add @PREFIX to choose one")
     keys = [(e.cloth_set, e.index) for e in episodes]
@@ -235,22 +240,79 @@ def report(specs: list[str], with_moves: bool = False, short_m: float = 0.10, wo
     return "\n\n".join(sections) + "\n"
 
 
+PROG = "qdp_compare"
+EVALUATION_FORM = "an evaluation's episodes.csv or its --out directory (PATH[+PATH...][@PREFIX], one method)"
+
+
+def _open_interval(low: float, high: float) -> Callable[[str], float]:
+    """type= for a number strictly between `low` and `high` [m]."""
+    def parse(text: str) -> float:
+        value = cli.number()(text)
+        if not low < value < high:
+            raise cli.Refused(text, f"a number in ({low:g}, {high:g}) m")
+        return value
+
+    return parse
+
+
+def _thresholds(text: str) -> list[float]:
+    """type= of --stop-q: one or more finite numbers, comma separated."""
+    try:
+        return [cli.number()(t) for t in text.split(",")]
+    except cli.Refused as exc:
+        raise cli.Refused(text, "finite numbers separated by commas (T1,T2,...)", f"{exc.value!r} is not one") from exc
+
+
+def _sim_config_file(text: str) -> Path:
+    from qdp_franka_sim.core.load import load_sim_config  # deferred: pybullet, needed only for --moves' config
+
+    return cli.loadable_file(load_sim_config, "a sim_node YAML (config/sim.yaml's form)")(text)
+
+
+def _check_modes(args) -> None:
+    """The options that go together (what one mode does not use is refused, not ignored)."""
+    if args.choose_stop_q:
+        extra = [flag for flag, on in (("--pool", args.pool), ("--moves", args.moves), ("--executor", args.executor),
+                                       ("--stop-q", args.stop_q)) if on]
+        if extra:
+            raise cli.UsageError(extra[0], "with --choose-stop-q", "--choose-stop-q on its own (or with "
+                                 "--target-coverage)")
+        if len(args.evaluations) > 1:
+            raise cli.UsageError("EVALUATION", " ".join(args.evaluations), "one evaluation with --choose-stop-q")
+    elif args.target_coverage is not None:
+        raise cli.UsageError("--target-coverage", f"{args.target_coverage:g}", "it with --choose-stop-q only (the "
+                             "other reports do not use it)")
+    if args.pool:
+        extra = [flag for flag, on in (("--moves", args.moves), ("--stop-q", args.stop_q),
+                                       ("--executor", args.executor)) if on]
+        if extra:
+            raise cli.UsageError(extra[0], "with --pool", "--pool without --moves, --stop-q or --executor")
+        if args.evaluations.count("vs") != 1:
+            raise cli.UsageError("--pool", " ".join(args.evaluations), "the runs as A1 [A2 ...] vs B1 [B2 ...] "
+                                 "(one 'vs')")
+    elif len(args.evaluations) < 2 and not (args.moves or args.stop_q or args.executor or args.choose_stop_q):
+        raise cli.UsageError("EVALUATION", args.evaluations[0], "a base and at least one evaluation to compare "
+                             "with it (or one with --moves, --executor or --stop-q)")
+
+
+@cli.entry_point(PROG)
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("evaluations", nargs="+", help="episodes.csv or its directory, optionally @METHOD_PREFIX; "
-                                                       "the first is the base")
+    parser = cli.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("evaluations", nargs="+", metavar="EVALUATION",
+                        help="episodes.csv or its directory, optionally @METHOD_PREFIX; the first is the base")
     parser.add_argument("--moves", action="store_true", help="also describe each policy's moves")
-    parser.add_argument("--short-m", type=float, default=0.10, help="a place closer than this to the pick is short")
-    parser.add_argument("--edge-m", type=float, default=0.02,
+    parser.add_argument("--short-m", type=_open_interval(0.0, 2.0), default=0.10,
+                        help="a place closer than this to the pick is short")
+    parser.add_argument("--edge-m", type=_open_interval(0.0, 0.5), default=0.02,
                         help="a place closer than this to the workspace's edge is an edge place")
-    parser.add_argument("--stop-q", type=lambda t: [float(x) for x in t.split(",")], default=None,
+    parser.add_argument("--stop-q", type=_thresholds, default=None,
                         metavar="T1,T2,...", help="also cut the base's episodes before the first move whose Q3 is "
                                                   "below each threshold (its episodes.csv must have q_values)")
     parser.add_argument("--choose-stop-q", action="store_true",
                         help="choose the stop rule's Q3 threshold on the base's episodes, which must be training "
                              "cloths (qdp_evaluate --sets train) made with every move: the threshold with the highest "
                              "mean final coverage (qdp_policy.core.stop.choose_threshold)")
-    parser.add_argument("--target-coverage", type=float, default=None,
+    parser.add_argument("--target-coverage", type=target_coverage_value, default=None,
                         help="with --choose-stop-q: the target coverage the rule also stops at (policy_node's)")
     parser.add_argument("--executor", action="store_true",
                         help="also describe what the executor saw (moves.csv: grasp distance, tracking, aborts) and "
@@ -258,45 +320,42 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pool", action="store_true",
                         help="pool runs: the evaluations are A1 [A2 ...] vs B1 [B2 ...]; per cloth the mean over A's "
                              "runs - the mean over B's")
-    parser.add_argument("--sim-config", type=Path, default=None,
+    parser.add_argument("--sim-config", type=_sim_config_file, default=None,
                         help="sim YAML whose workspace the edge is measured on (default config/sim.yaml)")
     args = parser.parse_args(argv)
-    if not 0 < args.short_m < 2:
-        print(f"qdp_compare: --short-m {args.short_m} must be in (0, 2) m", file=sys.stderr)
-        return 2
-    if not 0 < args.edge_m < 0.5:
-        print(f"qdp_compare: --edge-m {args.edge_m} must be in (0, 0.5) m", file=sys.stderr)
-        return 2
+    _check_modes(args)
+    specs = args.evaluations
+    for spec in specs:
+        if args.pool and spec == "vs":
+            continue
+        with cli.refused_as("EVALUATION", spec, EVALUATION_FORM):
+            load_episodes(spec)
+        if args.executor:
+            with cli.refused_as("--executor", spec, "evaluations with the moves.csv qdp_evaluate writes"):
+                load_moves(spec)
+    if args.stop_q:
+        base = load_episodes(specs[0])[1]
+        with cli.refused_as("--stop-q", ",".join(f"{t:g}" for t in args.stop_q), "thresholds for a base whose "
+                            "episodes.csv has the Q3 of each move (q_values)"):
+            for t in args.stop_q:
+                stop_rule(base, t)
     if args.choose_stop_q:
-        try:
-            print(choose_stop_report(args.evaluations[0], args.target_coverage), end="")
-        except ValueError as exc:
-            print(f"qdp_compare: {exc}", file=sys.stderr)
-            return 2
-        return 0
-    if args.pool:
-        if args.moves or args.stop_q or args.executor:
-            print("qdp_compare: --pool does not combine with --moves, --stop-q or --executor", file=sys.stderr)
-            return 2
-        if args.evaluations.count("vs") != 1:
-            print("qdp_compare: --pool needs the runs as A1 [A2 ...] vs B1 [B2 ...] (one 'vs')", file=sys.stderr)
-            return 2
-        cut = args.evaluations.index("vs")
-        try:
-            print(pool_report(args.evaluations[:cut], args.evaluations[cut + 1:]), end="")
-        except ValueError as exc:
-            print(f"qdp_compare: {exc}", file=sys.stderr)
-            return 2
-        return 0
-    try:
+        with cli.refused_as("--choose-stop-q", specs[0], "training-cloth episodes (qdp_evaluate --sets train) made "
+                            "with every move, with q_values"):
+            text = choose_stop_report(specs[0], args.target_coverage)
+    elif args.pool:
+        cut = specs.index("vs")
+        with cli.refused_as("--pool", " ".join(specs), "runs of A and of B that share cloths"):
+            text = pool_report(specs[:cut], specs[cut + 1:])
+    else:
         from qdp_franka_sim.core.load import load_sim_config  # deferred: only the moves report needs the sim's config
 
         workspace = load_sim_config(args.sim_config).workspace if args.moves else None
-        print(report(args.evaluations, args.moves, args.short_m, workspace, args.edge_m, args.stop_q, args.executor),
-              end="")
-    except ValueError as exc:
-        print(f"qdp_compare: {exc}", file=sys.stderr)
-        return 2
+        with cli.refused_as("EVALUATION", " ".join(specs), "evaluations that share cloths with the base"):
+            text = report(specs, args.moves, args.short_m, workspace, args.edge_m, args.stop_q, args.executor)
+    if cli.check_only():
+        return cli.checked(PROG)
+    print(text, end="")
     return 0
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qdp_common import cli
 from qdp_policy.core.episodes import Episode, write_episodes, write_moves
 from qdp_policy.core.stats import format_pm, standard_error
 from qdp_policy.tools.report_plots import plot_curves
@@ -37,8 +38,16 @@ def summarise(results: list[Episode]) -> list[dict]:
 
 def write_outputs(out: Path, results: list[Episode], rows: list[dict], header: str) -> None:
     """The evaluation's files in `out`: `rows` (from `summarise`) as results.csv and, under `header`, the table of
-    results.md; the episodes as episodes.csv and moves.csv; their mean coverage curves as coverage.png."""
-    out.mkdir(parents=True, exist_ok=True)
+    results.md; the episodes as episodes.csv and moves.csv; their mean coverage curves as coverage.png. They are
+    written beside `out` and moved into it together when all are complete (qdp_common.cli.staged): a failure
+    leaves `out` as it was, never a partial CSV that qdp_compare would read as a complete evaluation."""
+    if not results or not rows:
+        raise ValueError("no episodes to write: an evaluation has one cloth or more")
+    with cli.staged(Path(out), directory=True) as partial:
+        _write_files(partial, results, rows, header)
+
+
+def _write_files(out: Path, results: list[Episode], rows: list[dict], header: str) -> None:
     with (out / "results.csv").open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()

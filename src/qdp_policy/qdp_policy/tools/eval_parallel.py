@@ -6,6 +6,7 @@ retried where its worker process dies, and the episodes come back in the jobs' o
 
 from __future__ import annotations
 
+from qdp_common import cli
 from qdp_policy.core.episodes import Episode
 from qdp_policy.core.evaluation import EvalSetup, Job, run_jobs
 
@@ -49,7 +50,7 @@ def run_jobs_in_parallel(setup: EvalSetup, jobs: list[Job], workers: int,
                 running[task.remote(setup_ref, job)] = k
             done, _ = ray.wait(list(running), num_returns=1, timeout=EPISODE_WAIT_S)
             if not done:
-                raise RuntimeError(f"no evaluation episode finished in {EPISODE_WAIT_S:.0f} s")
+                raise cli.RunError(f"no evaluation episode finished in {EPISODE_WAIT_S:.0f} s")
             for future in done:
                 results[running.pop(future)] = ray.get(future)
     return results  # type: ignore[return-value]

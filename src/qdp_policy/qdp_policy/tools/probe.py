@@ -7,17 +7,19 @@ unrotated), the place Q-map Q2 is computed for many picks on the cloth of the sa
 the pick gives different maps, and different best places, for different picks; one that ignores it gives the
 same map whatever was picked: a location prior. Printed per checkpoint: the distinct greedy places over the
 picks, the spread of Q2 across picks against its spread across pixels, and the median pick-to-greedy-place
-distance.
+distance. It is the check for `net.place_pick_offset` (config/train.yaml: the place decoder also sees each pixel's
+offset from the pick). The checkpoints and counts are checked before a cloth is made (qdp_common.cli).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from qdp_common import cli
 
 
 @dataclass(frozen=True)
@@ -66,42 +68,45 @@ def probe_place(net, gray: np.ndarray, cloth_mask: np.ndarray, workspace_mask: n
                        float(maps_arr.std(axis=1).mean()), float(np.median(dist)))
 
 
+PROG = "qdp_probe_place"
+
+
+def _load_net(path: Path):
+    """The QdpNet of a QDP checkpoint (CheckpointError: missing, corrupt, or MVP's, which has no place-net)."""
+    from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
+    from qdp_policy.core.nets import QdpNet
+
+    payload = load_checkpoint(path)
+    if payload["train_config"].get("method", "qdp") != "qdp":
+        raise CheckpointError(f"{path} is not a QDP checkpoint: MVP has no place-net")
+    net = QdpNet(payload["net_config"])
+    load_net_state(net, payload["net"], path)
+    return net
+
+
+@cli.entry_point(PROG)
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("checkpoints", nargs="+", type=Path)
-    parser.add_argument("--cloths", type=int, default=3, help="held-out cloths (normal set, first seeds)")
-    parser.add_argument("--picks", type=int, default=24, help="picks per cloth")
+    parser = cli.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT",
+                        type=cli.loadable_file(_load_net, "a QDP checkpoint (qdp_train, method qdp)"))
+    parser.add_argument("--cloths", type=cli.integer(1, 50), default=3,
+                        help="held-out cloths (normal set, first seeds)")
+    parser.add_argument("--picks", type=cli.integer(2, 500), default=24, help="picks per cloth")
     args = parser.parse_args(argv)
-    if not 1 <= args.cloths <= 50 or not 2 <= args.picks <= 500:
-        print(f"qdp_probe_place: --cloths {args.cloths} must be in [1, 50] and --picks {args.picks} in [2, 500]",
-              file=sys.stderr)
-        return 2
+    nets = [_load_net(path) for path in args.checkpoints]
+    sides = {n.cfg.image_side_px for n in nets}
+    if len(sides) > 1:
+        raise cli.UsageError("CHECKPOINT", " ".join(map(str, args.checkpoints)), "checkpoints whose nets see images "
+                             "of one size (probe the others separately)", f"they see {sorted(sides)} px")
+    if cli.check_only():
+        return cli.checked(PROG)
     import torch
 
-    from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state
     from qdp_policy.core.env import ClothEnv
     from qdp_policy.core.evaluation import EVAL_SETS
-    from qdp_policy.core.nets import QdpNet
     from qdp_policy.core.train_config import load_train_config
 
     torch.set_num_threads(1)
-    try:
-        nets = []
-        for path in args.checkpoints:
-            payload = load_checkpoint(path)
-            if payload["train_config"].get("method", "qdp") != "qdp":
-                raise CheckpointError(f"{path} is not a QDP checkpoint: MVP has no place-net")
-            net = QdpNet(payload["net_config"])
-            load_net_state(net, payload["net"], path)
-            nets.append(net)
-    except CheckpointError as exc:
-        print(f"qdp_probe_place: {exc}", file=sys.stderr)
-        return 2
-    sides = {n.cfg.image_side_px for n in nets}
-    if len(sides) > 1:
-        print(f"qdp_probe_place: the checkpoints see images of {sorted(sides)} px: probe them separately",
-              file=sys.stderr)
-        return 2
     cfg = load_train_config()
     seed = EVAL_SETS["normal"][1]
     results: list[list[ProbeResult]] = [[] for _ in nets]

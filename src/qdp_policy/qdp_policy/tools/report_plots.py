@@ -18,6 +18,12 @@ COLOURS_BGR = [(40, 160, 40), (200, 80, 30), (30, 30, 200), (150, 60, 150), (0, 
 """The lines' and bars' colours, in the order of their groups (BGR)."""
 
 
+def _write_png(path: Path, img: np.ndarray) -> None:
+    """`img` as the PNG `path`; OSError where OpenCV could not write it (cv2.imwrite only returns False)."""
+    if not cv2.imwrite(str(path), img):
+        raise OSError(f"OpenCV could not write {path}")
+
+
 def _wrap(text: str, font: int, scale: float, width: int) -> list[str]:
     """`text` split at spaces into lines no wider than `width` pixels (a longer word keeps a line of its own)."""
     lines: list[str] = []
@@ -65,7 +71,7 @@ def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: st
         for j, line in enumerate(legend_lines[k]):
             cv2.putText(img, line, (w - legend + 12, first_line + 18 * j), font, scale, colour, 1)
     cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
+    _write_png(path, img)
 
 
 def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: str) -> None:
@@ -90,7 +96,7 @@ def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: s
             cv2.rectangle(img, (x0, y_of(counts.get(value, 0) / total)), (int(x0 + bar) - 2, h - margin), colour, -1)
         cv2.putText(img, f"{label} ({total} moves)", (w - 330, 40 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1)
     cv2.putText(img, title, (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
+    _write_png(path, img)
 
 
 def plot_curves(path: Path, results: list[Episode]) -> None:
@@ -115,4 +121,4 @@ def plot_curves(path: Path, results: list[Episode]) -> None:
         cv2.polylines(img, [pts], False, colour, 2, lineType=cv2.LINE_AA)
         cv2.putText(img, f"{method} / {cloth_set}", (w - 210, 40 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1)
     cv2.putText(img, "coverage vs interaction (mean)", (margin, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
+    _write_png(path, img)

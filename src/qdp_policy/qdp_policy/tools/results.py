@@ -1,6 +1,6 @@
 """docs/results.md from the evaluations committed under results/: every table and plot of the results page.
 
-    qdp_report results [--results DIR] [--out PAGE] [--check]
+    qdp_report results [--results DIR] [--out PAGE] [--readme FILE] [--check]
 
 `results/rows.yaml` names each evaluation (the `qdp_evaluate` command that wrote its folder, the checkpoints it
 ran) and each claim (two methods, of one evaluation or of `evaluation` and `evaluation_b`, paired per cloth, and
@@ -25,9 +25,9 @@ coverage, and why it ended; summarised against the target on max - final (`gap_v
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 import yaml
 
+from qdp_common import cli
 from qdp_common.paths import repo_root
 from qdp_policy.core.episodes import Episode, read_episodes
 from qdp_policy.core.eval_methods import VALUED
@@ -239,43 +240,62 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
     return "\n".join(lines).rstrip() + "\n", plots
 
 
+PROG = "qdp_report"
+USAGE = "qdp_report results [--results DIR] [--out PAGE] [--readme FILE] [--check]"
+
+
+MALFORMED = (ValueError, KeyError, TypeError, AttributeError, OSError, yaml.YAMLError)
+"""What reading rows.yaml and the files it names raises where they are not what qdp_report reads."""
+
+
+@cli.entry_point(PROG)
 def main(argv: list[str] | None = None) -> int:
     """`qdp_report results ...` (the one report there is; the word keeps room for others)."""
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] != "results":
-        print("usage: qdp_report results [--results DIR] [--out PAGE] [--check]  (the report of results/ as "
-              "docs/results.md)", file=sys.stderr)
-        return 2
+    if argv[:1] in (["-h"], ["--help"]):
+        print(f"usage: {USAGE}  (the report of results/ as docs/results.md; qdp_report results --help)")
+        return 0
+    if argv[:1] != ["results"]:
+        raise cli.UsageError("REPORT", argv[0] if argv else "", f"results ({USAGE})")
     argv = argv[1:]
-    parser = argparse.ArgumentParser(prog="qdp_report results", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog=PROG, usage=USAGE, description=__doc__.split("\n\n")[0])
     root = repo_root() or Path.cwd()
-    parser.add_argument("--results", type=Path, default=root / "results", help="folder with rows.yaml")
-    parser.add_argument("--out", type=Path, default=root / "docs" / "results.md")
-    parser.add_argument("--readme", type=Path, default=root / "README.md",
+    parser.add_argument("--results", type=cli.existing_dir, default=str(root / "results"),
+                        help="folder with rows.yaml")
+    parser.add_argument("--out", type=cli.output_file, default=str(root / "docs" / "results.md"))
+    parser.add_argument("--readme", type=cli.readable_file, default=str(root / "README.md"),
                         help="README whose results block gets the claims table")
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the page or a plot differs")
     args = parser.parse_args(argv)
-    try:
-        spec = yaml.safe_load((args.results / "rows.yaml").read_text())
+    rows = cli.apply("--results", cli.yaml_file, str(args.results / "rows.yaml"))
+    allowed = "a results folder whose rows.yaml names evaluations with their episodes.csv (qdp_report's form)"
+    with cli.refused_as("--results", str(rows), allowed, MALFORMED):
+        spec = yaml.safe_load(rows.read_text())
         data = load_all(args.results, spec)
-        img_dir = args.out.parent / "img"
         text, plots = render(spec, data, "img")
-        readme = with_readme_block(args.readme.read_text(), readme_block(spec, data))
-    except (OSError, ValueError, KeyError, yaml.YAMLError) as exc:
-        print(f"qdp_report results: {exc}", file=sys.stderr)
-        return 2
+        block = readme_block(spec, data)
+    with cli.refused_as("--readme", str(args.readme), f"a README with a {README_BEGIN} ... {README_END} block"):
+        readme = with_readme_block(args.readme.read_text(), block)
+    img_dir = args.out.parent / "img"
+    for argument, path, directory in (("--readme", args.readme, args.readme.parent), ("--out", args.out, img_dir)):
+        problem = None if args.check else cli.writable_dir_problem(directory)
+        if problem:  # the page's plots go to img/ beside it; the README is replaced by a file written beside it
+            raise cli.UsageError(argument, str(path), f"a file whose {directory.name}/ can be written", problem)
+    if cli.check_only():
+        return cli.checked(PROG)
     if args.check:
         return check(args.out, img_dir, text, plots, args.readme, readme)
-    img_dir.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    args.readme.write_text(readme)
-    for name, write in plots.items():
-        write(img_dir / name)
+    with ExitStack() as outputs:  # every file complete before any replaces its old version
+        outputs.enter_context(cli.staged(args.out)).write_text(text)
+        outputs.enter_context(cli.staged(args.readme)).write_text(readme)
+        for name, write in plots.items():
+            write(outputs.enter_context(cli.staged(img_dir / name)))
     print(f"qdp_report results: wrote {args.out}, {len(plots)} plots in {img_dir} and the table in {args.readme}")
     return 0
 
 
 def check(out: Path, img_dir: Path, text: str, plots: dict, readme_path: Path, readme: str) -> int:
+    """1 and one line naming every file that differs from what results/ gives, else 0."""
     import tempfile
 
     stale = [] if out.is_file() and out.read_text() == text else [str(out)]
@@ -285,12 +305,13 @@ def check(out: Path, img_dir: Path, text: str, plots: dict, readme_path: Path, r
         for name, write in plots.items():
             fresh = Path(tmp) / name
             write(fresh)
-            old = cv2.imread(str(img_dir / name))
+            old = cv2.imread(str(img_dir / name)) if (img_dir / name).is_file() else None  # no OpenCV warning
             if old is None or not np.array_equal(old, cv2.imread(str(fresh))):
                 stale.append(str(img_dir / name))
-    for path in stale:
-        print(f"qdp_report results: {path} differs from what results/ gives; run `qdp_report results`",
-              file=sys.stderr)
+    if stale:
+        shown = ", ".join(stale[:3]) + (f" and {len(stale) - 3} more" if len(stale) > 3 else "")
+        cli.report(PROG, f"{shown} {'differs' if len(stale) == 1 else 'differ'} from what results/ "
+                   "gives; run `qdp_report results`")
     return 1 if stale else 0
 
 
