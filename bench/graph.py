@@ -229,7 +229,7 @@ def render_and_decide(cfg) -> dict[str, float]:  # noqa: ANN001
     runner = SimRunner(cfg)
     runner.start_episode(SEED)
     mirror = SceneMirror(cfg, render_arm=True)
-    camera = cfg.camera.camera(cfg.workspace.centre_xy_m)
+    camera = cfg.camera.camera()
     t0 = time.perf_counter()
     mirror.update(runner.vertices(), runner.episode.rgba, runner.joint_state()[0])
     update_s = time.perf_counter() - t0

@@ -103,9 +103,9 @@ def main() -> None:
     args = parser.parse_args()
     groups = arm_poses(5 if args.quick else 30, 3 if args.quick else 5)
     sim = SimConfig()
-    cameras = {"policy 128 x 128": sim.camera.policy_camera(sim.workspace.centre_xy_m)}
+    cameras = {"policy 128 x 128": sim.camera.policy_camera()}
     if args.full:
-        cameras["full 1280 x 720"] = sim.camera.camera(sim.workspace.centre_xy_m)
+        cameras["full 1280 x 720"] = sim.camera.camera()
     reference, rows, worst = PyBulletReference(), [], (1.0, 0)
     walls = {"pinocchio": [], "pybullet": []}
     with RobotSelfFilter(margin_px=0) as self_filter:

@@ -175,11 +175,10 @@ def bench_render_and_coverage(repeats: int) -> list[list[str]]:
     cfg = SimConfig()
     with ClothWorld(cfg) as world:
         world.reset(CLOTH)
-        base = cfg.camera
+        base = cfg.camera.calibration
         for w, h in ((128, 128), (400, 400), (640, 360), (1280, 720)):
-            cam_cfg = dataclasses.replace(base, width_px=w, height_px=h, fx_px=base.fx_px * h / 720,
-                                          fy_px=base.fy_px * h / 720)
-            cam = cam_cfg.camera(cfg.workspace.centre_xy_m)
+            cam = dataclasses.replace(base, width_px=w, height_px=h, fx_px=base.fx_px * h / 720,
+                                      fy_px=base.fy_px * h / 720, cx_px=w / 2, cy_px=h / 2).camera()
             t0 = time.perf_counter()
             for _ in range(repeats):
                 view = world.render(cam)

@@ -11,4 +11,8 @@ policy_node:
     exit_when_done: true               # exit 0 at the end of the episode (ends a bring-up run)
     min_move_m: 0.0                    # floor on the pick-to-place distance [m], 0 = none
     place_margin_m: 0.0                # places keep this far inside the workspace's edge [m], 0 = none
+    image_pair_tolerance_s: 0.01       # colour and depth are one image when their own stamps are this close [s]
+    camera_calibration: ""             # the camera's pose in the robot's frame; "" = config/camera_calibration.yaml
     self_filter: true                  # show the arm (from joint_states) as bare table in the policy's view
+    robot:
+      joint_prefix: panda              # joint names of joint_states (self-filter): panda or fr3 (franka_ros2 Jazzy)

@@ -27,3 +27,5 @@ primitives_node:
       joint_limit_zone_rad: 0.15       # a spring-damper pushes a joint back this close to its limit
       joint_limit_stiffness_nm_per_rad: 300.0
       joint_tracking_bandwidth_rad_s: 10.0  # joint-space moves (home after each goal, recovery)
+    robot:
+      joint_prefix: panda              # joint names read: panda (panda_joint1..7) or fr3 (franka_ros2 Jazzy)

@@ -34,14 +34,9 @@ sim_node:
       release_height_m: 0.05
     gripper:
       grasp_radius_m: 0.03
-    camera:
-      width_px: 1280
-      height_px: 720
-      fx_px: 605.0
-      fy_px: 605.0
-      height_above_table_m: 1.0
-      policy_side_px: 128
-      depth_noise_std_m: 0.0
+    camera:                    # its geometry (intrinsics, distortion, pose) is config/camera_calibration.yaml's
+      policy_side_px: 128      # the policy's view: the centred square crop, resized
+      depth_noise_std_m: 0.0   # Gaussian noise camera_node adds to the depth [m]
     # workspace: set in no YAML. The sim, primitives_node's goal validation and policy_node all take the defaults
     # of qdp_common/workspace.py (the TCP's box and reach), so they cannot differ (tests/test_infra_workspace.py).
     aero:                      # air drag on the cloth's faces (PyBullet's deformable world has none; core/aero.py)
@@ -51,3 +46,5 @@ sim_node:
       tangential_drag_coefficient: 0.02 # skin friction
       carrier_mass_fraction: 0.1        # node mass share on the anchored carrier bodies the drag acts on
       guard_max_speed_mps: 20.0         # a faster node is an explosion
+    robot:
+      joint_prefix: panda      # joint names published: panda (panda_joint1..7) or fr3 (franka_ros2 Jazzy)

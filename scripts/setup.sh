@@ -58,6 +58,19 @@ fi
 # Python sources are not hashed: --symlink-install makes edits to src/**/*.py live without a rebuild.
 mapfile -t pkg_dirs < <(find src -mindepth 2 -maxdepth 2 -name package.xml -printf '%h\n' | LC_ALL=C sort)
 ((${#pkg_dirs[@]})) || die "no packages (src/*/package.xml) found"
+# src/franka_msgs is qdp's copy of franka_ros2's gripper interfaces: where a franka_msgs is installed already (a
+# sourced ROS 2 with franka_ros2 puts it on AMENT_PREFIX_PATH), that one is used and the copy is not built.
+external_franka=""
+IFS=: read -r -a ament_prefixes <<<"${AMENT_PREFIX_PATH:-}"
+for prefix in "${ament_prefixes[@]}"; do
+  [[ -n "$prefix" && "$(realpath -m "$prefix")" != "$(realpath -m "$VENV")" ]] || continue
+  if [[ -e "$prefix/share/ament_index/resource_index/packages/franka_msgs" ]]; then external_franka="$prefix"; break; fi
+done
+skip_args=()
+if [[ -n "$external_franka" ]]; then
+  mapfile -t pkg_dirs < <(printf '%s\n' "${pkg_dirs[@]}" | grep -v -x 'src/franka_msgs')
+  skip_args=(--packages-skip franka_msgs)
+fi
 build_hash="$(
   find src \( -name __pycache__ -o -name '*.egg-info' \) -prune -o -type f \
     \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
@@ -65,6 +78,7 @@ build_hash="$(
     | LC_ALL=C sort -z | xargs -0 sha256sum
   # qdp_common installs config/* into share/ (as symlinks): a new file there needs a build, an edit not.
   find config -maxdepth 1 -type f \( -name '*.xml' -o -name '*.yaml' \) | LC_ALL=C sort
+  echo "franka_msgs from: ${external_franka:-src/franka_msgs}"
 )"
 build_hash="$(sha256sum <<<"$build_hash" | cut -d' ' -f1)"
 need_build=0
@@ -77,13 +91,14 @@ for dir in "${pkg_dirs[@]}"; do
 done
 if ((need_build)); then
   t0="$(now)"
+  [[ -z "$external_franka" ]] || log "franka_msgs is installed in $external_franka: src/franka_msgs is not built"
   log "colcon build of ${#pkg_dirs[@]} packages into .venv (log: ros2_ws/log/latest_build)"
   mkdir -p "$WS/log"
   if ! (
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
     "$VENV/bin/colcon" --log-base "$WS/log" build \
       --merge-install --symlink-install --install-base "$VENV" \
-      --base-paths "$WS/src" --build-base "$WS/build" \
+      --base-paths "$WS/src" --build-base "$WS/build" "${skip_args[@]}" \
       --parallel-workers 1 --event-handlers console_direct- console_start_end- console_stderr- status- \
       --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$PY" \
       >"$WS/log/setup-colcon.out" 2>&1

@@ -72,6 +72,17 @@ def stop_popen(popen: subprocess.Popen, sig: int = 2, timeout_s: float = 15.0) -
     return popen.returncode
 
 
+def arm_container(tmp: Path, env: dict[str, str], sim_params: tuple[str, ...] = (),
+                  primitives_params: tuple[str, ...] = ()) -> Proc:
+    """arm_container (sim_node and primitives_node, lockstep in memory) with the shipped files and the bring-up
+    profile, the overrides going to one node each."""
+    from qdp_bringup.core.launch import arm_container_spec
+
+    cfg = config_dir()
+    files = (cfg / "sim.yaml", cfg / "primitives.yaml", cfg / "bringup.yaml")
+    return Proc(arm_container_spec(files, sim_params, primitives_params), tmp, env)
+
+
 class Proc:
     """A node process with its output in a log file."""
 

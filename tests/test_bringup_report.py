@@ -15,7 +15,7 @@ def _write_bag(path: Path, end: bool = True) -> None:
     from rclpy.serialization import serialize_message
 
     from qdp_bringup.core.bag import BagWriter
-    from qdp_common.core.camera import CameraConfig
+    from qdp_common.core.camera import CameraCalibration
     from qdp_common.ros.convert import time_from_ns
     from qdp_interfaces.msg import PolicyEpisodeEnd, PrimitiveStatus
     from qdp_perception.ros.convert import camera_info_msg, colour_msg
@@ -23,7 +23,7 @@ def _write_bag(path: Path, end: bool = True) -> None:
     from qdp_primitives.ros.convert import goal_msg, status_msg
 
     writer = BagWriter(path)
-    camera = CameraConfig(width_px=128, height_px=72, fx_px=60.5, fy_px=60.5).camera((0.51, 0.0))
+    camera = CameraCalibration().scaled(0.1).camera()  # 128 x 72
     writer.write("/rgb/camera_info", "sensor_msgs/msg/CameraInfo", 0,
                  serialize_message(camera_info_msg(camera, 0, "f")))
     for k, t in enumerate((1, 5, 9)):

@@ -1,5 +1,5 @@
 """arm_container: sim_node and primitives_node in one process with their lockstep in memory. A goal runs to
-SUCCEEDED (the grasp service and the statuses still cross DDS), no process can reach the control loop over DDS,
+SUCCEEDED (franka_gripper's actions and the statuses still cross DDS), no process can reach the control loop over DDS,
 and per-node parameter overrides go to their node only."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph_util import Proc, graph_env, wait_for
+from graph_util import arm_container, graph_env, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -24,8 +24,6 @@ GOAL_TIMEOUT_S = 300.0
 def container(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     import os
 
-    from qdp_bringup.core.launch import arm_container_spec
-    from qdp_common.paths import config_dir
     from qdp_common.ros import qos
     from qdp_common.ros.client import private_node
     from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
@@ -33,9 +31,7 @@ def container(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     tmp = tmp_path_factory.mktemp("container")
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    cfg = config_dir()
-    proc = Proc(arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", cfg / "bringup.yaml"),
-                                   ("physics.grid_per_edge:=8", "seed:=3")), tmp, env)
+    proc = arm_container(tmp, env, ("physics.grid_per_edge:=8", "seed:=3"))
     client = private_node("container_test_client")
     node, executor = client.__enter__()
     statuses: list = []

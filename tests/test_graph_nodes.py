@@ -112,9 +112,10 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
 
 
 def _tcp(graph: Graph) -> np.ndarray:
+    from qdp_common.ros.joints import joint_positions
     from qdp_primitives.core.impedance import CartesianImpedanceController
 
-    return CartesianImpedanceController().tcp_pose(np.array(graph.joint_states[-1].position))[0]
+    return CartesianImpedanceController().tcp_pose(joint_positions(graph.joint_states[-1]))[0]
 
 
 def test_topics_come_up_with_the_kinect_drivers_names_and_encodings(graph: Graph) -> None:
@@ -124,11 +125,13 @@ def test_topics_come_up_with_the_kinect_drivers_names_and_encodings(graph: Graph
     graph.wait(lambda: all(t in graph.latest for t in ("rgb/image_raw", "depth_to_rgb/image_raw", "rgb/camera_info")),
                "camera images", 60.0)
     rgb, depth, info = (graph.latest[t] for t in ("rgb/image_raw", "depth_to_rgb/image_raw", "rgb/camera_info"))
-    assert (rgb.encoding, depth.encoding) == ("bgra8", "32FC1")
+    assert (rgb.encoding, depth.encoding) == ("bgra8", "16UC1")  # the driver's default depth_unit
     assert (rgb.width, rgb.height, info.width, info.height) == (320, 180, 320, 180)
     assert rgb.header.frame_id == depth.header.frame_id == "rgb_camera_link"
-    graph.wait(lambda: ns_from_time(graph.latest["rgb/image_raw"].header.stamp)
-               == ns_from_time(graph.latest["depth_to_rgb/image_raw"].header.stamp), "a colour/depth pair", 30.0)
+    assert info.distortion_model == "rational_polynomial" and len(info.d) == 8 and any(info.d)
+    assert np.all(np.frombuffer(depth.data, np.uint16) > 0)  # the table fills the view: every pixel has a reading
+    graph.wait(lambda: ns_from_time(graph.latest["depth_to_rgb/image_raw"].header.stamp)  # stamped by its own stream
+               - ns_from_time(graph.latest["rgb/image_raw"].header.stamp) == 4_000_000, "a colour/depth pair", 30.0)
     assert 0.0 < graph.latest["episode"].coverage <= 1.05
 
 

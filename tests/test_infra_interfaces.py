@@ -1,4 +1,5 @@
-"""qdp_interfaces: the message contract, its comments, and a CDR round trip through rclpy."""
+"""qdp_interfaces: the message contract, its comments, and a CDR round trip through rclpy; qdp's copy of franka_msgs:
+the listed files, and the wire identity of franka_ros2's types."""
 
 from __future__ import annotations
 
@@ -110,9 +111,27 @@ def test_action_parts_have_the_contract_types_and_round_trip() -> None:
         assert deserialize_message(serialize_message(msg), type(msg)) == msg
 
 
-def test_interface_files_are_listed_in_cmake() -> None:
-    cmake = (IFACE_DIR / "CMakeLists.txt").read_text()
+@pytest.mark.parametrize("package", ["qdp_interfaces", "franka_msgs"])
+def test_interface_files_are_listed_in_cmake(package: str) -> None:
+    folder = REPO / "src" / package
+    cmake = (folder / "CMakeLists.txt").read_text()
     listed = set(re.findall(r'"((?:msg|srv|action)/\w+\.(?:msg|srv|action))"', cmake))
-    on_disk = {p.relative_to(IFACE_DIR).as_posix() for p in IFACE_DIR.glob("*/*")
+    on_disk = {p.relative_to(folder).as_posix() for p in folder.glob("*/*")
                if p.suffix in {".msg", ".srv", ".action"}}
     assert listed == on_disk
+
+
+FRANKA_GRASP_EPSILON_HASH = "RIHS01_387fda91ae7324c144958fa617e7d5dc21f99d6b054b141b073ead3d082f46d3"
+"""franka_msgs/msg/GraspEpsilon's type hash as rosidl generates it from franka_ros2's jazzy sources (its generated
+grasp_epsilon__description.c): DDS matches endpoints of a type by name and this hash."""
+
+
+def test_franka_msgs_copy_has_franka_ros2s_type_hash() -> None:
+    import json
+    import sys
+
+    description = Path(sys.prefix) / "share" / "franka_msgs" / "msg" / "GraspEpsilon.json"
+    if not description.exists():
+        pytest.skip(f"franka_msgs is installed elsewhere (no {description}): the real package is in use")
+    hashes = {h["type_name"]: h["hash_string"] for h in json.loads(description.read_text())["type_hashes"]}
+    assert hashes["franka_msgs/msg/GraspEpsilon"] == FRANKA_GRASP_EPSILON_HASH

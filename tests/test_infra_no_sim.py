@@ -54,7 +54,6 @@ from qdp_policy.ros.policy_node import PolicyNode
 from qdp_primitives.core.primitives import PrimitiveGoal
 from qdp_primitives.core.stepper import PrimitiveRun, Torque
 from qdp_primitives.ros.primitives_node import PrimitivesNode
-from qdp_common.workspace import Workspace
 
 cfg = config_dir()
 files = [cfg / "primitives.yaml", cfg / "bringup.yaml", cfg / "policy.yaml"]
@@ -64,7 +63,8 @@ for name, node in nodes.items():
     out[name] = {"parameters": sorted(node._parameters),
                  "publishers": sorted(p.topic_name for p in node.publishers),
                  "subscriptions": sorted(s.topic_name for s in node.subscriptions),
-                 "clients": sorted(c.srv_name for c in node.clients)}
+                 "clients": sorted(c.srv_name for c in node.clients),
+                 "action_clients": sorted(name for name, _client in getattr(node, "hand", {}).values())}
 prims = nodes["primitives_node"]
 out["workspace"] = {name: dataclasses.asdict(ws) for name, ws in
                     (("primitives_node", prims.workspace), ("policy_node", nodes["policy_node"].runner.workspace))}
@@ -74,7 +74,7 @@ run = PrimitiveRun(PrimitiveGoal("pick_and_place", np.array([0.5, 0.0, 0.005]), 
 first = run.start(np.array(HOME_Q), np.zeros(7))
 out["first_torque_finite"] = isinstance(first, Torque) and bool(np.all(np.isfinite(first.torque_nm)))
 with RobotSelfFilter() as f:
-    out["arm_pixels"] = int(f.mask(np.array(HOME_Q), CameraConfig().policy_camera(Workspace().centre_xy_m)).sum())
+    out["arm_pixels"] = int(f.mask(np.array(HOME_Q), CameraConfig().policy_camera()).sum())
 for node in nodes.values():
     node.destroy_node()
 rclpy.shutdown()
@@ -104,7 +104,7 @@ def test_primitives_node_declares_its_parameters_and_creates_its_interfaces(no_s
             "primitives.lift_heights_m"} <= set(node["parameters"])
     assert {"/control/torque_command", "/primitive_status", "/diagnostics"} <= set(node["publishers"])
     assert {"/control/joint_state", "/primitive_goal", "/episode"} <= set(node["subscriptions"])
-    assert "grasp" in node["clients"]
+    assert node["action_clients"] == ["franka_gripper/grasp", "franka_gripper/move"]
     assert no_sim["first_torque_finite"]  # planning and the impedance law run without the simulator
 
 

@@ -7,22 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from qdp_common.core.camera import Camera, CameraConfig, CameraIntrinsics, top_down_pose
+from qdp_common.core.camera import Camera, CameraCalibration, CameraConfig, CameraIntrinsics, top_down_pose
 from qdp_common.workspace import Workspace
 
 CENTRE_XY_M = Workspace().centre_xy_m  # (0.51, 0.0)
-HEIGHT_M = CameraConfig().height_above_table_m  # 1.0
-FX_PX = CameraConfig().fx_px  # 605.0
+HEIGHT_M = CameraCalibration().T_base_camera.xyz_m[2]  # 1.0
+FX_PX = CameraCalibration().fx_px  # 605.0
 
 
 @pytest.fixture(scope="module")
 def kinect() -> Camera:
-    return CameraConfig().camera(CENTRE_XY_M)
+    return CameraConfig().camera()
 
 
 @pytest.fixture(scope="module")
 def policy() -> Camera:
-    return CameraConfig().policy_camera(CENTRE_XY_M)
+    return CameraConfig().policy_camera()
 
 
 def random_pixels(camera: Camera, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -226,15 +226,16 @@ def test_invalid_intrinsics_raise_naming_the_field(kwargs: dict, match: str) -> 
     ("kwargs", "match"),
     [
         ({"policy_side_px": 8}, r"camera.policy_side_px = 8 must be in \[16, 1024\]"),
-        ({"height_above_table_m": 5.0}, r"camera.height_above_table_m = 5.0 must be in \[0.3, 3.0\] m"),
         ({"depth_noise_std_m": -0.01}, r"camera.depth_noise_std_m = -0.01 must be in \[0, 0.05\] m"),
-        ({"fx_px": -1.0}, "fx_px = -1.0 must be a positive focal length"),
-        ({"width_px": 2}, "image size 2 x 720 px"),
     ],
 )
 def test_invalid_camera_config_raises_naming_the_field(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         CameraConfig(**kwargs)
+
+
+def test_the_top_down_camera_is_exactly_the_calibrations_default_pose() -> None:
+    assert np.array_equal(CameraCalibration().camera().T_world_cam, top_down_pose(CENTRE_XY_M, HEIGHT_M))
 
 
 def test_invalid_pose_and_clip_planes_raise() -> None:

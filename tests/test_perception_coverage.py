@@ -109,7 +109,7 @@ def test_crumpled_grid_coverage_is_between_zero_and_one() -> None:
 # --- coverage from a camera mask -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def kinect() -> Camera:
-    return CameraConfig().camera(CENTRE_XY_M)
+    return CameraConfig().camera()
 
 
 def test_mask_coverage_by_hand(kinect: Camera) -> None:

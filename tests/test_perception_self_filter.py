@@ -42,7 +42,7 @@ def _arm_world_seg(q: tuple[float, ...]) -> tuple[np.ndarray, ClothWorld]:
     world = ClothWorld(ARM)
     world.reset(FAST.cloth.sample(np.random.default_rng(0)))
     world.panda.reset(q)
-    camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
+    camera = ARM.camera.policy_camera()
     return render_tiny(world.client, camera)[2] == world.panda.body, world
 
 
@@ -56,7 +56,7 @@ def reference():
 
 def test_the_mask_agrees_with_the_simulators_rendered_arm(self_filter: RobotSelfFilter, reference) -> None:
     renderer, agreement = reference
-    camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
+    camera = ARM.camera.policy_camera()
     rng = np.random.default_rng(3)
     poses = [np.array(HOME_Q), np.array(BENT)] + [np.array(HOME_Q) + rng.normal(0.0, 0.2, 7) for _ in range(3)]
     for q in poses:
@@ -76,7 +76,7 @@ def test_the_mask_agrees_with_the_simulators_rendered_arm(self_filter: RobotSelf
 
 def test_with_its_margin_the_filter_covers_the_arm_seen_in_the_world() -> None:
     """In the world with the cloth and the table, every pixel the renderer gives to the arm is filtered out."""
-    camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
+    camera = ARM.camera.policy_camera()
     with RobotSelfFilter() as f:
         for q in (HOME_Q, BENT):
             truth, world = _arm_world_seg(q)
@@ -100,7 +100,7 @@ def test_triangles_fill_the_pixels_whose_centres_they_cover() -> None:
 
 
 def test_the_margin_grows_the_mask_and_bad_input_is_named() -> None:
-    camera = ARM.camera.policy_camera(ARM.workspace.centre_xy_m)
+    camera = ARM.camera.policy_camera()
     with RobotSelfFilter(margin_px=0) as tight, RobotSelfFilter(margin_px=2) as wide:
         a, b = tight.mask(np.array(HOME_Q), camera), wide.mask(np.array(HOME_Q), camera)
         assert (a & ~b).sum() == 0 and b.sum() > a.sum()
@@ -120,7 +120,7 @@ def test_masking_the_arm_gives_the_view_without_it() -> None:
     worlds = {"fast": ClothWorld(FAST), "arm": ClothWorld(ARM)}
     worlds["fast"].reset(cloth)
     worlds["arm"].reset(cloth, worlds["fast"].vertices())
-    camera = FAST.camera.policy_camera(FAST.workspace.centre_xy_m)
+    camera = FAST.camera.policy_camera()
     obs = {}
     for name, world in worlds.items():
         view = world.render(camera)
@@ -150,7 +150,7 @@ def test_the_policy_runner_decides_on_the_filtered_kinect_image_as_without_the_a
     fast, arm = ClothWorld(FAST), ClothWorld(ARM)
     fast.reset(cloth)
     arm.reset(cloth, fast.vertices())
-    camera = FAST.camera.camera(FAST.workspace.centre_xy_m)
+    camera = FAST.camera.camera()
     views = {"fast": fast.render(camera), "arm": arm.render(camera)}
     q = arm.panda.joint_state().q_rad
     fast.close()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qdp_common.core.camera import Camera, CameraConfig
+from qdp_common.core.camera import Camera, CameraConfig, top_down_pose
 from qdp_common.workspace import Workspace
 from qdp_policy.core.observation import (
     Observation,
@@ -53,7 +53,7 @@ def render_scene(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
 
 def scene_observation(side_px: int = 128) -> tuple[Observation, np.ndarray, np.ndarray, Camera]:
     """The policy's `side_px` view of the full-resolution scene, with the full image and its camera."""
-    full = CAMERA.camera(WORKSPACE.centre_xy_m)
+    full = CAMERA.camera()
     rgb, depth = render_scene(full)
     return policy_view(rgb, depth, full, side_px, WORKSPACE), rgb, depth, full
 
@@ -65,7 +65,7 @@ def kinect_obs() -> Observation:
 
 # --- policy_view -------------------------------------------------------------------------------------------
 def test_kinect_image_gives_the_policy_cameras_view(kinect_obs: Observation) -> None:
-    direct_cam = CAMERA.policy_camera(WORKSPACE.centre_xy_m)
+    direct_cam = CAMERA.policy_camera()
     rgb, depth = render_scene(direct_cam)
     direct = policy_view(rgb, depth, direct_cam, CAMERA.policy_side_px, WORKSPACE)
     assert kinect_obs.camera.intrinsics == direct_cam.intrinsics == direct.camera.intrinsics
@@ -83,7 +83,7 @@ def test_kinect_image_gives_the_policy_cameras_view(kinect_obs: Observation) -> 
 
 
 def test_policy_view_rejects_an_image_that_is_not_the_cameras() -> None:
-    full = CAMERA.camera(WORKSPACE.centre_xy_m)
+    full = CAMERA.camera()
     with pytest.raises(ValueError, match="720 x 1280"):
         policy_view(np.zeros((480, 640, 3), np.uint8), np.ones((480, 640), np.float32), full, 128, WORKSPACE)
 
@@ -127,7 +127,7 @@ def test_pick_without_a_depth_reading_falls_back_to_the_table() -> None:
 
 
 def test_cloth_mask_needs_the_surface_above_the_table() -> None:
-    cam = CAMERA.policy_camera(WORKSPACE.centre_xy_m)
+    cam = CAMERA.policy_camera()
     table = cam.T_world_cam[2, 3]
     depth = np.full((128, 128), table, np.float32)
     depth[0, :3] = (table - 0.002, table - 0.001, np.nan)  # 2 mm: cloth; 1 mm: table noise; no reading
@@ -250,6 +250,6 @@ def test_pick_far_from_the_cloth_is_not_corrected(blob: np.ndarray) -> None:
 
 
 def test_workspace_mask_of_a_camera_that_misses_the_workspace_is_empty() -> None:
-    far = CameraConfig().camera((2.0, 2.0))
+    far = Camera(CAMERA.intrinsics(), top_down_pose((2.0, 2.0), 1.0))
     cam = far.with_intrinsics(far.intrinsics.centre_square(32))
     assert not workspace_mask(cam, WORKSPACE).any()

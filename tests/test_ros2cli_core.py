@@ -267,6 +267,16 @@ def test_interface_list_has_qdps_types() -> None:
         "    qdp_interfaces/action/ExecutePrimitive\n" in text.split("Actions:")[1]
 
 
+def test_franka_grippers_actions_show_as_franka_ros2_defines_them() -> None:
+    text = ros2("interface", "list").stdout
+    actions = text.split("Actions:")[1]
+    assert all(f"    franka_msgs/action/{name}\n" in actions for name in ("Grasp", "Move", "Homing"))
+    lines = ros2("interface", "show", "franka_msgs/action/Grasp", "--no-comments").stdout.splitlines()
+    assert lines == ["float64 width", "GraspEpsilon epsilon", "\tfloat64 inner 0.005", "\tfloat64 outer 0.005",
+                     "float64 speed", "float64 force", "---", "bool success", "string error", "---",
+                     "float64 current_width"]
+
+
 def test_a_closed_pipe_ends_quietly_with_sigpipes_code() -> None:
     """`ros2 interface list | head -1`: once the reader is gone, no traceback, exit code 128 + SIGPIPE."""
     read_end, write_end = os.pipe()

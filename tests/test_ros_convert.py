@@ -25,8 +25,74 @@ def test_joint_state_and_torque_command_round_trip() -> None:
         torque_command_arrays(bad)
     bad = torque_command_msg(0, tau)
     bad.name[0] = "elbow"
-    with pytest.raises(MessageError, match="do not match"):
+    expected = "lacks panda_joint1: expected the 7 arm joints panda_joint1 .. panda_joint7"
+    with pytest.raises(MessageError, match=expected):
         torque_command_arrays(bad)
+
+
+def _real_cell_joint_state(prefix: str, order: list[int], q: np.ndarray):  # noqa: ANN202 - sensor_msgs/JointState
+    """A joint state as franka_ros2's merged /joint_states gives it: the arm joints in `order`, then the fingers."""
+    from sensor_msgs.msg import JointState
+
+    names = [f"{prefix}_joint{i + 1}" for i in order] + [f"{prefix}_finger_joint1", f"{prefix}_finger_joint2"]
+    return JointState(name=names, position=[q[i] for i in order] + [0.04, 0.04],
+                      velocity=[10.0 * q[i] for i in order] + [0.0, 0.0], effort=[0.0] * 9)
+
+
+@pytest.mark.parametrize("prefix", ["panda", "fr3"])
+def test_joint_states_are_read_by_name_in_any_order_with_the_fingers_ignored(prefix: str) -> None:
+    from qdp_common.ros.joints import joint_positions, joint_state_arrays
+
+    q = np.linspace(-1.0, 1.0, 7)
+    msg = _real_cell_joint_state(prefix, [6, 2, 0, 5, 1, 4, 3], q)
+    msg.name.append("other_robot_joint1")  # an extra joint is ignored
+    msg.position.append(9.0)
+    msg.velocity.append(9.0)
+    msg.effort.append(9.0)
+    _stamp, q2, dq2 = joint_state_arrays(msg, prefix)
+    assert np.array_equal(q2, q) and np.allclose(dq2, 10.0 * q)
+    assert np.array_equal(joint_positions(msg, prefix), q)
+
+
+def test_a_missing_joint_or_the_other_prefix_is_one_error_naming_it() -> None:
+    from qdp_common.ros.convert import MessageError
+    from qdp_common.ros.joints import joint_positions, joint_state_arrays
+
+    q = np.zeros(7)
+    no_joint4 = _real_cell_joint_state("fr3", [0, 1, 2, 4, 5, 6], q)
+    with pytest.raises(MessageError, match=r"lacks fr3_joint4: expected the 7 arm joints fr3_joint1 \.\. fr3_joint7 "
+                                           r"\(robot.joint_prefix 'fr3', one of \['panda', 'fr3'\]\)"):
+        joint_state_arrays(no_joint4, "fr3")
+    with pytest.raises(MessageError, match="lacks panda_joint1, panda_joint2, .*panda_joint7: .*robot.joint_prefix "
+                                           "'panda'"):
+        joint_positions(_real_cell_joint_state("fr3", list(range(7)), q), "panda")
+    no_velocity = _real_cell_joint_state("fr3", list(range(7)), q)
+    no_velocity.velocity = []
+    assert np.array_equal(joint_positions(no_velocity, "fr3"), q)  # positions are all the self-filter needs
+    with pytest.raises(MessageError, match="9 names but 0 velocity values"):
+        joint_state_arrays(no_velocity, "fr3")
+
+
+def test_the_sim_publishes_the_configured_prefix_with_the_fingers() -> None:
+    from qdp_common.ros.joints import joint_state_arrays, joint_state_msg, torque_command_arrays, torque_command_msg
+
+    q = np.linspace(0.0, 0.6, 7)
+    msg = joint_state_msg(7, q, np.zeros(7), np.zeros(7), "fr3", finger_m=0.01)
+    assert list(msg.name) == [f"fr3_joint{i}" for i in range(1, 8)] + ["fr3_finger_joint1", "fr3_finger_joint2"]
+    assert list(msg.position[7:]) == [0.01, 0.01]
+    assert np.array_equal(joint_state_arrays(msg, "fr3")[1], q)
+    assert np.array_equal(torque_command_arrays(torque_command_msg(7, q, "fr3"), "fr3")[1], q)
+    with pytest.raises(ValueError, match=r"joint prefix 'ur5' is not one of \['panda', 'fr3'\]"):
+        joint_state_msg(7, q, q, q, "ur5")
+
+
+def test_the_joint_prefix_parameter_allows_panda_and_fr3_only() -> None:
+    from qdp_common.config import ConfigError, dataclass_from_dict
+    from qdp_common.core.robot import JointNaming
+
+    assert dataclass_from_dict(JointNaming, {"joint_prefix": "fr3"}, "robot").arm[0] == "fr3_joint1"
+    with pytest.raises(ConfigError, match="joint_prefix"):
+        dataclass_from_dict(JointNaming, {"joint_prefix": "fr3_"}, "robot")
 
 
 def test_cloth_cloud_round_trip_keeps_vertex_order_and_colour() -> None:
@@ -59,7 +125,7 @@ def test_camera_info_and_pose_give_back_the_camera() -> None:
     from qdp_common.core.camera import CameraConfig
     from qdp_perception.ros.convert import camera_from_msgs, camera_info_msg, pose_msg
 
-    camera = CameraConfig().camera((0.51, 0.0))
+    camera = CameraConfig().camera()
     back = camera_from_msgs(camera_info_msg(camera, 0, "rgb_camera_link"), pose_msg(camera.T_world_cam, 0))
     assert back.intrinsics == camera.intrinsics
     assert np.allclose(back.T_world_cam, camera.T_world_cam, atol=1e-12)

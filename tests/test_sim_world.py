@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from qdp_common.core.camera import Camera, CameraConfig
+from qdp_common.core.camera import Camera, CameraCalibration, CameraConfig, top_down_pose
 from qdp_common.core.coverage import coverage_from_mask
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, CrumpleConfig, PhysicsConfig, SimConfig
@@ -24,9 +24,9 @@ CENTRE_XY_M = Workspace().centre_xy_m
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=5.0,
                     damping=0.03, friction=0.8)
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=12))
-FULL_CAMERA = CameraConfig().camera(CENTRE_XY_M)
-POLICY_CAMERA = CameraConfig().policy_camera(CENTRE_XY_M)
-HALF_CAMERA = CameraConfig(width_px=640, height_px=360, fx_px=302.5, fy_px=302.5).camera(CENTRE_XY_M)
+FULL_CAMERA = CameraConfig().camera()
+POLICY_CAMERA = CameraConfig().policy_camera()
+HALF_CAMERA = CameraCalibration().scaled(0.5).camera()
 
 
 @pytest.fixture
@@ -90,7 +90,7 @@ def test_flat_cloth_coverage_from_mesh_and_full_camera_agree() -> None:
 
 def test_render_shows_the_cloth_where_the_camera_model_projects_it(world: ClothWorld) -> None:
     # An off-centre camera: a mirrored or shifted image would not overlap the projection.
-    camera = CameraConfig(width_px=640, height_px=360, fx_px=302.5, fy_px=302.5).camera((0.65, 0.12))
+    camera = Camera(CameraCalibration().scaled(0.5).intrinsics(), top_down_pose((0.65, 0.12), 1.0))
     result = world.render(camera)
     expected = projected_mask(camera, world.vertices(), world.faces)
     assert result.rgb.shape == (360, 640, 3) and result.rgb.dtype == np.uint8

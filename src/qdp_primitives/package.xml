@@ -15,7 +15,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>qdp_interfaces</exec_depend>
   <exec_depend>qdp_franka_sim</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>franka_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 

@@ -48,8 +48,8 @@ def pick_and_place(gripper: FastGripper, pick: np.ndarray, place: np.ndarray) ->
 def save_views(world: ClothWorld, out: Path, tag: str) -> None:
     """Write colour and depth PNGs of both camera views."""
     cfg = world.config
-    for name, camera in (("kinect", cfg.camera.camera(cfg.workspace.centre_xy_m)),
-                         ("policy", cfg.camera.policy_camera(cfg.workspace.centre_xy_m))):
+    for name, camera in (("kinect", cfg.camera.camera()),
+                         ("policy", cfg.camera.policy_camera())):
         view: RenderResult = world.render(camera)
         cv2.imwrite(str(out / f"{tag}_{name}_rgb.png"), cv2.cvtColor(view.rgb, cv2.COLOR_RGB2BGR))
         depth = np.clip((1.1 - view.depth_m) / 0.2, 0.0, 1.0)  # 0.9-1.1 m mapped to white-black

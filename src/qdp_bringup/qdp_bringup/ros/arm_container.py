@@ -8,8 +8,8 @@ unchanged node classes, each with its own name, parameters, topics, services and
 topics are replaced by in-process queues (`LocalTopic`), connected through each node's lockstep port
 (`lockstep_port()`, qdp_common.ros.lockstep) and pumped between executor turns by `LockstepLink`. The messages
 passed are the same JointState objects, so stamps, the stale-command resync, the timeouts and the brakes work
-as over DDS. Everything else (/clock, joint_states, cloth/points, episode, grasp, primitive_goal,
-execute_primitive, primitive_status) stays on DDS for the other nodes.
+as over DDS. Everything else (/clock, joint_states, cloth/points, episode, franka_gripper's grasp, move and homing
+actions, primitive_goal, execute_primitive, primitive_status) stays on DDS for the other nodes.
 
     arm_container [--sim-param KEY:=VALUE ...] [--primitives-param KEY:=VALUE ...] [--ros-args ...]
 

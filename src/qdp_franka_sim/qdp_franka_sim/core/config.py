@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qdp_common.core.camera import CameraConfig
+from qdp_common.core.robot import JointNaming
 from qdp_common.workspace import Workspace
 
 Range = tuple[float, float]
@@ -298,6 +299,8 @@ class SimConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     workspace: Workspace = field(default_factory=Workspace)
     aero: AeroConfig = field(default_factory=AeroConfig)
+    robot: JointNaming = field(default_factory=JointNaming)
+    """The joint names sim_node publishes the arm under (`panda` or `fr3`); the simulated Panda is the same."""
 
     def __post_init__(self) -> None:
         if not (0 <= self.seed < 2**32):

@@ -11,6 +11,13 @@ keep its folds (ClothWorld.set_vertices).
 
 Each step either applies a torque command (the brakes are released) or, with none, holds the arm with its
 brakes (position motors at the posture where the commands stopped): the arm never runs on stale torques.
+
+The hand answers franka_gripper's three actions (`hand_grasp`, `hand_move`, `hand_homing`), checked as libfranka
+checks a Franka Hand's commands (width within [0, HAND_MAX_WIDTH_M], a positive speed, a force up to
+HAND_MAX_FORCE_N). The simulated fingers stay at the pinch (FINGER_OPEN_M each) and the cloth hangs from an anchor:
+a grasp attaches the vertex nearest the TCP within the grasp radius (success) or misses it (the nearest vertex and
+its distance are the error); a move to the pinch width or wider and homing release it. Each answers at once, in
+sim time nothing moves meanwhile.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qdp_common.core.robot import FINGER_OPEN_M
 from qdp_common.fields import bounded, check_bounds
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.gripper import ArmGripper, GraspResult
@@ -57,6 +65,36 @@ class SimNodeConfig:
 
     def __post_init__(self) -> None:
         check_bounds(self, "node.")
+
+
+HAND_MAX_WIDTH_M = 0.08
+"""The Franka Hand's widest opening [m]."""
+HAND_MAX_FORCE_N = 70.0
+"""The Franka Hand's continuous grasp force [N]."""
+PINCH_WIDTH_M = 2 * FINGER_OPEN_M
+"""The simulated hand's width [m]: its fingers stay at the pinch, the cloth hangs from an anchor."""
+
+
+@dataclass(frozen=True)
+class HandAnswer:
+    """The outcome of a franka_gripper command, as its action result gives it."""
+
+    success: bool
+    error: str
+    """Why it failed ("" on success)."""
+    width_m: float = PINCH_WIDTH_M
+    """The fingers' width afterwards [m]."""
+
+
+def hand_command_error(width_m: float, speed_mps: float, force_n: float = 0.0) -> str:
+    """Why a Franka Hand would refuse the command ("" if it takes it)."""
+    if not 0.0 <= width_m <= HAND_MAX_WIDTH_M:
+        return f"width {width_m} m outside the hand's [0, {HAND_MAX_WIDTH_M}] m"
+    if not speed_mps > 0.0:
+        return f"speed {speed_mps} m/s must be positive"
+    if not 0.0 <= force_n <= HAND_MAX_FORCE_N:
+        return f"force {force_n} N outside the hand's [0, {HAND_MAX_FORCE_N}] N"
+    return ""
 
 
 @dataclass(frozen=True)
@@ -144,6 +182,42 @@ class SimRunner:
         """Open the gripper (no-op when nothing is held)."""
         if self.gripper is not None:
             self.gripper.release()
+
+    def hand_grasp(self, width_m: float, speed_mps: float, force_n: float) -> HandAnswer:
+        """franka_gripper's grasp: close on the cloth (the goal's epsilon is not checked: the fingers stay at the
+        pinch, the anchor decides)."""
+        error = self._hand_error(width_m, speed_mps, force_n)
+        if error:
+            return HandAnswer(False, error)
+        result = self.grasp()
+        if result.success:
+            return HandAnswer(True, "")
+        return HandAnswer(False, f"missed: nearest cloth vertex {result.vertex_id} at {result.distance_m * 1e3:.1f} "
+                                 f"mm, beyond the grasp radius {self.config.gripper.grasp_radius_m * 1e3:.0f} mm")
+
+    def hand_move(self, width_m: float, speed_mps: float) -> HandAnswer:
+        """franka_gripper's move: to the pinch width or wider it opens the hand (releases the cloth)."""
+        error = self._hand_error(width_m, speed_mps)
+        if not error and width_m < PINCH_WIDTH_M:
+            error = (f"width {width_m} m: the simulated hand only opens ({PINCH_WIDTH_M} m to {HAND_MAX_WIDTH_M} m); "
+                     "it closes with the grasp action")
+        if error:
+            return HandAnswer(False, error)
+        self.release()
+        return HandAnswer(True, "")
+
+    def hand_homing(self) -> HandAnswer:
+        """franka_gripper's homing: the hand opens (releases the cloth)."""
+        error = self._hand_error(0.0, 1.0)
+        if error:
+            return HandAnswer(False, error)
+        self.release()
+        return HandAnswer(True, "")
+
+    def _hand_error(self, width_m: float, speed_mps: float, force_n: float = 0.0) -> str:
+        if self.gripper is None:
+            return "no episode running: start one (reset_episode) before commanding the hand"
+        return hand_command_error(width_m, speed_mps, force_n)
 
     # --- state out ---------------------------------------------------------------------------------------
     def coverage(self) -> float:

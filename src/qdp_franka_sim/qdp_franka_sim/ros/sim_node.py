@@ -8,10 +8,13 @@ time, the brakes hold the arm and sim time runs on by itself at up to node.real_
 clocks keep going between primitives). Free-running (lockstep = false): sim time runs at real_time_factor, the
 latest command is applied while younger than the timeout, then the brakes.
 
-Topics (relative names): pub /clock, control/joint_state (every step, for the controller), joint_states
-(every node.joint_state_period_s, for everyone else: camera, recorder, viewers), cloth/points, episode;
-sub control/torque_command (both lockstep topics can be passed in memory instead: `lockstep_port()`);
-services grasp (std_srvs/SetBool: true closes, false opens), reset_episode (qdp_interfaces/ResetEpisode).
+Topics (relative names): pub /clock, control/joint_state (every step, for the controller: the 7 arm joints),
+joint_states (every node.joint_state_period_s, for everyone else: camera, recorder, viewers; the arm and the two
+finger joints), cloth/points, episode; sub control/torque_command (both lockstep topics can be passed in memory
+instead: `lockstep_port()`); service reset_episode (qdp_interfaces/ResetEpisode). Joints are named with
+`robot.joint_prefix` (panda_joint1..7 or fr3_joint1..7, fingers <prefix>_finger_joint1/2).
+The hand is franka_gripper's: actions franka_gripper/grasp, franka_gripper/move and franka_gripper/homing
+(franka_msgs/action/Grasp, Move, Homing; see SimRunner.hand_grasp for what each does in the sim).
 Parameters: config/sim.yaml (SimConfig) plus `node.*` (SimNodeConfig), e.g. from config/bringup.yaml.
 """
 
@@ -20,13 +23,15 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from rclpy.action import ActionServer
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
-from std_srvs.srv import SetBool
 
+from franka_msgs.action import Grasp, Homing, Move
+from qdp_common.core.robot import FINGER_OPEN_M
 from qdp_common.ros import qos
 from qdp_common.ros.convert import WORLD_FRAME, MessageError, time_from_ns
 from qdp_common.ros.joints import joint_state_msg, torque_command_arrays
@@ -34,7 +39,7 @@ from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.config import SimConfig
-from qdp_franka_sim.core.runner import SimNodeConfig, SimRunner, ticks
+from qdp_franka_sim.core.runner import HandAnswer, SimNodeConfig, SimRunner, ticks
 from qdp_franka_sim.ros.convert import cloth_cloud_msg
 from qdp_interfaces.msg import EpisodeState
 from qdp_interfaces.srv import ResetEpisode
@@ -66,7 +71,11 @@ class SimNode(Node):
         self.cloth_pub = self.create_publisher(PointCloud2, "cloth/points", qos.SENSOR)
         self.episode_pub = self.create_publisher(EpisodeState, "episode", qos.LATCHED)
         self.command_sub = self.create_subscription(JointState, "control/torque_command", self._on_command, qos.CONTROL)
-        self.create_service(SetBool, "grasp", self._on_grasp)
+        self.prefix = self.sim_config.robot.joint_prefix
+        self.hand_actions = [
+            ActionServer(self, Grasp, "franka_gripper/grasp", self._on_hand_grasp),
+            ActionServer(self, Move, "franka_gripper/move", self._on_hand_move),
+            ActionServer(self, Homing, "franka_gripper/homing", self._on_hand_homing)]
         self.create_service(ResetEpisode, "reset_episode", self._on_reset)
         self.create_timer(self.cfg.tick_s, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self.cfg.start_episode:
@@ -112,7 +121,7 @@ class SimNode(Node):
     # --- stepping -----------------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         try:
-            stamp_ns, tau = torque_command_arrays(msg)
+            stamp_ns, tau = torque_command_arrays(msg, self.prefix)
         except MessageError as exc:
             self.get_logger().error(f"torque command ignored: {exc}", throttle_duration_sec=1.0)
             return
@@ -163,15 +172,15 @@ class SimNode(Node):
         self._publish_cloth()
         self._publish_episode()
 
-    def _joint_state(self) -> JointState:
+    def _joint_state(self, finger_m: float | None = None) -> JointState:
         q, dq = self.runner.joint_state()
-        return joint_state_msg(self.runner.time_ns, q, dq, self.runner.last_torque_nm)
+        return joint_state_msg(self.runner.time_ns, q, dq, self.runner.last_torque_nm, self.prefix, finger_m)
 
     def _publish_control_state(self) -> None:
         self.control_pub.publish(self._joint_state())
 
     def _publish_joints(self) -> None:
-        self.joint_pub.publish(self._joint_state())
+        self.joint_pub.publish(self._joint_state(FINGER_OPEN_M))
 
     def _publish_cloth(self) -> None:
         info = self.runner.episode
@@ -188,19 +197,27 @@ class SimNode(Node):
         msg.header.frame_id = WORLD_FRAME
         self.episode_pub.publish(msg)
 
-    # --- gripper --------------------------------------------------------------------------------------
-    def _on_grasp(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        if self.runner.episode is None:
-            response.success, response.message = False, "no episode running"
-        elif request.data:
-            result = self.runner.grasp()
-            response.success = result.success
-            verdict = "grasped" if result.success else "missed: nearest"
-            response.message = f"{verdict} vertex {result.vertex_id} at {result.distance_m * 1e3:.1f} mm"
+    # --- the hand: franka_gripper's actions --------------------------------------------------------------------
+    def _on_hand_grasp(self, goal_handle) -> Grasp.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+        g = goal_handle.request
+        return self._answer(goal_handle, Grasp, self.runner.hand_grasp(g.width, g.speed, g.force))
+
+    def _on_hand_move(self, goal_handle) -> Move.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+        g = goal_handle.request
+        return self._answer(goal_handle, Move, self.runner.hand_move(g.width, g.speed))
+
+    def _on_hand_homing(self, goal_handle) -> Homing.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+        return self._answer(goal_handle, Homing, self.runner.hand_homing())
+
+    def _answer(self, goal_handle, action: type, answer: HandAnswer):  # noqa: ANN001, ANN202 - rclpy types
+        """The result franka_gripper gives: feedback with the width, then succeeded, or aborted with the error."""
+        goal_handle.publish_feedback(action.Feedback(current_width=answer.width_m))
+        if answer.success:
+            goal_handle.succeed()
         else:
-            self.runner.release()
-            response.success, response.message = True, "released"
-        return response
+            self.get_logger().info(f"{action.__name__.lower()}: {answer.error}")
+            goal_handle.abort()
+        return action.Result(success=answer.success, error=answer.error)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,7 @@
-"""The simulated Kinect's stream settings: rate, resolution, encodings (camera_node's parameters).
+"""The simulated Kinect's stream settings: rate, resolution, encodings, stamps (camera_node's parameters).
 
-The camera's geometry (focal length, height above the table) stays in one place, config/sim.yaml's
-`camera` section (`CameraConfig`); the stream renders it at `image_scale` times its resolution.
+The camera's geometry (intrinsics, lens distortion, pose) stays in one place, config/camera_calibration.yaml
+(`CameraCalibration`); the stream renders it at `image_scale` times its resolution.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
-from qdp_common.core.camera import CameraConfig
+from qdp_common.core.robot import JointNaming
 from qdp_common.fields import bounded, check_bounds
 
 
@@ -26,21 +26,23 @@ class CameraStreamConfig:
     alike."""
     render_arm: bool = True
     """Draw the Panda in the images, as a real camera would see it."""
-    depth_encoding: Literal["32FC1", "16UC1"] = "32FC1"
-    """depth_to_rgb/image_raw encoding: 32FC1 in metres (the Azure Kinect ROS driver's) or 16UC1 in millimetres."""
+    depth_encoding: Literal["16UC1", "32FC1"] = "16UC1"
+    """depth_to_rgb/image_raw encoding, as the Azure Kinect ROS driver's `depth_unit`: 16UC1 in millimetres (its
+    default) or 32FC1 in metres; 0 is no reading in both."""
+    depth_stamp_offset_s: float = bounded(0.004, 0.0, 0.1)
+    """The depth image's stamp after the colour image's [s]: a device stamps each stream itself, so the two are
+    never equal (policy_node pairs them by nearest stamp within its `image_pair_tolerance_s`)."""
     frame_id: str = "rgb_camera_link"
     """Optical frame of the images (the driver's colour camera frame)."""
     sim_config: str = ""
-    """Sim YAML that holds the camera geometry and the workspace ("" = config/sim.yaml)."""
+    """Sim YAML that holds the workspace and the depth noise ("" = config/sim.yaml)."""
+    camera_calibration: str = ""
+    """The camera's calibration: intrinsics, distortion, pose ("" = config/camera_calibration.yaml)."""
     noise_seed: int = bounded(0, 0, 2**31 - 1)
     """Seed of the depth noise (its size is sim.yaml's camera.depth_noise_std_m)."""
+    robot: JointNaming = dataclasses.field(default_factory=JointNaming)
+    """The joint names of the `joint_states` the arm is drawn from (`panda` or `fr3`)."""
 
     def __post_init__(self) -> None:
         check_bounds(self)
 
-
-def scaled(camera: CameraConfig, scale: float) -> CameraConfig:
-    """`camera` at `scale` times its resolution, focal lengths scaled alike (same field of view)."""
-    return dataclasses.replace(camera, width_px=round(camera.width_px * scale),
-                               height_px=round(camera.height_px * scale), fx_px=camera.fx_px * scale,
-                               fy_px=camera.fy_px * scale)

@@ -1,4 +1,5 @@
-"""What policy_node does between decisions, ROS-free: its parameters and the episode's bookkeeping.
+"""What policy_node does between decisions, ROS-free: its parameters, the pairing of colour and depth by stamp and
+the episode's bookkeeping.
 
 An episode's goals are named `<episode_id>/<k>` (k = 000, 001, ...). The primitives node keeps the recent
 statuses on a transient-local topic, so a restarted policy node rebuilds its progress from them
@@ -8,9 +9,11 @@ waited for; then it carries on with the next number.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qdp_common.core.robot import JointNaming
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.paths import repo_root
 from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M
@@ -48,9 +51,18 @@ class PolicyNodeConfig:
     qdp_policy.core.policy.QdpPolicy)."""
     place_margin_m: float = bounded(0.0, 0.0, MAX_PLACE_MARGIN_M)
     """Places nearer the workspace's edge than this are not considered [m] (0 = the policy as trained)."""
+    image_pair_tolerance_s: float = bounded(0.01, 0.0, 0.5)
+    """Colour and depth are one image when their stamps are this close [s] (nearest stamps win). A device stamps
+    each stream itself (the sim's depth comes 4 ms after its colour); at the Kinect's 30 Hz, frames are 33 ms apart,
+    so a tolerance under half of that never pairs a colour frame with the next frame's depth."""
+    camera_calibration: str = ""
+    """The camera's calibration file, whose T_base_camera places the camera in the robot's frame ("" =
+    config/camera_calibration.yaml); its intrinsics and distortion come from `rgb/camera_info`."""
     self_filter: bool = True
     """Show the arm's pixels as bare table, from its `joint_states` and the robot model (RobotSelfFilter): the
     policy was trained on images without the arm, and the depth-based cloth mask takes the arm for cloth."""
+    robot: JointNaming = field(default_factory=JointNaming)
+    """The joint names of the robot's `joint_states` (`panda` or `fr3`)."""
 
     def __post_init__(self) -> None:
         check_bounds(self)
@@ -67,6 +79,16 @@ class PolicyNodeConfig:
         if not path.is_absolute() and root is not None and (root / path).exists():
             return root / path
         return path.resolve()
+
+
+def nearest_pair(colour_ns: Sequence[int], depth_ns: Sequence[int], tolerance_ns: int) -> tuple[int, int] | None:
+    """Indices (colour, depth) of the newest colour stamp that has a depth stamp within `tolerance_ns`, with its
+    nearest depth; None when no colour has one."""
+    for i in sorted(range(len(colour_ns)), key=lambda n: colour_ns[n], reverse=True):
+        gaps = [abs(d - colour_ns[i]) for d in depth_ns]
+        if gaps and min(gaps) <= tolerance_ns:
+            return i, gaps.index(min(gaps))
+    return None
 
 
 @dataclass

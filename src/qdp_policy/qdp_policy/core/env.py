@@ -66,7 +66,7 @@ class ClothEnv:
         self.sim, self.primitives, self.side_px, self.episode_steps = sim, primitives, side_px, episode_steps
         self.crumple_time_step_s = crumple_time_step_s
         self.world = ClothWorld(sim)
-        self.camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
+        self.camera = sim.camera.policy_camera()
         self.self_filter = RobotSelfFilter() if sim.with_arm and self_filter else None
         self.executor: FastExecutor | ArmExecutor | None = None
         self.steps = 0

@@ -137,7 +137,7 @@ class TrainConfig:
         from qdp_policy.core.policy import min_place_distance_px
 
         sim, prims = self.sim_config(sim_config_path), self.primitives()  # each reads its YAML
-        camera = sim.camera.policy_camera(sim.workspace.centre_xy_m)
+        camera = sim.camera.policy_camera()
         camera = camera.with_intrinsics(camera.intrinsics.centre_square(self.net.image_side_px))
         return min_place_distance_px(camera, self.action.spec(prims), prims.min_dynamic_distance_m)
 

@@ -1,7 +1,9 @@
 """policy_node: decides the next primitive with the SDQN and sends it to primitives_node.
 
-Loop: wait for an idle robot (no goal of this episode in flight) and a fresh image (colour and depth with
-the same stamp, taken after the last goal ended), decide (`PolicyRunner.decide`, 0.2-1 s of CPU: the node's
+Loop: wait for an idle robot (no goal of this episode in flight) and a fresh image (colour and depth whose own
+stamps are the nearest within `image_pair_tolerance_s`, taken after the last goal ended), undistort both with
+`rgb/camera_info`'s K and D (the policy was trained on pinhole images), place the camera by the calibration file's
+T_base_camera (config/camera_calibration.yaml), decide (`PolicyRunner.decide`, 0.2-1 s of CPU: the node's
 only thread waits for it, there is nothing else to do meanwhile), publish the goal on `primitive_goal`, the
 Q-maps on `policy/q_pick` / `policy/q_place` (32FC1 in the policy's view, masked pixels NaN) and the pick
 and place on `policy/decision` (PoseArray in the world); then wait for the goal's final status. The arm's
@@ -19,28 +21,32 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseArray, PoseStamped
+from geometry_msgs.msg import Pose, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from qdp_common.core.camera import Camera, load_camera_calibration
 from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
-from qdp_common.ros.joints import joint_state_arrays
+from qdp_common.ros.joints import joint_positions
 from qdp_common.ros.params import declare_config, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
-from qdp_perception.ros.convert import camera_from_msgs, depth_array, depth_msg, rgb_array
-from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig
+from qdp_perception.ros.convert import ImageError, depth_array, float_image_msg, lens_from_info, rgb_array
+from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig, nearest_pair
 from qdp_policy.core.stop import NO_GAIN_EXPECTED
 from qdp_primitives.ros.convert import STATE_NAMES, goal_msg, point_msg
 
 END_LINGER_S = 0.5
 """Wall time between publishing the episode's end and exiting [s]."""
+IMAGES_KEPT = 4
+"""Colour and depth images kept for pairing, each (the newest)."""
 
 
 class PolicyNode(Node):
@@ -50,14 +56,17 @@ class PolicyNode(Node):
         super().__init__("policy_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.cfg = declare_config(self, PolicyNodeConfig)
         reject_unknown_parameters(self)
+        self.T_base_camera = load_camera_calibration(self.cfg.camera_calibration or None).T_base_camera.matrix()
         self.rule = self.cfg.stop_rule()
         self.runner = self._load()
         self.exit_code = 0
         self.progress: EpisodeProgress | None = None
         self.episode: EpisodeState | None = None
-        self.images: dict[str, Image] = {}
+        self.colour: deque[Image] = deque(maxlen=IMAGES_KEPT)
+        self.depth: deque[Image] = deque(maxlen=IMAGES_KEPT)
         self.info: CameraInfo | None = None
-        self.pose: PoseStamped | None = None
+        self.lens = None  # LensDistortion of `info`, made again when it changes
+        self._image_problem = ""
         self.coverage_after: float = math.nan
         self.history_since: float | None = None
         self.decisions: list[float] = []
@@ -70,10 +79,9 @@ class PolicyNode(Node):
         self.q_place_pub = self.create_publisher(Image, "policy/q_place", qos.EVENTS)
         self.decision_pub = self.create_publisher(PoseArray, "policy/decision", qos.EVENTS)
         self.end_pub = self.create_publisher(PolicyEpisodeEnd, "policy/episode_end", qos.LATCHED)
-        self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image("rgb", m), qos.SENSOR)
-        self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image("depth", m), qos.SENSOR)
+        self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image(self.colour, m), qos.SENSOR)
+        self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image(self.depth, m), qos.SENSOR)
         self.create_subscription(CameraInfo, "rgb/camera_info", self._on_info, qos.SENSOR)
-        self.create_subscription(PoseStamped, "camera_pose", self._on_pose, qos.LATCHED)
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
         self.status_sub = self.create_subscription(PrimitiveStatus, "primitive_status", self._on_status, qos.EVENTS)
         self.q_arm: np.ndarray | None = None
@@ -113,9 +121,6 @@ class PolicyNode(Node):
     def _on_info(self, msg: CameraInfo) -> None:
         self.info = msg
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.pose = msg
-
     def _on_episode(self, msg: EpisodeState) -> None:
         self.episode = msg
         if self.progress is None or self.progress.episode_id != msg.episode_id:
@@ -142,19 +147,19 @@ class PolicyNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         try:
-            self.q_arm = joint_state_arrays(msg)[1]
+            self.q_arm = joint_positions(msg, self.cfg.robot.joint_prefix)
         except MessageError as exc:
             self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=1.0)
 
-    def _on_image(self, kind: str, msg: Image) -> None:
-        self.images[kind] = msg
+    def _on_image(self, kept: deque[Image], msg: Image) -> None:
+        kept.append(msg)
         self._maybe_decide()
         self._maybe_stop()
 
     # --- deciding -------------------------------------------------------------------------------------------
     def _ready(self) -> bool:
         p = self.progress
-        if p is None or self.info is None or self.pose is None or p.in_flight or self._finished():
+        if p is None or self.info is None or p.in_flight or self._finished():
             return False
         if self.status_sub.get_publisher_count() == 0 or self.goal_pub.get_subscription_count() == 0:
             return False  # primitives_node is not up: its history and its answer would be lost
@@ -168,20 +173,23 @@ class PolicyNode(Node):
         return True
 
     def _maybe_decide(self) -> None:
-        rgb, depth = self.images.get("rgb"), self.images.get("depth")
-        if not self._ready() or rgb is None or depth is None:
+        pair = self._image_pair()
+        if not self._ready() or pair is None:
             return
+        rgb, depth = self.colour[pair[0]], self.depth[pair[1]]
         stamp = ns_from_time(rgb.header.stamp)
-        if stamp != ns_from_time(depth.header.stamp) or stamp <= self.progress.last_final_ns:
+        if stamp <= self.progress.last_final_ns:
             return
         arm_q = None
         if self.cfg.self_filter:
             if self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
                 return  # the arm's posture is on its way: without it the arm would be taken for cloth
             arm_q = self.q_arm
-        camera = camera_from_msgs(self.info, self.pose)
+        images = self._pinhole_images(rgb, depth)
+        if images is None:
+            return  # nothing is decided on an image that cannot be read (the error is logged)
         t0 = time.perf_counter()
-        decision = self.runner.decide(rgb_array(rgb), depth_array(depth), camera, arm_q)
+        decision = self.runner.decide(*images, arm_q)
         self.decisions.append(time.perf_counter() - t0)
         q_greedy = (float(decision.q_theta[decision.theta_index]) if decision.q_theta is not None else math.nan)
         if self.rule.before_moving(q_greedy) is not None:
@@ -203,10 +211,42 @@ class PolicyNode(Node):
             f"v {decision.mid_speed_mps}; Q3 {q_greedy:.3f}); decided in {self.decisions[-1]:.2f} s on the image of "
             f"t = {stamp / 1e9:.2f} s{unfiltered}")
 
+    def _image_pair(self) -> tuple[int, int] | None:
+        """Indices of the newest colour image and its depth (nearest stamps within the tolerance), or None."""
+        colour_ns = [ns_from_time(m.header.stamp) for m in self.colour]
+        depth_ns = [ns_from_time(m.header.stamp) for m in self.depth]
+        tolerance_ns = round(self.cfg.image_pair_tolerance_s * 1e9)
+        pair = nearest_pair(colour_ns, depth_ns, tolerance_ns)
+        if pair is None and len(colour_ns) == len(depth_ns) == IMAGES_KEPT:
+            gap_ms = min(abs(c - d) for c in colour_ns for d in depth_ns) / 1e6
+            self.get_logger().warning(
+                f"no colour image has a depth within image_pair_tolerance_s = {self.cfg.image_pair_tolerance_s} s "
+                f"(the nearest are {gap_ms:.1f} ms apart): raise it if the camera stamps its streams further apart",
+                throttle_duration_sec=5.0)
+        return pair
+
+    def _pinhole_images(self, rgb: Image, depth: Image) -> tuple[np.ndarray, np.ndarray, Camera] | None:
+        """RGB, depth [m] (NaN = no reading) and camera of the undistorted image pair; None after logging why it
+        cannot be read (once per distinct problem)."""
+        try:
+            lens = lens_from_info(self.info)
+            if lens != self.lens:
+                self.lens = lens  # its maps are made at its first use, once
+            rgb_img, depth_img = rgb_array(rgb), depth_array(depth)
+            images = (self.lens.undistort(rgb_img), self.lens.undistort(depth_img, nearest=True))
+        except (ImageError, ValueError) as exc:
+            if str(exc) != self._image_problem:
+                self._image_problem = str(exc)
+                self.get_logger().error(f"no decision on the image of t = {ns_from_time(rgb.header.stamp) / 1e9:.2f}"
+                                        f" s: {exc}")
+            return None
+        self._image_problem = ""
+        return (*images, Camera(self.lens.intrinsics, self.T_base_camera))
+
     def _publish_views(self, decision, stamp: int) -> None:  # noqa: ANN001 - Decision
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):
             view = np.where(np.asarray(q) <= -1e8, np.nan, q).astype(np.float32)
-            pub.publish(depth_msg(view, stamp, "policy_view"))
+            pub.publish(float_image_msg(view, stamp, "policy_view"))
         poses = PoseArray(poses=[Pose(position=point_msg(decision.pick_m)), Pose(position=point_msg(decision.place_m))])
         poses.header.stamp = time_from_ns(stamp)
         poses.header.frame_id = "world"
@@ -235,7 +275,7 @@ class PolicyNode(Node):
         if self._announced or reason is None or self.progress.in_flight:
             return
         p = self.progress
-        rgb = self.images.get("rgb")
+        rgb = self.colour[-1] if self.colour else None
         if rgb is None or ns_from_time(rgb.header.stamp) <= p.last_final_ns:
             return  # the end is after an image of the final state (for the record: the run's last picture)
         self._announced = True

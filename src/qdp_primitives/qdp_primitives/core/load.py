@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qdp_common.config import load_config
+from qdp_common.core.robot import JointNaming
 from qdp_common.paths import config_dir
 from qdp_primitives.core.impedance import ImpedanceConfig
 from qdp_primitives.core.primitives import PrimitiveConfig
@@ -19,6 +20,8 @@ class PrimitivesNodeConfig:
 
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
+    robot: JointNaming = field(default_factory=JointNaming)
+    """The joint names of the robot's joint states (`panda` or `fr3`)."""
 
 
 def load_primitives_config(path: Path | None = None) -> PrimitivesNodeConfig:

@@ -88,7 +88,7 @@ class ExecutionConfig:
     state_timeout_s: float = bounded(2.0, 0.05, 60.0)
     """Wall time without a joint state during a primitive after which the goal fails (robot or sim gone) [s]."""
     gripper_timeout_s: float = bounded(2.0, 0.05, 60.0)
-    """Wall time to wait for the gripper service before the goal fails [s]."""
+    """Wall time to wait for the gripper's result (franka_gripper's grasp or move) before the goal fails [s]."""
     coverage_wait_s: float = bounded(5.0, 0.0, 30.0)
     """Wall time to wait, after a primitive, for a coverage measured after it ended [s] (the sim measures it every
     `episode_period_s` of sim time, 0.5 s by default: 1.7 s of wall time at a real-time factor of 0.3)."""
@@ -108,9 +108,36 @@ class Torque:
 
 @dataclass(frozen=True)
 class Gripper:
-    """Close (grasp the nearest cloth vertex) or open the gripper, then report whether it holds the cloth."""
+    """Close (grasp the cloth) or open the gripper, then report whether it holds the cloth: primitives_node sends
+    it as franka_gripper's grasp or move goal (GripperConfig) and answers with the result's `success`."""
 
     close: bool
+
+
+@dataclass(frozen=True)
+class GripperConfig:
+    """The franka_gripper goals primitives_node sends (its `gripper.*` parameters): a grasp closes on the cloth, a
+    move opens the hand. Limits are the Franka Hand's."""
+
+    grasp_width_m: float = bounded(0.0, 0.0, 0.08)
+    """Width the grasp closes to [m] (cloth is thin: the fingers close on it)."""
+    grasp_epsilon_inner_m: float = bounded(0.005, 0.0, 0.08)
+    """A grasp succeeds if the fingers stop no more than this narrower than `grasp_width_m` [m]
+    (franka_msgs/GraspEpsilon's default)."""
+    grasp_epsilon_outer_m: float = bounded(0.005, 0.0, 0.08)
+    """... and no more than this wider [m]; on a real hand a few layers of cloth stop the fingers within it, so a
+    thin cloth's grasp and a miss can read alike (the sim decides by its anchor)."""
+    grasp_speed_mps: float = bounded(0.1, 0.001, 0.1)
+    """Closing speed [m/s]."""
+    grasp_force_n: float = bounded(20.0, 0.0, 70.0)
+    """Grasp force [N]."""
+    open_width_m: float = bounded(0.08, 0.0, 0.08)
+    """Width a move opens the hand to [m] (the sim releases the cloth at its pinch width, 0.02 m, or wider)."""
+    open_speed_mps: float = bounded(0.1, 0.001, 0.1)
+    """Opening speed [m/s]."""
+
+    def __post_init__(self) -> None:
+        check_bounds(self, "gripper.")
 
 
 Request = Torque | Gripper

@@ -5,8 +5,12 @@ Goals come on the `primitive_goal` topic (qdp_interfaces/PrimitiveGoal) or throu
 and nothing moves); a goal arriving while another runs is REJECTED as busy. A valid goal is ACCEPTED, then
 RUNNING: on every `control/joint_state` message the core `PrimitiveRun` gives the next torque, published on
 `control/torque_command` stamped with that joint state's stamp (see sim_node for the protocol), or a gripper
-command for the `grasp` service. SUCCEEDED / FAILED end it, with coverage before/after from `episode`.
-No joint state for node.state_timeout_s (the sim died) fails the goal; the node stays up for the next.
+command: a goal of franka_gripper's `franka_gripper/grasp` action to close (its result is the grasp's success), of
+`franka_gripper/move` to open (`gripper.*` parameters: GripperConfig); the run waits for the result. SUCCEEDED /
+FAILED end it, with coverage before/after from `episode`. No joint state for node.state_timeout_s (the sim died),
+or no gripper result for node.gripper_timeout_s, fails the goal; the node stays up for the next.
+Joint states are read by name with `robot.joint_prefix` (panda or fr3): one that lacks an arm joint REJECTS the
+next goal, or FAILS the running one, with the reason naming the joint, and no torque answers it.
 Statuses go on `primitive_status` (transient local: a late joiner gets the recent history).
 
 The goal topic's contract (docs/robustness.md): every goal taken from `primitive_goal` gets exactly one final
@@ -26,15 +30,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 
+from franka_msgs.action import Grasp, Move
+from franka_msgs.msg import GraspEpsilon
 from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time
 from qdp_common.ros.joints import joint_state_arrays, torque_command_msg
@@ -49,10 +54,12 @@ from qdp_primitives.core.impedance import CartesianImpedanceController
 from qdp_primitives.core.ledger import GoalLedger
 from qdp_primitives.core.load import PrimitivesNodeConfig
 from qdp_primitives.core.primitives import GoalError
-from qdp_primitives.core.stepper import ExecutionConfig, Gripper, PrimitiveRun, Request, Torque
+from qdp_primitives.core.stepper import ExecutionConfig, Gripper, GripperConfig, PrimitiveRun, Request, Torque
 from qdp_primitives.ros.convert import FINAL_STATES, goal_from_msg, status_msg
 
 S = PrimitiveStatus
+GRASP_ACTION, MOVE_ACTION = "franka_gripper/grasp", "franka_gripper/move"
+"""franka_gripper's actions (relative names: a remap or namespace moves them to the real gripper node's)."""
 
 
 @dataclass
@@ -67,6 +74,7 @@ class Active:
     expected_ns: int = -1
     last_state_wall: float = 0.0
     gripper_since: float | None = None
+    gripper_action: str = ""
     next_status_ns: int = 0
     end_ns: int | None = None
     goal_handle: object | None = None
@@ -84,7 +92,10 @@ class PrimitivesNode(Node):
         self.config = declare_config(self, PrimitivesNodeConfig)
         self.workspace = declare_config(self, Workspace, "workspace.")
         self.exec = declare_config(self, ExecutionConfig, "node.")
+        self.gripper = declare_config(self, GripperConfig, "gripper.")
         reject_unknown_parameters(self)
+        self.prefix = self.config.robot.joint_prefix
+        self.state_error: str | None = None
         self.controller = CartesianImpedanceController(self.config.impedance, self.exec.control_period_s)
         self.dt_ns = round(self.exec.control_period_s * 1e9)
         self.active: Active | None = None
@@ -101,7 +112,8 @@ class PrimitivesNode(Node):
             GoalMsg, "primitive_goal", self._on_goal_topic, qos.GOALS,
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_goals_lost))
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
-        self.grasp_client = self.create_client(SetBool, "grasp")
+        self.hand = {close: (name, ActionClient(self, action, name))
+                     for close, action, name in ((True, Grasp, GRASP_ACTION), (False, Move, MOVE_ACTION))}
         self.action = ActionServer(self, ExecutePrimitive, "execute_primitive", execute_callback=self._execute,
                                    goal_callback=lambda _g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
@@ -157,6 +169,8 @@ class PrimitivesNode(Node):
                 stats = self.active.run.stats
                 raise GoalError(f"busy: executing goal {self.active.goal_id} ({stats.phase}, "
                                 f"{100 * stats.progress:.0f} % done); send it again when that one has finished")
+            if self.state_error is not None:
+                raise GoalError(f"the robot's joint state is unusable: {self.state_error}")
             if self.state is None:
                 raise GoalError("no joint state from the robot yet (is sim_node running?)")
             if self.episode is not None and abs(self.episode.physics_time_step_s - self.exec.control_period_s) > 1e-12:
@@ -180,11 +194,11 @@ class PrimitivesNode(Node):
     # --- the control loop ---------------------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
         try:
-            stamp, q, dq = joint_state_arrays(msg)
+            stamp, q, dq = joint_state_arrays(msg, self.prefix)
         except MessageError as exc:
-            self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=1.0)
+            self._bad_joint_state(str(exc))
             return
-        self.state = (stamp, q, dq)
+        self.state, self.state_error = (stamp, q, dq), None
         a = self.active
         if a is None or a.end_ns is not None:
             return
@@ -214,25 +228,51 @@ class PrimitivesNode(Node):
             self._finish_when_measured()
         elif isinstance(request, Torque):
             a.expected_ns = stamp + self.dt_ns
-            self.torque_pub.publish(torque_command_msg(stamp, request.torque_nm))
+            self.torque_pub.publish(torque_command_msg(stamp, request.torque_nm, self.prefix))
             if stamp >= a.next_status_ns:
                 a.next_status_ns = stamp + round(self.exec.status_period_s * 1e9)
                 self._publish_progress(a)
         else:
             self._command_gripper(request, stamp)
 
+    def _bad_joint_state(self, error: str) -> None:
+        """A joint state without the arm's joints: nothing answers it; the running goal fails, the next is rejected."""
+        self.state_error = error
+        self.get_logger().error(f"joint state ignored: {error}", throttle_duration_sec=1.0)
+        a = self.active
+        if a is not None and a.end_ns is None:
+            self._end(S.FAILED, f"{a.run.stats.phase}: the robot's joint state is unusable: {error}")
+
     def _command_gripper(self, request: Gripper, stamp: int) -> None:
         a = self.active
-        a.gripper_since = time.monotonic()
-        future = self.grasp_client.call_async(SetBool.Request(data=request.close))
+        since = a.gripper_since = time.monotonic()
+        a.gripper_action, client = self.hand[request.close]
 
-        def answered(f: Future) -> None:
-            if self.active is not a or f.result() is None:
-                return
+        def answered(success: bool, error: str) -> None:
+            if self.active is not a or a.gripper_since != since:
+                return  # the goal ended meanwhile (the gripper timed out, the robot went away)
             a.gripper_since = None
-            self._handle(a.run.send_gripper(f.result().success), stamp)
+            if not success:
+                self.get_logger().warning(f"goal {a.goal_id}: {a.gripper_action}: {error}")
+            self._handle(a.run.send_gripper(success), stamp)
 
-        future.add_done_callback(answered)
+        def accepted(f: Future) -> None:
+            handle = f.result()
+            if handle is None or not handle.accepted:
+                answered(False, "the gripper rejected the goal")
+                return
+            handle.get_result_async().add_done_callback(
+                lambda r: answered(bool(r.result().result.success), r.result().result.error))
+
+        client.send_goal_async(self._hand_goal(request.close)).add_done_callback(accepted)
+
+    def _hand_goal(self, close: bool) -> Grasp.Goal | Move.Goal:
+        """franka_gripper's grasp goal (close) or move goal to the open width, from the `gripper.*` parameters."""
+        g = self.gripper
+        if close:
+            return Grasp.Goal(width=g.grasp_width_m, speed=g.grasp_speed_mps, force=g.grasp_force_n,
+                              epsilon=GraspEpsilon(inner=g.grasp_epsilon_inner_m, outer=g.grasp_epsilon_outer_m))
+        return Move.Goal(width=g.open_width_m, speed=g.open_speed_mps)
 
     def _cancel_requested(self, a: Active) -> bool:
         return a.goal_handle is not None and a.goal_handle.is_cancel_requested
@@ -284,8 +324,8 @@ class PrimitivesNode(Node):
         if a.end_ns is not None:
             self._finish_when_measured()
         elif a.gripper_since is not None and now - a.gripper_since > self.exec.gripper_timeout_s:
-            self._end(S.FAILED, f"{a.run.stats.phase}: the grasp service did not answer within "
-                                f"{self.exec.gripper_timeout_s} s (sim_node gone?)")
+            self._end(S.FAILED, f"{a.run.stats.phase}: {a.gripper_action} did not answer within "
+                                f"{self.exec.gripper_timeout_s} s (sim_node or the gripper node gone?)")
         elif now - a.last_state_wall > self.exec.state_timeout_s:
             self._end(S.FAILED, f"{a.run.stats.phase}: no joint state from the robot for {self.exec.state_timeout_s} s "
                                 "(sim_node stopped or died mid-primitive); the motion was abandoned")
