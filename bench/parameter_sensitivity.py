@@ -33,10 +33,11 @@ from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
-from qdp_policy.tools.compare import standard_error
+from qdp_policy.core.parameter_runs import make_goal, same_start
+from qdp_policy.core.stats import standard_error
 from qdp_primitives.core.executor import FastExecutor
 from qdp_primitives.core.load import load_primitives_config
-from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
+from qdp_primitives.core.primitives import GoalError, PrimitiveConfig
 
 TARGET_PP = 10.0
 MEDIA = {"vacuum": AeroConfig(enabled=False),
@@ -56,13 +57,6 @@ def sweeps(config: PrimitiveConfig, quick: bool) -> list[tuple[str, str, list[fl
         ("drag", "duration_s", pick(config.durations_s)),
         ("dynamic", "mid_speed_mps", pick(config.mid_speeds_mps)),
     ]
-
-
-def make_goal(primitive: str, name: str, value: float, pick: np.ndarray, place: np.ndarray) -> PrimitiveGoal:
-    params = {"pick_and_place": {"lift_height_m": 0.2, "duration_s": 10.0}, "drag": {"duration_s": 10.0},
-              "dynamic": {"mid_speed_mps": 0.1}}[primitive]
-    params[name] = value
-    return PrimitiveGoal(primitive, pick, place, **params)
 
 
 def print_sweep(primitive: str, name: str, per_value: dict[float, dict[int, float]]) -> float:
@@ -143,7 +137,7 @@ def main() -> None:
             starts: list[float] = []
             with ClothWorld(dataclasses.replace(sim, aero=MEDIA[medium])) as world:
                 for i in range(count):
-                    start_coverage = None
+                    start_coverage, start_vertices = None, None
                     for value in values:
                         try:  # the same seed gives the same cloth in the same world, bit for bit
                             crumple_fresh(world, np.random.default_rng([4242, i]), ranges)
@@ -151,12 +145,10 @@ def main() -> None:
                             failures += 1
                             print(f"  cloth {i} {label}: skipped: {exc}")
                             break
+                        start_vertices = same_start(world, start_vertices, f"cloth {i} {label}")
                         if start_coverage is None:
                             start_coverage = world.coverage()
                             starts.append(start_coverage)
-                        elif world.coverage() != start_coverage:
-                            raise RuntimeError(f"cloth {i} {label}: crumpled anew it starts at coverage "
-                                               f"{world.coverage()}, not {start_coverage}")
                         pick, place = scripted_corner_action(world)
                         goal = make_goal(primitive, name, value, pick, place)
                         try:
