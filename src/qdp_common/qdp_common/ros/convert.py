@@ -22,8 +22,3 @@ def time_from_ns(ns: int) -> Time:
 def ns_from_time(stamp: Time) -> int:
     """Nanoseconds of a builtin_interfaces/Time (exact: lockstep compares stamps for equality)."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
-
-
-def seconds_from_time(stamp: Time) -> float:
-    """Seconds of a builtin_interfaces/Time."""
-    return ns_from_time(stamp) / NS_PER_S

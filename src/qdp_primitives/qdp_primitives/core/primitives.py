@@ -60,12 +60,6 @@ class PrimitiveConfig:
             if not (math.isfinite(value) and low <= value <= high):
                 raise ValueError(f"primitives.{name} = {value!r} must be within [{low}, {high}]")
 
-    def parameter_values(self, primitive: str) -> tuple[float, ...]:
-        """The discrete values of the primitive's learnt parameter (height for P-n-P, time for drag, speed for
-        dynamic)."""
-        return {"pick_and_place": self.lift_heights_m, "drag": self.durations_s,
-                "dynamic": self.mid_speeds_mps}[_check_kind(primitive)]
-
 
 def _check_set(name: str, values: tuple[float, ...], low: float, high: float) -> None:
     if len(values) == 0 or not all(math.isfinite(v) and low <= v <= high for v in values):
