@@ -18,13 +18,15 @@ evaluations:
     about: |
       `qdp(qdp_policy)` is the shipped policy (4 000 environment steps on the 8 x 8 training physics, choosing
       the lift height h of 0.1-0.5 m; t fixed at 10 s). `fixed(V)` is the same checkpoint's pick and place with
-      h forced to V m: 0.5 m is the sub-optimal value of the paper's comparison, 0.1 m the policy's own median.
+      h forced to V m: 0.5 m is the sub-optimal value of the paper's comparison, 0.1 m the policy's own median,
+      0.2 m the best fixed value searched on training cloths (the search below); fixed(0.2) ran as its own
+      `qdp_evaluate` and is joined here (an episode depends only on its method, set and cloth index).
       `random` picks uniformly on the cloth, places uniformly in the workspace and draws h uniformly. The policy
       chose h = 0.1 m for every move of these episodes (the parameter table below), so its episodes are those of
-      `fixed(0.1)`: it learnt the best fixed height, not a height per state.
+      `fixed(0.1)`: it learnt one fixed height, not a height per state.
     parameter: lift height h [m]
     command: |
-      qdp_evaluate --methods qdp=models/qdp_policy.pt fixed=models/qdp_policy.pt:0.5 fixed=models/qdp_policy.pt:0.1 random --sets normal --count 10 --out results/pnp_normal
+      qdp_evaluate --methods qdp=models/qdp_policy.pt fixed=models/qdp_policy.pt:0.5 fixed=models/qdp_policy.pt:0.1 fixed=models/qdp_policy.pt:0.2 random --sets normal --count 10 --out results/pnp_normal
   drag_normal:
     title: "Drag on 10 normal cloths: QDP choosing the duration against MVP at QDP's median, equal budgets"
     about: |
@@ -35,6 +37,16 @@ evaluations:
     parameter: drag duration t [s]
     command: |
       qdp_evaluate --methods qdp=models/qdp_drag_delta_1k.pt mvp=models/mvp_drag_delta_t12_1k.pt:12 --sets normal --count 10 --set action.primitive=drag --set action.parameter=duration_s --out results/drag_normal
+  fixed_search_train:
+    title: "The best fixed lift height, searched on 10 training cloths: the shipped policy's pick and place with h fixed"
+    about: |
+      Every value of the lift-height set with the shipped checkpoint's pick and place (`fixed(V)`), on cloths of
+      the training distribution that no evaluation uses (the `train` set), so that the best fixed value is chosen
+      on other cloths than those it is compared on. Each value ran as its own `qdp_evaluate` (an episode depends
+      only on its method, set and cloth index, tested), and this folder joins the five.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods fixed=models/qdp_policy.pt:0.1 fixed=models/qdp_policy.pt:0.2 fixed=models/qdp_policy.pt:0.3 fixed=models/qdp_policy.pt:0.4 fixed=models/qdp_policy.pt:0.5 --sets train --count 10 --out results/fixed_search_train
   table1:
     title: "The paper's Table I cloth sizes (towel, napkin, chequered rag), 2 cloths each"
     about: |
@@ -141,11 +153,11 @@ claims:
     a: qdp(qdp_policy)
     b: random
     target_pp: 20
-  - claim: "P-n-P: choosing h against its own best fixed h (0.1 m)"
+  - claim: "P-n-P: choosing h against the best fixed h searched on training cloths (0.2 m)"
     budget: "equal (one checkpoint)"
     evaluation: pnp_normal
     a: qdp(qdp_policy)
-    b: fixed(0.1)
+    b: fixed(0.2)
     target_pp: 0
   - claim: "Drag: QDP choosing t beats MVP at QDP's median t"
     budget: "equal (1 000 steps each)"
@@ -205,6 +217,29 @@ claims:
     evaluation_b: pnp_normal
     b: qdp(qdp_policy)
     target_pp: 0
+measurements:
+  headroom:
+    kind: headroom
+    title: "Headroom: what choosing the parameter per state could gain over the best fixed value"
+    about: |
+      `bench/adaptation_headroom.py` runs every value of the P-n-P lift height h and of the dynamic mid-point speed
+      v from each state twice, the second time with the place moved 3 mm (the replicate), with the fast gripper.
+      The pick and place are the scripted corner rule's (crumpled, folded and size-mixed starts) or the shipped
+      policy's greedy ones on its own states (a seeded episode replayed to step 1-3; each replay reproduces the
+      episode's coverage, checked). H, the cross-validated oracle headroom, is the mean over states of the
+      replicate's gain at the first run's best value minus the best fixed value's (chosen on the first runs) mean
+      gain on the replicate; its interval is a 95 % bootstrap over cloths that chooses the fixed value anew in
+      each resample. Starts: crumpled (`normal` preset), the policy's own states, folded in the world (one corner
+      laid towards the opposite one, or along the longer edge, so the rest shape stays flat), and a mixture of the
+      five size presets; seeds 7 000 000 + i, which no training or evaluation uses. Mainly the shipped policy's
+      training physics (8 x 8, dt 4 ms, 7 cm grasp radius), with a spot check on the evaluation physics
+      (12 x 12, dt 2.5 ms, 4.5 cm). A state whose goal a value's motion could not run is dropped.
+    command: |
+      .venv/bin/python bench/adaptation_headroom.py --out results/headroom --physics train --parameters lift_height_m --states 12 --episodes 10
+      .venv/bin/python bench/adaptation_headroom.py --out results/headroom --resume --physics train --parameters mid_speed_mps --states 8 --episodes 5
+      .venv/bin/python bench/adaptation_headroom.py --out results/headroom --resume --physics eval --parameters lift_height_m --distributions crumpled folded --states 5
+      .venv/bin/python bench/adaptation_headroom.py --out results/headroom --resume --physics eval --parameters mid_speed_mps --distributions folded --states 5
+    csv: headroom/headroom.csv
 deployment:
   title: "Deployment: what the graph's episodes keep"
   about: |

@@ -51,6 +51,7 @@ from qdp_policy.core.stats import (
     verdict,
 )
 from qdp_policy.core.stop import StopRule, rule_label, truncate
+from qdp_policy.tools.headroom_report import render_headroom
 from qdp_policy.tools.report_deployment import deployment_rows, render_deployment
 from qdp_policy.tools.report_plots import plot_coverage, plot_thetas
 
@@ -172,8 +173,23 @@ def with_readme_block(readme: str, block: str) -> str:
     return head + block + rest.split(README_END, 1)[1]
 
 
-def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[str, dict[str, Callable[[Path], None]]]:
-    """The page's Markdown and its plots, as {file name: function writing it to a path}."""
+def measured_sections(folder: Path, spec: dict) -> list[str]:
+    """The page's sections for rows.yaml's `measurements`: each a bench's committed CSV (under `folder`) rendered
+    with its title, what it is and the command that wrote it. The one kind is `headroom`
+    (bench/adaptation_headroom.py, qdp_policy.tools.headroom_report)."""
+    lines: list[str] = []
+    for name, m in (spec.get("measurements") or {}).items():
+        if m.get("kind") != "headroom":
+            raise ValueError(f"measurement {name!r} has kind {m.get('kind')!r}; the one kind is 'headroom'")
+        lines += [f"## {m['title']}", "", m["about"].strip(), "", "```", m["command"].strip(), "```", "",
+                  render_headroom(folder / m["csv"]).strip(), ""]
+    return lines
+
+
+def render(spec: dict, data: dict[str, list[Episode]], img_ref: str,
+           sections: list[str] | None = None) -> tuple[str, dict[str, Callable[[Path], None]]]:
+    """The page's Markdown and its plots, as {file name: function writing it to a path}; `sections` (Markdown
+    lines, `measured_sections`) go after the claims and the deployment."""
     plots: dict[str, Callable[[Path], None]] = {}
     lines = [
         "# Results",
@@ -201,6 +217,8 @@ def render(spec: dict, data: dict[str, list[Episode]], img_ref: str) -> tuple[st
         deployment_lines, deployment_plots = render_deployment(spec, data, img_ref)
         lines += deployment_lines
         plots.update(deployment_plots)
+    if sections:
+        lines += ["", *sections]
     lines += ["", "## Evaluations", ""]
     for name, ev in spec["evaluations"].items():
         episodes = data[name]
@@ -272,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     with cli.refused_as("--results", str(rows), allowed, MALFORMED):
         spec = yaml.safe_load(rows.read_text())
         data = load_all(args.results, spec)
-        text, plots = render(spec, data, "img")
+        text, plots = render(spec, data, "img", measured_sections(args.results, spec))
         block = readme_block(spec, data)
     with cli.refused_as("--readme", str(args.readme), f"a README with a {README_BEGIN} ... {README_END} block"):
         readme = with_readme_block(args.readme.read_text(), block)
