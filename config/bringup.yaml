@@ -24,5 +24,6 @@ primitives_node:
       control_period_s: 0.001
       state_timeout_s: 5.0      # wall time without a joint state before a running goal fails (slack for a loaded CPU)
       gripper_timeout_s: 2.0
-      coverage_wait_s: 5.0      # wall time to wait for the coverage after a goal; sim_node measures it every 0.5 s of sim time (1.7 s of wall at RTF 0.3: 2.0 expired once with two graphs on 2 cores)
+      coverage_wait_s: 5.0      # wall time to wait for the coverage after a goal; sim_node measures it every 0.5 s of sim
+                                # time, 1.7 s of wall at RTF 0.3, and two graphs on 2 cores run slower still
       status_period_s: 0.5
