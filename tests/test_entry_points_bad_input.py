@@ -5,8 +5,8 @@ a new entry point without bad-input rows fails `test_every_entry_point_has_a_tab
 
 Default run: each entry point's `main(argv)` in process with QDP_CHECK_ONLY=1 (a row that wrongly passes stops
 before real work and fails on its exit code), the shell scripts as subprocesses; a hypothesis fuzz of argument
-lists for qdp_bringup, qdp_bag_report, qdp_evaluate and qdp_compare (a few examples; >= 1000 each in the slow
-variant). Slow (CI): a
+lists for qdp_bringup, qdp_bag_report, qdp_evaluate, qdp_compare and qdp_train (a few examples; >= 1000 each in
+the slow variant). Slow (CI): a
 subprocess sample of the table through the installed console scripts."""
 
 from __future__ import annotations
@@ -30,9 +30,6 @@ REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.prefix) / "bin"
 
 PENDING: dict[str, str] = {
-    **{name: "contract applied in phase 2" for name in (
-        "qdp_train", "qdp_train_offline",
-        "policy_node", "primitives_node", "camera_node", "sim_node", "recorder_node", "arm_container")},
     "setup.sh": "takes no arguments (ignores them); contract applied in phase 2",
 }
 """Entry points found without table rows yet, each with the reason; phase 2 removes names from here."""
@@ -218,6 +215,105 @@ TABLE: dict[str, list[Case]] = {
         C("{ck} --cloths 51", 2, "--cloths"), C("{ck} --cloths x", 2, "--cloths"), C("{ck} --picks 1", 2, "--picks"),
         C("{ck} --picks 501", 2, "--picks"), C("{ck} --picks -3", 2, "--picks"), C("{ck} --bogus", 2, "--bogus"),
     ],
+    "qdp_train": [
+        C([], 2, "--run-dir"), C("--run-dir {out}/run --total-env-steps -5", 2, "--total-env-steps"),
+        C("--run-dir {out}/run --total-env-steps 0", 2, "--total-env-steps"),
+        C("--run-dir {out}/run --total-env-steps x", 2, "--total-env-steps"),
+        C("--run-dir {out}/run --workers 0", 2, "--workers"), C("--run-dir {out}/run --workers 1025", 2, "--workers"),
+        C("--run-dir {out}/run --workers 1.5", 2, "--workers"), C("--run-dir {f}", 2, "--run-dir"),
+        C("--run-dir {f}/run", 2, "--run-dir"), C("--run-dir {ro}/run", 2, "--run-dir"),
+        C(["--run-dir", ""], 2, "--run-dir"),
+        C("--run-dir {out}/run --resume", 2, "--resume"), C("--run-dir {d} --resume", 2, "--resume"),
+        C("--run-dir {cr} --resume", 2, "--resume"), C("--run-dir {cr} --resume --config {bs}", 2, "--config"),
+        C("--run-dir {nr} --resume", 2, "records no training config"),
+        C("--run-dir {tr} --resume --set bogus.x=1", 2, "--set"),
+        C("--run-dir {tr} --resume --config {tc}", 2, "--resume"),
+        C("--run-dir {out}/run --init-from {ck}", 2, "--init-from"),
+        C("--run-dir {nr} --resume --init-from {ck}", 2, "--init-from"),
+        C("--run-dir {out}/run --config {m}", 2, "--config"), C("--run-dir {out}/run --config {d}", 2, "--config"),
+        C("--run-dir {out}/run --config {y}", 2, "--config"), C("--run-dir {out}/run --config {ly}", 2, "--config"),
+        C("--run-dir {out}/run --config {u}", 2, "--config"), C("--run-dir {out}/run --config {bs}", 2, "--config"),
+        C("--run-dir {out}/run --config {ut}", 2, "--config"),
+        C("--run-dir {out}/run --set bogus.x=1", 2, "--set"), C("--run-dir {out}/run --set nodot", 2, "--set"),
+        C("--run-dir {out}/run --set sdqn.gamma=7", 2, "--set"), C("--run-dir {out}/run --set seed=[1,", 2, "--set"),
+        C("--run-dir {out}/run --init-from {m}", 2, "--init-from"),
+        C("--run-dir {out}/run --init-from {d}", 2, "--init-from"),
+        C("--run-dir {out}/run --init-from {pt}", 2, "--init-from"),
+        C("--run-dir {out}/run --init-from {u}", 2, "--init-from"),
+        C("--run-dir {out}/run --export {d}", 2, "--export"), C("--run-dir {out}/run --export {f}/p.pt", 2, "--export"),
+        C("--run-dir {out}/run --export {ro}/p.pt", 2, "--export"),
+        C("--run-dir {out}/run --sim-config {m}", 2, "--sim-config"),
+        C("--run-dir {out}/run --sim-config {y}", 2, "--sim-config"),
+        C("--run-dir {out}/run --sim-config {bs}", 2, "--sim-config"),
+        C(["--run-dir", "{out}/run", "--ray-address", ""], 2, "--ray-address"),
+        C("--run-dir {out}/run --bogus", 2, "--bogus"),
+    ],
+    "qdp_train_offline": [
+        C([], 2, "--from-run"), C("--from-run {m} --run-dir {out}/o", 2, "--from-run"),
+        C("--from-run {f} --run-dir {out}/o", 2, "--from-run"), C("--from-run {d} --run-dir {out}/o", 2, "--from-run"),
+        C("--from-run {nr} --run-dir {out}/o", 2, "replay.npz is missing"),
+        C("--from-run {cr} --run-dir {out}/o", 2, "--from-run"),
+        C("--from-run {rr} --run-dir {out}/o", 2, "--from-run"),
+        C("--from-run {rr}", 2, "--run-dir"), C("--from-run {rr} --run-dir {f}", 2, "--run-dir"),
+        C("--from-run {rr} --run-dir {out}/o --updates 0", 2, "--updates"),
+        C("--from-run {rr} --run-dir {out}/o --updates x", 2, "--updates"),
+        C("--from-run {rr} --run-dir {out}/o --config {y}", 2, "--config"),
+        C("--from-run {rr} --run-dir {out}/o --config {m}", 2, "--config"),
+        C("--from-run {rr} --run-dir {out}/o --set bogus.x=1", 2, "--set"),
+        C("--from-run {rr} --run-dir {out}/o --export {d}", 2, "--export"),
+        C("--from-run {rr} --run-dir {out}/o --bogus", 2, "--bogus"),
+    ],
+    # the nodes' rows: `main([NODE, *argv])` (argv as sys.argv), stopped by QDP_CHECK_ONLY=1 once the parameters
+    # are checked (qdp_common.ros.params.parameters_checked)
+    "sim_node": [
+        C("--ros-args -p physics.grid_per_edge:=0", 2, "physics.grid_per_edge"),
+        C("--ros-args -p physics.grid_per_edge:=abc", 2, "physics.grid_per_edge"),
+        C("--ros-args -p node.tick_s:=5.0", 2, "node.tick_s"), C("--ros-args -p node.tick_s:=-1", 2, "node.tick_s"),
+        C("--ros-args -p with_arm:=maybe", 2, "with_arm"), C("--ros-args -p bogus:=1", 2, "bogus"),
+        C("--ros-args -p physics.grid_per_edge", 2, "--ros-args"), C("--ros-args -p :=1", 2, "--ros-args"),
+        C("--ros-args --params-file {m}", 2, "--params-file"), C("--ros-args --params-file {d}", 2, "--params-file"),
+        C("--ros-args --params-file {y}", 2, "--params-file"), C("--ros-args --params-file {u}", 2, "--params-file"),
+        C("--ros-args --params-file {bs}", 2, "bogus_key"), C("--ros-args --params-file {bp}", 2, "bogus_key"),
+        C("--ros-args --params-file {ly}", 2, "--ros-args"), C("--bogus", 2, "--bogus"), C("extra", 2, "extra"),
+    ],
+    "primitives_node": [
+        C("--ros-args -p workspace.bogus:=1", 2, "workspace.bogus"),
+        C("--ros-args -p gripper.grasp_force_n:=abc", 2, "gripper.grasp_force_n"),
+        C("--ros-args -p node.control_period_s:=0", 2, "control_period_s"),
+        C("--ros-args -p x", 2, "--ros-args"), C("--ros-args --params-file {y}", 2, "--params-file"),
+        C("--ros-args --params-file {m}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
+    ],
+    "policy_node": [
+        C("--ros-args -p max_interactions:=0", 2, "max_interactions"),
+        C("--ros-args -p max_interactions:=abc", 2, "max_interactions"),
+        C("--ros-args -p bogus:=1", 2, "bogus"), C("--ros-args -p checkpoint:={m}", 2, "checkpoint"),
+        C("--ros-args -p checkpoint:={pt}", 2, "checkpoint"),
+        C("--ros-args -p camera_calibration:={m}", 2, "camera_calibration"),
+        C("--ros-args -p camera_calibration:={y}", 2, "camera_calibration"),
+        C("--ros-args --params-file {m}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
+    ],
+    "camera_node": [
+        C("--ros-args -p rate_hz:=0.0", 2, "rate_hz"), C("--ros-args -p rate_hz:=abc", 2, "rate_hz"),
+        C("--ros-args -p depth_encoding:=mono8", 2, "depth_encoding"), C("--ros-args -p bogus:=1", 2, "bogus"),
+        C("--ros-args -p camera_calibration:={m}", 2, "camera_calibration"),
+        C("--ros-args --params-file {y}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
+    ],
+    "recorder_node": [
+        C("--ros-args -p image_stride:=0", 2, "image_stride"), C("--ros-args -p image_stride:=abc", 2, "image_stride"),
+        C("--ros-args -p image_stride:=2.5", 2, "image_stride"),
+        C("--ros-args -p image_period_s:=-1.0", 2, "image_period_s"),
+        C("--ros-args -p storage:=nope", 2, "storage"), C("--ros-args -p topics:=[nope]", 2, "nope"),
+        C("--ros-args -p bogus:=1", 2, "bogus"), C("--ros-args -p bag_path:={d}", 2, "bag_path"),
+        C("--ros-args -p bag_path:={f}/bag", 2, "bag_path"), C("--ros-args -p bag_path:={ro}/bag", 2, "bag_path"),
+        C("--ros-args --params-file {m}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
+    ],
+    "arm_container": [
+        C("--sim-param seed", 2, "--sim-param"), C("--primitives-param seed:=1", 2, "seed"),
+        C("--sim-param physics.grid_per_edge:=0", 2, "physics.grid_per_edge"),
+        C("--primitives-param=workspace.bogus:=1", 2, "workspace.bogus"),
+        C("--sim-param :=1", 2, "--sim-param"), C("--ros-args --params-file {m}", 2, "--params-file"),
+        C("--ros-args -p x", 2, "--ros-args"), C("--bogus", 2, "--bogus"),
+    ],
     "ros2": [
         C("bogus", 2, "bogus"), C("topic pub /x std_msgs/msg/String {data:[} --once", 1, "YAML"),
         C("topic pub /x std_msgs/msg/Nope {} --once", 1, "std_msgs/msg/Nope"),
@@ -270,6 +366,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
               "y": base / "corrupt.yaml", "ly": base / "list.yaml", "pt": base / "corrupt.pt",
               "bs": base / "bad_sim.yaml", "bp": base / "bad_profile.yaml", "kb": base / "killed",
               "cb": base / "complete", "eb": base / "empty_bag", "base": base, **_policy_files(base)}
+    values |= _train_files(base, values["ck"], values["mk"])
     yield {k: (str(v) if v is not None else "") for k, v in values.items()}
     if mounted:
         subprocess.run(["umount", str(ro)], check=False)
@@ -330,6 +427,32 @@ def _policy_files(base: Path) -> dict[str, Path]:
     return {"ck": ck, "ckd": ckd, "cs": cs, "mk": mk, "ev": base / "eval", "nq": base / "no_q",
             "ec": base / "no_episodes", "cc": base / "corrupt_csv", "rc": base / "results_corrupt",
             "rm": base / "results_missing", "rk": base / "results_no_keys"}
+
+
+def _train_files(base: Path, checkpoint: Path, mvp: Path) -> dict[str, Path]:
+    """qdp_train's and qdp_train_offline's: {cr} a run directory whose checkpoint.pt and replay.npz are corrupt,
+    {nr} one with a checkpoint (recording no config) and no replay, {rr} one with a checkpoint and a corrupt
+    replay, {tr} one with the MVP checkpoint (its config recorded; {tc}, config/train.yaml, trains another network),
+    {ut} a training YAML with an unknown key."""
+    import shutil
+
+    runs = {"cr": base / "run_corrupt", "nr": base / "run_no_replay", "rr": base / "run_bad_replay",
+            "tr": base / "run_mvp"}
+    for run in runs.values():
+        run.mkdir()
+    (runs["cr"] / "checkpoint.pt").write_bytes(b"not a torch file")
+    for key in ("cr", "rr"):
+        (runs[key] / "replay.npz").write_bytes(b"not an npz file")
+    for key in ("nr", "rr"):
+        shutil.copy(checkpoint, runs[key] / "checkpoint.pt")
+    shutil.copy(mvp, runs["tr"] / "checkpoint.pt")
+    (base / "unknown_train.yaml").write_text("qdp_train:\n  ros__parameters:\n    bogus_key: 1\n")
+    return {**runs, "ut": base / "unknown_train.yaml", "tc": REPO / "config" / "train.yaml"}
+
+
+def _node_argv(entry: str, argv: list[str]) -> list[str]:
+    """A node's main(argv) takes the command line as sys.argv has it: the program first."""
+    return [entry, *argv] if ".ros." in console_scripts()[entry] else argv
 
 
 def _fill(case: Case, files: dict[str, str], out: Path) -> tuple[list[str], str]:
@@ -394,7 +517,7 @@ def test_every_entry_point_has_a_table_entry() -> None:
     assert not stale, f"rows or PENDING entries for entry points that do not exist: {stale}"
     assert not set(TABLE) & set(PENDING), "an entry point with rows is not pending"
     print(f"\n[bad-input] {len(found)} entry points: {len(TABLE)} with {sum(map(len, TABLE.values()))} rows, "
-          f"{len(PENDING)} pending (phase 2), {len(NOT_COMMANDS)} not commands")
+          f"{len(PENDING)} pending, {len(NOT_COMMANDS)} not commands")
 
 
 @pytest.mark.parametrize("row", _python_rows(), ids=_row_id)
@@ -414,7 +537,7 @@ def test_a_bad_argument_is_refused_in_one_line(row: tuple[str, Case], files: dic
     err, stdout = io.StringIO(), io.StringIO()
     with redirect_stderr(err), redirect_stdout(stdout):
         try:
-            rc = _main(entry)(argv)
+            rc = _main(entry)(_node_argv(entry, argv))
         except SystemExit as exc:  # ros2's argparse usage errors exit as ros2cli's do
             rc = exc.code
     assert_refused(entry, rc, err.getvalue(), case, names)
@@ -539,7 +662,9 @@ FLAGS = {"qdp_bringup": ["--seed", "--interactions", "--checkpoint", "--bag", "-
                           "--place-margin-m", "--train-config", "--set", "--with-arm", "--no-self-filter", "--workers",
                           "--ray-address", "--target-coverage", "--stop-q", "--out"],
          "qdp_compare": ["--moves", "--short-m", "--edge-m", "--stop-q", "--choose-stop-q", "--target-coverage",
-                         "--executor", "--pool", "--sim-config"]}
+                         "--executor", "--pool", "--sim-config"],
+         "qdp_train": ["--run-dir", "--config", "--sim-config", "--resume", "--set", "--total-env-steps", "--workers",
+                       "--export", "--init-from", "--ray-address"]}
 
 
 def _policy_tokens(files: dict[str, str]) -> list[str]:
@@ -557,6 +682,8 @@ def _leading(entry: str, files: dict[str, str]) -> list[list[str]]:
         return [[files[k]] for k in ("gb", "nb", "cb", "kb", "eb", "m", "f")]
     if entry == "qdp_compare":
         return [[files[k]] for k in ("ev", "nq", "ec", "cc", "m", "f")]
+    if entry == "qdp_train":
+        return [["--run-dir", files[k]] for k in ("m", "tr", "nr", "cr", "d", "f")]
     if entry == "qdp_evaluate":
         return [["--methods", m] for m in ("random", "scripted", f"qdp={files['ck']}", f"fixed={files['ck']}:0.2",
                                            f"mvp={files['mk']}", f"qdp={files['m']}")]
@@ -569,6 +696,9 @@ def _fuzz(entry: str, examples: int, files: dict[str, str], tmp_path_factory: py
 
     out = tmp_path_factory.mktemp(f"fuzz_{entry}")
     tokens = _tokens(files, str(out)) + (_policy_tokens(files) if entry in ("qdp_evaluate", "qdp_compare") else [])
+    if entry == "qdp_train":
+        tokens += [files[k] for k in ("ck", "mk", "cr", "nr", "tr", "ut", "tc", "bs")] + [
+            "total_env_steps=0", "sdqn.gamma=7", "workers=1", "method=mvp", "net.architecture=f2f", "seed=[1,"]
     flags = FLAGS[entry]
     chunk = (st.tuples(st.sampled_from(flags), st.sampled_from(tokens)).map(list)  # a flag and a value
              | st.sampled_from(flags + tokens).map(lambda t: [t]) | st.text(max_size=8).map(lambda t: [t]))

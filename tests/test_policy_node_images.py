@@ -23,7 +23,7 @@ def test_a_bad_calibration_stops_policy_node_at_start_naming_the_file(tmp_path: 
 
     bad = tmp_path / "calibration.yaml"
     bad.write_text("camera_calibration: {width_px: 1280}\n")
-    assert main(["policy_node", "--ros-args", "-p", f"camera_calibration:={bad}"]) == 1
+    assert main(["policy_node", "--ros-args", "-p", f"camera_calibration:={bad}"]) == 2
     err = capfd.readouterr().err
     assert f"camera calibration {bad}: missing key(s) ['camera_calibration.height_px'" in err
 

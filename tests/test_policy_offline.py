@@ -139,4 +139,8 @@ def test_offline_cli_reports_errors_without_a_traceback(tmp_path: Path, capsys) 
     from qdp_policy.tools.offline import main
 
     assert main(["--from-run", str(tmp_path / "none"), "--run-dir", str(tmp_path / "out")]) == 2
-    assert "replay.npz is missing" in capsys.readouterr().err
+    assert "--from-run" in (err := capsys.readouterr().err) and "does not exist" in err
+    (tmp_path / "none").mkdir()
+    assert main(["--from-run", str(tmp_path / "none"), "--run-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "replay.npz is missing" in err and len(err.splitlines()) == 1 and not (tmp_path / "out").exists()

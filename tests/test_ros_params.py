@@ -84,10 +84,40 @@ def test_yaml_values_are_read_and_ints_pass_for_floats(ros_context: Any, tmp_pat
 def test_out_of_range_value_is_refused_naming_the_parameter(ros_context: Any, tmp_path: Path) -> None:
     from qdp_common.ros.params import declare_config
 
-    node = _node(ros_context, tmp_path, "params_test:\n  ros__parameters:\n    rate_hz: 99.0\n")
+    node = _node(ros_context, tmp_path, "params_test:\n  ros__parameters:\n    rate_hz: 99.0\n    flag: maybe\n")
     try:
-        with pytest.raises(Exception, match="rate_hz"):
+        with pytest.raises(ConfigError, match=r"parameter rate_hz: 99.0 is not allowed; expected a number in "
+                                              r"\[0.1, 30\]$"):
             declare_config(node, Outer)
+    finally:
+        node.destroy_node()
+    node = _node(ros_context, tmp_path, "params_test:\n  ros__parameters:\n    flag: maybe\n")
+    try:
+        with pytest.raises(ConfigError, match=r"parameter flag: maybe is not allowed; expected true or false$"):
+            declare_config(node, Outer)
+    finally:
+        node.destroy_node()
+
+
+def test_check_only_stops_a_node_once_its_parameters_are_checked(ros_context: Any, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    from qdp_common.ros.params import ParametersChecked, declare_config, parameters_checked
+
+    node = _node(ros_context, tmp_path, "params_test:\n  ros__parameters:\n    rate_hzz: 2.0\n")
+    try:
+        declare_config(node, Outer)
+        monkeypatch.setenv("QDP_CHECK_ONLY", "1")
+        with pytest.raises(ConfigError, match=r"unknown parameter\(s\) \['rate_hzz'\] \(did you mean rate_hz\?\)"):
+            parameters_checked(node)  # an unknown parameter is refused first
+    finally:
+        node.destroy_node()
+    node = _node(ros_context, tmp_path, None)
+    try:
+        declare_config(node, Outer)
+        with pytest.raises(ParametersChecked):
+            parameters_checked(node)
+        monkeypatch.delenv("QDP_CHECK_ONLY")
+        parameters_checked(node)  # without it, the node goes on
     finally:
         node.destroy_node()
 

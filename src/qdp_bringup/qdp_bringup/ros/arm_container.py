@@ -26,9 +26,12 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from qdp_common.dds import ensure_localhost_dds
+from qdp_common import cli
 from qdp_common.ros.lockstep import LockstepPort
-from qdp_common.ros.runner import run_node
+from qdp_common.ros.params import ParametersChecked
+from qdp_common.ros.runner import node_arguments, run_node
+
+PROG = "arm_container"
 
 QUEUE_DEPTH = 10
 """Messages a LocalTopic keeps (the lockstep QoS's depth); the loop has at most one in flight."""
@@ -94,31 +97,39 @@ class LockstepLink:
                 return bool(self.state.queue or self.command.queue)
 
 
+def _override(text: str) -> str:
+    """type= of a --sim-param / --primitives-param: KEY:=VALUE (the node checks KEY and VALUE)."""
+    key, sep, _value = text.partition(":=")
+    if not sep or not key.strip():
+        raise cli.Refused(text, "KEY:=VALUE", f"parameter override {text!r} must look like KEY:=VALUE")
+    return text
+
+
 def _node_args(params: list[str]) -> list[str]:
-    args = ["--ros-args"]
-    for p in params:
-        if ":=" not in p:
-            raise SystemExit(f"arm_container: parameter override {p!r} must look like KEY:=VALUE")
-        args += ["-p", p]
-    return args
+    return ["--ros-args", *(a for p in params for a in ("-p", p))]
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `arm_container` (`ros2 run qdp_bringup arm_container`)."""
-    from rclpy.utilities import remove_ros_args
-
-    ensure_localhost_dds()
+    """Entry point of `arm_container` (`ros2 run qdp_bringup arm_container`); argv as sys.argv (argv[0] the
+    program)."""
     argv = list(sys.argv if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="arm_container", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE",
-                        help="a parameter override for sim_node only (repeatable)")
-    parser.add_argument("--primitives-param", action="append", default=[], metavar="KEY:=VALUE",
-                        help="a parameter override for primitives_node only (repeatable)")
-    options = parser.parse_args(remove_ros_args(argv)[1:])
+
+    @cli.entry_point(PROG)
+    def parse(_argv: list[str] | None) -> argparse.Namespace:
+        parser = cli.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+        parser.add_argument("--sim-param", action="append", default=[], metavar="KEY:=VALUE", type=_override,
+                            help="a parameter override for sim_node only (repeatable)")
+        parser.add_argument("--primitives-param", action="append", default=[], metavar="KEY:=VALUE",
+                            type=_override, help="a parameter override for primitives_node only (repeatable)")
+        return parser.parse_args(node_arguments(argv))
+
+    options = parse(argv)
+    if isinstance(options, int):  # refused (2) or --help (0), its line printed
+        return options
     sim_args, primitives_args = _node_args(options.sim_param), _node_args(options.primitives_param)
     link: list[LockstepLink] = []
 
-    def arm_container() -> list:  # run_node names a failed start after this function
+    def arm_container() -> list:
         # deferred: sim_node brings pybullet, both bring pinocchio: loaded only once the arguments are known to be good
         from qdp_franka_sim.ros.sim_node import SimNode
         from qdp_primitives.ros.primitives_node import PrimitivesNode
@@ -126,17 +137,22 @@ def main(argv: list[str] | None = None) -> int:
         # primitives_node first: its subscriptions (goals, episode) then match while sim_node crumples the
         # cloth, as they do when the two start as separate processes; a goal sent once the episode is out
         # is not lost to a subscription still being matched.
-        primitives = PrimitivesNode(cli_args=primitives_args)
+        try:
+            primitives = PrimitivesNode(cli_args=primitives_args)
+        except ParametersChecked:  # QDP_CHECK_ONLY=1: sim_node's parameters are checked too (it stops in turn)
+            SimNode(cli_args=sim_args)
+            raise
         try:
             sim = SimNode(cli_args=sim_args)
-        except Exception:
+        except BaseException:
             primitives.destroy_node()
             raise
         link.append(LockstepLink(sim.lockstep_port(), primitives.lockstep_port()))
         primitives.get_logger().info("in arm_container with sim_node: the 1 kHz lockstep runs in memory")
         return [sim, primitives]
 
-    return run_node(arm_container, argv, pump=lambda budget_s: link[0].pump(budget_s))
+    return run_node(arm_container, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG,
+                    own_arguments=True)
 
 
 if __name__ == "__main__":

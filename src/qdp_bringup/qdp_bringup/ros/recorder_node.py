@@ -27,9 +27,11 @@ from rclpy.qos import QoSProfile
 
 from qdp_bringup.core.bag import BagWriter
 from qdp_bringup.ros.bag_qos import to_bag_qos
+from qdp_common.cli import refusal, writable_dir_problem
+from qdp_common.config import ConfigError
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.ros import qos
-from qdp_common.ros.params import declare_config, reject_unknown_parameters
+from qdp_common.ros.params import declare_config, parameters_checked
 from qdp_common.ros.runner import run_node
 
 IMAGE = "image"
@@ -167,13 +169,27 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+NEW_BAG = "a new directory whose parent can be created and written"
+
+
+def bag_path_problem(path: Path) -> str | None:
+    """Why a new bag cannot be made at `path` (it exists, or its parent cannot be written), or None."""
+    if path.exists():
+        return "it exists already; bags are never overwritten"
+    return writable_dir_problem(path.parent)
+
+
 class RecorderNode(Node):
     """Raw subscriptions into a BagWriter, throttled by sim time, checkpointed by wall time."""
 
     def __init__(self) -> None:
         super().__init__("recorder_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.cfg = declare_config(self, RecorderConfig)
-        reject_unknown_parameters(self)
+        problem = bag_path_problem(Path(self.cfg.bag_path))
+        if problem:
+            raise ConfigError(f"node {self.get_name()!r} parameter bag_path: "
+                              f"{refusal(self.cfg.bag_path, NEW_BAG, problem)}")
+        parameters_checked(self)
         self.drain_s = self.cfg.drain_s
         self.bag = BagWriter(Path(self.cfg.bag_path), self.cfg.storage)
         self.write_error: OSError | None = None
@@ -251,7 +267,7 @@ class RecorderNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `recorder_node` (`ros2 run qdp_bringup recorder_node`)."""
-    return run_node(RecorderNode, argv)
+    return run_node(RecorderNode, argv, prog="recorder_node")
 
 
 if __name__ == "__main__":

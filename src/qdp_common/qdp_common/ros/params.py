@@ -4,20 +4,26 @@
 `--params-file` writes them), with the field's docstring as description and its `bounded` range as the
 parameter's range, then builds `cls` from the values the node got (defaults, YAML, command line) with the
 same strict loader the training code uses (`qdp_common.config.dataclass_from_dict`).
-`reject_unknown_parameters(node)` turns a YAML key that no declaration claimed into an error.
+`reject_unknown_parameters(node)` turns a YAML key that no declaration claimed into an error;
+`parameters_checked(node)` does so at the point where a node has read every parameter and checked what they name,
+before it does any work, and under QDP_CHECK_ONLY=1 stops the node there (`ParametersChecked`, which run_node
+answers with exit code 0). Every refusal is a ConfigError naming the parameter, what it was and what is allowed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import types
 import typing
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from qdp_common import cli
 from qdp_common.config import ConfigError, dataclass_from_dict
 from qdp_common.fields import field_docs, field_range
 
@@ -68,7 +74,7 @@ def declare_config(node: Node, cls: type[T], prefix: str = "", default: T | None
     instance = default if default is not None else cls()
     values = _declare(node, cls, instance, prefix)
     return dataclass_from_dict(cls, values,
-                               where=f"node {node.get_name()!r} parameters{' ' + prefix if prefix else ''}")
+                               where=f"node {node.get_name()!r} parameters{' ' + prefix[:-1] if prefix else ''}")
 
 
 def _declare(node: Node, cls: type, instance: Any, prefix: str) -> dict[str, Any]:
@@ -87,14 +93,34 @@ def _declare(node: Node, cls: type, instance: Any, prefix: str) -> dict[str, Any
         descriptor = _descriptor(cls, f, ptype)
         if default is None or (isinstance(default, tuple) and not default):
             descriptor.dynamic_typing = False  # rclpy: a typed, unset parameter cannot be dynamically typed
-            param = node.declare_parameter(name, ptype, descriptor)
+            initial: Any = ptype
         else:
-            param = node.declare_parameter(name, list(default) if isinstance(default, tuple) else default, descriptor)
+            initial = list(default) if isinstance(default, tuple) else default
+        try:
+            param = node.declare_parameter(name, initial, descriptor)
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            given = getattr(node, "_parameter_overrides", {}).get(name)
+            shown = given.value if given is not None else "?"
+            raise ConfigError(f"node {node.get_name()!r} parameter {name}: "
+                              f"{cli.refusal(shown, _allowed(ptype, field_range(f)))}") from exc
         value = param.value
         if value is None and default is not None:  # an empty array in YAML
             value = ()
         values[f.name] = list(value) if value is not None and not isinstance(value, (str, bool, int, float)) else value
     return values
+
+
+def _allowed(ptype: Parameter.Type, bounds: tuple[float, float] | None) -> str:
+    """What a parameter of ROS type `ptype` (and range `bounds`) accepts, in words."""
+    kind = {Parameter.Type.BOOL: "true or false", Parameter.Type.INTEGER: "an integer",
+            Parameter.Type.DOUBLE: "a number", Parameter.Type.STRING: "a string",
+            Parameter.Type.INTEGER_ARRAY: "a list of integers", Parameter.Type.DOUBLE_ARRAY: "a list of numbers",
+            Parameter.Type.STRING_ARRAY: "a list of strings"}.get(ptype, ptype.name)
+    if bounds is None:
+        return kind
+    low, high = bounds
+    return f"{kind} in [{low:g}, {high:g}]" if ptype in (Parameter.Type.INTEGER, Parameter.Type.DOUBLE) else \
+        f"{kind}, each in [{low:g}, {high:g}]"
 
 
 def reject_unknown_parameters(node: Node) -> None:
@@ -103,4 +129,18 @@ def reject_unknown_parameters(node: Node) -> None:
     unknown = sorted(n for n in overrides if not node.has_parameter(n) and not n.startswith(_ALWAYS_ALLOWED))
     if unknown:
         declared = sorted(node._parameters)  # noqa: SLF001 - the list a user needs to fix the YAML
-        raise ConfigError(f"node {node.get_name()!r}: unknown parameter(s) {unknown}; declared: {declared}")
+        near = sorted({m for n in unknown for m in difflib.get_close_matches(n, declared, n=2)})
+        hint = f" (did you mean {', '.join(near)}?)" if near else ""
+        raise ConfigError(f"node {node.get_name()!r}: unknown parameter(s) {unknown}{hint}; declared: {declared}")
+
+
+class ParametersChecked(Exception):  # noqa: N818 - not an error: the QDP_CHECK_ONLY=1 stop
+    """Raised by `parameters_checked` under QDP_CHECK_ONLY=1: the node's parameters are good, nothing more is done."""
+
+
+def parameters_checked(node: Node) -> None:
+    """Call where `node` has read every parameter (and checked the files they name), before it does any work:
+    refuses unknown parameters (ConfigError); under QDP_CHECK_ONLY=1 raises ParametersChecked."""
+    reject_unknown_parameters(node)
+    if cli.check_only():
+        raise ParametersChecked(node.get_name())

@@ -36,7 +36,7 @@ from qdp_common.ros import qos
 from qdp_common.ros.convert import WORLD_FRAME, MessageError, time_from_ns
 from qdp_common.ros.joints import joint_state_msg, torque_command_arrays
 from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
-from qdp_common.ros.params import declare_config, reject_unknown_parameters
+from qdp_common.ros.params import declare_config, parameters_checked
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.runner import HandAnswer, SimNodeConfig, SimRunner, ticks
@@ -53,7 +53,7 @@ class SimNode(Node):
         super().__init__("sim_node", parameter_overrides=[Parameter("use_sim_time", value=False)], **node_kwargs)
         self.sim_config = declare_config(self, SimConfig)
         self.cfg = declare_config(self, SimNodeConfig, "node.")
-        reject_unknown_parameters(self)
+        parameters_checked(self)
         self.runner = SimRunner(self.sim_config)
         dt_ns = self.runner.dt_ns
         self._every = {"clock": ticks(self.cfg.clock_period_s, dt_ns),
@@ -222,7 +222,7 @@ class SimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `sim_node` (`ros2 run qdp_franka_sim sim_node`)."""
-    return run_node(SimNode, argv)
+    return run_node(SimNode, argv, prog="sim_node")
 
 
 if __name__ == "__main__":

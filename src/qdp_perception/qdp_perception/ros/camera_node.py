@@ -28,7 +28,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError
 from qdp_common.ros.joints import joint_positions
-from qdp_common.ros.params import declare_config, reject_unknown_parameters
+from qdp_common.ros.params import declare_config, parameters_checked, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_franka_sim.core.mirror import SceneMirror
@@ -56,6 +56,7 @@ class CameraNode(Node):
         self.depth_offset_ns = round(self.cfg.depth_stamp_offset_s * 1e9)
         self.noise_std_m = sim.camera.depth_noise_std_m
         self.rng = np.random.default_rng(self.cfg.noise_seed)
+        parameters_checked(self)  # the sim config and calibration named load: QDP_CHECK_ONLY stops here
         self.mirror = SceneMirror(sim, self.cfg.render_arm)
         self.period_ns = round(1e9 / self.cfg.rate_hz)
         self.next_ns = 0

@@ -31,11 +31,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from qdp_common import cli
 from qdp_common.core.camera import Camera, load_camera_calibration
 from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
 from qdp_common.ros.joints import joint_positions
-from qdp_common.ros.params import declare_config, reject_unknown_parameters
+from qdp_common.ros.params import declare_config, parameters_checked, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import ImageError, depth_array, float_image_msg, lens_from_info, rgb_array
@@ -56,9 +57,12 @@ class PolicyNode(Node):
         super().__init__("policy_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.cfg = declare_config(self, PolicyNodeConfig)
         reject_unknown_parameters(self)
-        self.T_base_camera = load_camera_calibration(self.cfg.camera_calibration or None).T_base_camera.matrix()
+        with cli.refused_as("camera_calibration", self.cfg.camera_calibration or "config/camera_calibration.yaml",
+                            "a camera calibration file (config/camera_calibration.yaml's form)"):
+            self.T_base_camera = load_camera_calibration(self.cfg.camera_calibration or None).T_base_camera.matrix()
         self.rule = self.cfg.stop_rule()
         self.runner = self._load()
+        parameters_checked(self)  # the calibration and the checkpoint named load: QDP_CHECK_ONLY stops here
         self.exit_code = 0
         self.progress: EpisodeProgress | None = None
         self.episode: EpisodeState | None = None
@@ -95,22 +99,22 @@ class PolicyNode(Node):
         from qdp_primitives.core.load import load_primitives_config
 
         path = self.cfg.checkpoint_path()
+        allowed = "a policy checkpoint qdp_train wrote"
         if not path.is_file():
-            raise FileNotFoundError(
-                f"policy checkpoint {path} does not exist: train one (`qdp_train --run-dir runs/NAME`, then copy "
-                f"runs/NAME/checkpoint.pt there) or pass `-p checkpoint:=PATH`")
-        try:
+            raise cli.UsageError("checkpoint", str(path), allowed,
+                                 "it does not exist: train one (`qdp_train --run-dir runs/NAME`, then copy "
+                                 "runs/NAME/checkpoint.pt there) or pass `-p checkpoint:=PATH`")
+        with cli.refused_as("checkpoint", str(path), allowed, (CheckpointError,)):
             runner = PolicyRunner.from_checkpoint(path, self.cfg.device or None, min_move_m=self.cfg.min_move_m,
                                                   place_margin_m=self.cfg.place_margin_m)
-        except CheckpointError as exc:
-            raise RuntimeError(f"policy checkpoint {path} cannot be used: {exc}") from exc
         runner.check_with(load_primitives_config().primitives)  # the primitives' rules: config/primitives.yaml
         if self.rule.q_threshold is not None:
             from qdp_policy.core.stop import checkpoint_value_stop_problem
 
             problem = checkpoint_value_stop_problem(path)
             if problem:
-                raise RuntimeError(f"{problem} (`-p stop_on_value:=false`)")
+                raise cli.UsageError("stop_on_value", "true", "false for this checkpoint (`-p stop_on_value:=false`)",
+                                     problem)
         self.get_logger().info(f"loaded {path} ({runner.spec.primitive}); the episode ends after "
                                f"{self.rule.max_interactions} interactions, at coverage {self.rule.target_coverage:g}"
                                + (f" or before a move whose Q3 < {self.rule.q_threshold:g}"

@@ -13,16 +13,20 @@ row, so the rows of the comparison differ only in the network.
 
 The source run's action spec and image size must match the config (the replay stores theta indices and
 128 px images); a wrapped replay buffer (more transitions than its capacity) is refused, as its order is lost.
+Every argument is checked (the source run loaded and matched against the config) before any update; a refusal is
+one line naming the argument, exit code 2 (qdp_common.cli).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from qdp_common import cli
 
 
 def prefix_size(update: int, warmup: int, updates_per_env_step: float, available: int) -> int:
@@ -33,14 +37,24 @@ def prefix_size(update: int, warmup: int, updates_per_env_step: float, available
     return int(min(available, max(1, warmup + int(np.ceil(update / updates_per_env_step)))))
 
 
-def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = None, log_every: int = 250) -> Path:
-    """Train `cfg.net` on `source_dir`'s replay; writes `run_dir/checkpoint.pt` and returns its path."""
-    import torch
+@dataclass(frozen=True)
+class Source:
+    """A source run checked for offline training (`check_source`): its checkpoint's payload, replay and counters."""
 
-    from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+    checkpoint: dict
+    buffer: object
+    """The source's ReplayBuffer, in collection order."""
+    counters: object
+    """The source's Counters."""
+
+
+def check_source(cfg, source_dir: Path) -> Source:
+    """`source_dir`'s checkpoint and replay, checked against `cfg` (the action, image size and reward it trains with;
+    an unwrapped replay of at least a batch): CheckpointError or ValueError says what does not fit."""
+    from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint
     from qdp_policy.core.learner import Counters
     from qdp_policy.core.replay import ReplayBuffer
-    from qdp_policy.core.sdqn import SdqnLearner, choose_device, recorded_reward
+    from qdp_policy.core.sdqn import recorded_reward
 
     if cfg.method != "qdp":
         raise ValueError(f"offline training is for QDP networks (method qdp), not {cfg.method!r}")
@@ -68,7 +82,22 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     if len(buffer) < cfg.sdqn.batch_size:
         raise ValueError(f"{source_replay} holds {len(buffer)} transitions, fewer than a batch "
                          f"({cfg.sdqn.batch_size})")
-    source_counters = Counters.from_dict(source["counters"], str(source_ckpt))
+    return Source(source, buffer, Counters.from_dict(source["counters"], str(source_ckpt)))
+
+
+def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = None, log_every: int = 250,
+                  source: Source | None = None) -> Path:
+    """Train `cfg.net` on `source_dir`'s replay (`source`: it checked already); writes `run_dir/checkpoint.pt` and
+    returns its path."""
+    import torch
+
+    from qdp_policy.core.checkpoint import save_checkpoint
+    from qdp_policy.core.learner import Counters
+    from qdp_policy.core.sdqn import SdqnLearner, choose_device
+
+    checked = source if source is not None else check_source(cfg, source_dir)
+    source, buffer, source_counters = checked.checkpoint, checked.buffer, checked.counters
+    spec = cfg.action.spec(cfg.primitives())
     total = int(updates if updates is not None else source_counters.updates)
     if total < 1:
         raise ValueError(f"updates = {total} must be >= 1 (the source run records none)")
@@ -101,30 +130,64 @@ def train_offline(cfg, source_dir: Path, run_dir: Path, updates: int | None = No
     return path
 
 
+PROG = "qdp_train_offline"
+
+
+def _source_run(text: str) -> Path:
+    """type= of --from-run: a training run directory holding checkpoint.pt (that loads) and replay.npz."""
+    from qdp_policy.core.checkpoint import load_checkpoint
+
+    run = cli.existing_dir(text)
+    allowed = "a qdp_train run directory with checkpoint.pt and replay.npz"
+    if not (run / "replay.npz").is_file():
+        raise cli.Refused(text, allowed, f"{run / 'replay.npz'} is missing")
+    try:
+        load_checkpoint(run / "checkpoint.pt")
+    except ValueError as exc:  # CheckpointError
+        raise cli.Refused(text, allowed, cli.one_line(exc)) from exc
+    return run
+
+
+@cli.entry_point(PROG)
 def main(argv: list[str] | None = None) -> int:
     # deferred: --help and a bad argument answer without importing torch
     from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError
     from qdp_policy.core.learner import export_policy
     from qdp_policy.core.train_config import add_override_argument, load_train_config
+    from qdp_policy.tools.train import train_config_file
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--from-run", type=Path, required=True,
+    parser = cli.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--from-run", required=True,
                         help="training run dir with checkpoint.pt and replay.npz")
-    parser.add_argument("--run-dir", type=Path, required=True, help="where this network's checkpoint goes")
-    parser.add_argument("--config", type=Path, default=None, help="training YAML (default config/train.yaml)")
+    parser.add_argument("--run-dir", type=cli.output_dir, required=True, help="where this network's checkpoint goes")
+    parser.add_argument("--config", type=train_config_file, default=None,
+                        help="training YAML (default config/train.yaml)")
     add_override_argument(parser)
-    parser.add_argument("--updates", type=int, default=None, help="default: as many as the source run made")
-    parser.add_argument("--export", type=Path, default=None, help="also write the policy-only checkpoint here")
+    parser.add_argument("--updates", type=cli.positive_int, default=None,
+                        help="default: as many as the source run made")
+    parser.add_argument("--export", type=cli.output_file, default=None,
+                        help="also write the policy-only checkpoint here")
     args = parser.parse_args(argv)
+    args.from_run = cli.apply("--from-run", _source_run, args.from_run)  # after parsing: the others' form first
     try:
         cfg = load_train_config(args.config, args.overrides)
-        ckpt = train_offline(cfg, args.from_run, args.run_dir, args.updates)
-        if args.export:
-            print(f"[offline] exported {export_policy(ckpt, args.export)}")
-    except (ConfigError, CheckpointError, ValueError) as exc:
-        print(f"qdp_train_offline: {exc}", file=sys.stderr)
-        return 2
+    except ConfigError as exc:
+        if not args.overrides:
+            raise cli.RunError(f"the training config does not load: {exc}") from exc
+        raise cli.UsageError("--set", " ".join(args.overrides), "KEY=VALUE of existing training-config fields "
+                             "(checked like config/train.yaml)", cli.one_line(exc)) from exc
+    with cli.refused_as("--from-run", str(args.from_run), "a source run this config can train on (QDP, the same "
+                        "action, image size and reward, a replay in its collection order)",
+                        (CheckpointError, ValueError)):
+        source = check_source(cfg, args.from_run)
+    if args.updates is None and source.counters.updates < 1:
+        raise cli.UsageError("--updates", "(not given)", "an integer >= 1", "the source run records no updates")
+    if cli.check_only():
+        return cli.checked(PROG)
+    ckpt = train_offline(cfg, args.from_run, args.run_dir, args.updates, source=source)
+    if args.export:
+        print(f"[offline] exported {export_policy(ckpt, args.export)}")
     return 0
 
 

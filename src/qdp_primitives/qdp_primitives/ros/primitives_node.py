@@ -44,7 +44,7 @@ from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time
 from qdp_common.ros.joints import joint_state_arrays, torque_command_msg
 from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
-from qdp_common.ros.params import declare_config, reject_unknown_parameters
+from qdp_common.ros.params import declare_config, parameters_checked
 from qdp_common.ros.runner import run_node
 from qdp_common.workspace import Workspace
 from qdp_interfaces.action import ExecutePrimitive
@@ -93,7 +93,7 @@ class PrimitivesNode(Node):
         self.workspace = declare_config(self, Workspace, "workspace.")
         self.exec = declare_config(self, ExecutionConfig, "node.")
         self.gripper = declare_config(self, GripperConfig, "gripper.")
-        reject_unknown_parameters(self)
+        parameters_checked(self)
         self.prefix = self.config.robot.joint_prefix
         self.state_error: str | None = None
         self.controller = CartesianImpedanceController(self.config.impedance, self.exec.control_period_s)
@@ -366,7 +366,7 @@ class PrimitivesNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `primitives_node` (`ros2 run qdp_primitives primitives_node`)."""
-    return run_node(PrimitivesNode, argv)
+    return run_node(PrimitivesNode, argv, prog="primitives_node")
 
 
 if __name__ == "__main__":
