@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qdp_bringup.core.launch import NodeSpec  # noqa: E402
-from qdp_common.dds import ensure_localhost_dds  # noqa: E402
-from qdp_common.paths import config_dir  # noqa: E402
+from qdp_bringup.core.launch import NodeSpec
+from qdp_common.dds import ensure_localhost_dds
+from qdp_common.paths import config_dir
 
-from report import table  # noqa: E402
+from report import table
 
 ensure_localhost_dds()
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 160)))
@@ -86,7 +86,7 @@ def graph_config(grid: int | None, grasp_radius_m: float | None):  # -> SimConfi
     return dataclasses.replace(cfg, physics=physics, gripper=gripper)
 
 
-def make_goal(runner, quick: bool):  # noqa: ANN001 - SimRunner -> PrimitiveGoal
+def make_goal(runner, quick: bool):
     """A pick on the cloth (its vertex farthest from its centre, inside the workspace) moved 0.15 m inwards."""
     from qdp_primitives.core.primitives import PrimitiveGoal
 
@@ -104,7 +104,7 @@ def make_goal(runner, quick: bool):  # noqa: ANN001 - SimRunner -> PrimitiveGoal
     return PrimitiveGoal("pick_and_place", pick, place, lift_height_m=0.1, duration_s=10.0)
 
 
-def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
+def in_process(goal, cfg) -> dict[str, float]:
     from qdp_franka_sim.core.runner import SimRunner
     from qdp_primitives.core.impedance import CartesianImpedanceController
     from qdp_primitives.core.in_process import run_in_world
@@ -129,7 +129,7 @@ def in_process(goal, cfg) -> dict[str, float]:  # noqa: ANN001
             "resyncs": 0, "settle_steps": run.settle_steps, "coverage": coverage}
 
 
-def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:  # noqa: ANN001
+def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = False) -> dict[str, float]:
     """The goal through the graph: sim_node + primitives_node as two processes (lockstep over DDS) or, composed,
     in one arm_container (lockstep in memory); with_observers adds camera_node and recorder_node."""
     from qdp_bringup.core.launch import arm_container_spec
@@ -221,7 +221,7 @@ def image_latency(frames: int) -> np.ndarray:
     return np.array(latencies)
 
 
-def render_and_decide(cfg) -> dict[str, float]:  # noqa: ANN001
+def render_and_decide(cfg) -> dict[str, float]:
     from qdp_franka_sim.core.mirror import SceneMirror
     from qdp_franka_sim.core.runner import SimRunner
     from qdp_policy.core.inference import PolicyRunner, write_untrained_checkpoint

@@ -42,11 +42,11 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qdp_bringup.core.launch import NodeSpec, arm_container_spec  # noqa: E402
-from qdp_common.dds import ensure_localhost_dds  # noqa: E402
-from qdp_common.paths import config_dir  # noqa: E402
+from qdp_bringup.core.launch import NodeSpec, arm_container_spec
+from qdp_common.dds import ensure_localhost_dds
+from qdp_common.paths import config_dir
 
-from report import table  # noqa: E402
+from report import table
 
 ensure_localhost_dds()
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(161, 200)))

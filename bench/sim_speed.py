@@ -48,7 +48,7 @@ def corner_lift_drag(world: ClothWorld, gripper: FastGripper, duration_s: float)
     gripper.attach(0)
     dt = world.config.physics.time_step_s
     n = round(duration_s / dt)
-    path = lambda i: start + np.array([0.2, 0.0, 0.3]) * np.sin(0.5 * np.pi * (i + 1) / n)  # noqa: E731
+    path = lambda i: start + np.array([0.2, 0.0, 0.3]) * np.sin(0.5 * np.pi * (i + 1) / n)
     t0 = time.perf_counter()
     world.step(n, lambda i: gripper.move(path(i), (path(i) - path(i - 1)) / dt))
     return (time.perf_counter() - t0) / n
@@ -92,7 +92,7 @@ def bench_classic(grids: list[int], duration_s: float) -> tuple[list[list[str]],
                                         springDampingStiffness=CLOTH.damping,
                                         springBendingStiffness=CLOTH.bend_stiffness, frictionCoeff=CLOTH.friction,
                                         collisionMargin=0.004, physicsClientId=client)
-                verts = lambda c=cloth: np.array(pb.getMeshData(c, -1, flags=pb.MESH_DATA_SIMULATION_MESH,  # noqa: E731
+                verts = lambda c=cloth: np.array(pb.getMeshData(c, -1, flags=pb.MESH_DATA_SIMULATION_MESH,
                                                                 physicsClientId=client)[1])  # noqa: B023 - called within this iteration
                 start = verts()[0].copy()
                 grip = pb.createMultiBody(1.0, -1, -1, start.tolist(), useMaximalCoordinates=True,
@@ -128,7 +128,7 @@ def bench_classic(grids: list[int], duration_s: float) -> tuple[list[list[str]],
     return rows, checks
 
 
-def gravity_torques(model, data, q: np.ndarray) -> np.ndarray:  # noqa: ANN001 (pinocchio types)
+def gravity_torques(model, data, q: np.ndarray) -> np.ndarray:
     import pinocchio as pin
 
     return pin.computeGeneralizedGravity(model, data, np.concatenate([q, [0.01, 0.01]]))[:7]

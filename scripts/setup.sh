@@ -4,6 +4,10 @@
 # Each step is skipped when its stamp matches, so a no-op run takes well under a second.
 # Environment: QDP_FORCE_BUILD=1 rebuilds even if the stamp matches; MAKEFLAGS is passed to CMake builds.
 set -euo pipefail
+if (($#)); then
+  echo "setup.sh: error: $1: setup.sh takes no arguments (QDP_FORCE_BUILD=1 in the environment rebuilds)" >&2
+  exit 2
+fi
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"

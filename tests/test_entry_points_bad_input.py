@@ -30,7 +30,6 @@ REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.prefix) / "bin"
 
 PENDING: dict[str, str] = {
-    "setup.sh": "takes no arguments (ignores them); contract applied in phase 2",
 }
 """Entry points found without table rows yet, each with the reason; phase 2 removes names from here."""
 NOT_COMMANDS = {"env.sh": "sourced by run.sh and test.sh, never run by a user"}
@@ -58,7 +57,7 @@ class Case:
     env: dict[str, str] = field(default_factory=dict)
 
 
-def C(argv: str | list[str], code: int, names: str, **env: str) -> Case:  # noqa: N802 - reads as a table row
+def C(argv: str | list[str], code: int, names: str, **env: str) -> Case:
     return Case(tuple(argv.split() if isinstance(argv, str) else argv), code, names, env)
 
 
@@ -334,8 +333,9 @@ TABLE: dict[str, list[Case]] = {
         C("--sim-param physics.bogus:=1 --out {out}/run", 2, "--sim-param"),
     ],
     "test.sh": [C("tests/no_such_test.py", 2, "tests/no_such_test.py"), C("tests/nope.py::test_x", 2, "tests/nope.py")],
+    "setup.sh": [C("--force", 2, "--force"), C("extra", 2, "extra")],
 }
-DEFAULT_SHELL_ROWS = {"run.sh": 4, "test.sh": 1}
+DEFAULT_SHELL_ROWS = {"run.sh": 4, "test.sh": 1, "setup.sh": 1}
 """Shell rows run in the default test run (each pays scripts/setup.sh's no-op check); all of them in CI."""
 NOISE = ("pybullet build time:",)
 """Lines native code prints on stderr on import (pybullet's build time), not the command's."""

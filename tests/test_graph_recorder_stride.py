@@ -22,7 +22,7 @@ FULL_W, FULL_H = 1280, 720
 FX, CX, CY = 900.0, 641.3, 362.7
 
 
-def _full_info():  # noqa: ANN202 - sensor_msgs/CameraInfo
+def _full_info():
     from sensor_msgs.msg import CameraInfo
 
     info = CameraInfo(width=FULL_W, height=FULL_H, distortion_model="rational_polynomial", d=[0.0] * 8)

@@ -293,7 +293,7 @@ def test_a_refused_greedy_place_gives_way_to_the_next_best_valid_one(scene: tupl
     refused = tuple(np.round(greedy.place_m, 6))
     seen: list[tuple] = []
 
-    def check(goal) -> str | None:  # noqa: ANN001 - a PrimitiveGoal
+    def check(goal) -> str | None:
         seen.append(tuple(np.round(goal.place_m, 6)))
         return "refused for the test" if seen[-1] == refused else None
 

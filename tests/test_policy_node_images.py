@@ -57,7 +57,7 @@ def images(stamp_ns: int, depth_offset_ns: int, encoding: str = "16UC1"):  # -> 
     return colour, depth_image
 
 
-def test_colour_and_depth_a_few_ms_apart_are_one_image(node) -> None:  # noqa: ANN001 - PolicyNode
+def test_colour_and_depth_a_few_ms_apart_are_one_image(node) -> None:
     node.colour.clear()
     node.depth.clear()
     for k in range(3):
@@ -75,7 +75,7 @@ def test_colour_and_depth_a_few_ms_apart_are_one_image(node) -> None:  # noqa: A
     assert node._image_pair() is None
 
 
-def test_the_image_is_undistorted_and_placed_by_the_calibration(node) -> None:  # noqa: ANN001
+def test_the_image_is_undistorted_and_placed_by_the_calibration(node) -> None:
     from qdp_perception.ros.convert import camera_info_msg
 
     node.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
@@ -88,7 +88,7 @@ def test_the_image_is_undistorted_and_placed_by_the_calibration(node) -> None:  
     assert np.isnan(depth[0, 0])  # the lens does not see the pinhole corner: no reading, never 0 m
 
 
-def test_a_depth_image_in_another_encoding_is_one_error_and_no_decision(node, capfd) -> None:  # noqa: ANN001
+def test_a_depth_image_in_another_encoding_is_one_error_and_no_decision(node, capfd) -> None:
     from qdp_perception.ros.convert import camera_info_msg
 
     node.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)

@@ -192,11 +192,11 @@ def test_a_worker_whose_cloth_explodes_reports_it_and_carries_on_with_a_new_clot
     real_step, resets = worker.env.step, []
     real_reset = worker.env.reset
 
-    def exploding_step(goal):  # noqa: ANN001 - a PrimitiveGoal
+    def exploding_step(goal):
         worker.env.step = real_step
         raise EpisodeFailed("cloth exploded (test)")
 
-    def counted_reset(rng):  # noqa: ANN001 - a Generator
+    def counted_reset(rng):
         resets.append(1)
         return real_reset(rng)
 

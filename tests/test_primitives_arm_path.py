@@ -38,7 +38,7 @@ def _args(params: tuple[str, ...]) -> list[str]:
     return args
 
 
-def _goal():  # noqa: ANN202 - PrimitiveGoal
+def _goal():
     from qdp_primitives.core.primitives import PrimitiveGoal
 
     pick = np.array([0.50, 0.0, 0.0])  # the seed-3 cloth lies around the workspace's centre (0.5, 0)
@@ -62,7 +62,7 @@ def _on_primitives_node() -> dict:
     from qdp_primitives.ros.primitives_node import PrimitivesNode
 
     context = Context()
-    rclpy.init(context=context, domain_id=random.randint(20, 99))  # noqa: S311 - no crosstalk with other runs
+    rclpy.init(context=context, domain_id=random.randint(20, 99))
     nodes: list = []
     executor = SingleThreadedExecutor(context=context)
     try:
@@ -81,7 +81,7 @@ def _on_primitives_node() -> dict:
         states: list[tuple[int, np.ndarray]] = []
         link.observe_states(lambda msg: states.append(joint_state_arrays(msg)[:2]))
 
-        def turn_until(done, timeout_s: float, what: str):  # noqa: ANN001, ANN202
+        def turn_until(done, timeout_s: float, what: str):
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)

@@ -118,7 +118,7 @@ def test_the_check_still_catches_a_joint_driven_into_its_limit_in_the_simulator(
         speed = np.zeros(7)
         speed[ELBOW] = 1.5
 
-        def drive(i: int, panda=panda, c=c, speed=speed) -> None:  # noqa: ANN001 - bound to this iteration
+        def drive(i: int, panda=panda, c=c, speed=speed) -> None:
             js = panda.joint_state()
             t = (i + 1) * ARM_TIME_STEP_S
             panda.apply_torques(c.joint_torque(js.q_rad, js.dq_rad_s, Q_HOME + speed * t, speed, np.zeros(7)))

@@ -35,7 +35,7 @@ def goal(kind: str, **params: float) -> PrimitiveGoal:
     return PrimitiveGoal(kind, PICK.copy(), PLACE.copy(), **params)
 
 
-def segment(trajectory, name):  # noqa: ANN001, ANN201
+def segment(trajectory, name):
     return next(s for s in trajectory.segments if s.name == name)
 
 
@@ -174,7 +174,7 @@ def test_executed_primitive_moves_the_cloth_where_asked() -> None:
         assert result.coverage_after == pytest.approx(0.875, abs=0.04)
 
 
-def test_primitives_yaml_loads_and_rejects_unknown_keys(tmp_path) -> None:  # noqa: ANN001
+def test_primitives_yaml_loads_and_rejects_unknown_keys(tmp_path) -> None:
     from qdp_common.config import ConfigError
     from qdp_primitives.core.load import PrimitivesNodeConfig, load_primitives_config
 

@@ -32,13 +32,13 @@ def arm_world():
     world.close()
 
 
-def _run(world, gripper, pcfg, goal) -> tuple:  # noqa: ANN001
+def _run(world, gripper, pcfg, goal) -> tuple:
     controller = CartesianImpedanceController(pcfg.impedance, 0.001)
     run = PrimitiveRun(goal, pcfg.primitives, world.config.workspace, controller, world.panda.joint_state().q_rad)
     return run, run_in_world(run, world, gripper)
 
 
-def test_pick_and_place_holds_the_cloth_and_ends_at_home(arm_world) -> None:  # noqa: ANN001
+def test_pick_and_place_holds_the_cloth_and_ends_at_home(arm_world) -> None:
     world, gripper, pcfg = arm_world
     corner = world.vertices()[-1].copy()
     pick = np.array([min(corner[0], 0.70), corner[1], 0.0])
@@ -50,7 +50,7 @@ def test_pick_and_place_holds_the_cloth_and_ends_at_home(arm_world) -> None:  # 
     assert not gripper.is_holding
 
 
-def test_missed_grasp_goes_up_and_home_without_failing(arm_world) -> None:  # noqa: ANN001
+def test_missed_grasp_goes_up_and_home_without_failing(arm_world) -> None:
     world, gripper, pcfg = arm_world
     run, stats = _run(world, gripper, pcfg, PrimitiveGoal("dynamic", np.array([0.32, -0.33, 0.0]),
                                                             np.array([0.45, -0.33, 0.0]), mid_speed_mps=0.5))
@@ -59,7 +59,7 @@ def test_missed_grasp_goes_up_and_home_without_failing(arm_world) -> None:  # no
     assert np.linalg.norm(world.panda.tcp_pose()[0] - np.array(HOME_TCP_M)) < 0.005
 
 
-def test_abort_opens_the_gripper_and_holds(arm_world) -> None:  # noqa: ANN001
+def test_abort_opens_the_gripper_and_holds(arm_world) -> None:
     world, gripper, pcfg = arm_world
     controller = CartesianImpedanceController(pcfg.impedance, 0.001)
     goal = PrimitiveGoal("dynamic", np.array([0.5, 0.0, 0.0]), np.array([0.6, 0.0, 0.0]), mid_speed_mps=0.5)
@@ -89,7 +89,7 @@ def test_abort_opens_the_gripper_and_holds(arm_world) -> None:  # noqa: ANN001
     assert steps == 1000 and np.linalg.norm(world.panda.tcp_pose()[0] - held) < 0.01
 
 
-def test_bad_goal_is_refused_before_anything_runs(arm_world) -> None:  # noqa: ANN001
+def test_bad_goal_is_refused_before_anything_runs(arm_world) -> None:
     world, _gripper, pcfg = arm_world
     controller = CartesianImpedanceController(pcfg.impedance, 0.001)
     with pytest.raises(GoalError, match="outside"):

@@ -182,7 +182,7 @@ def test_a_real_ros2_on_path_is_run_instead(tmp_path: Path) -> None:
 
 # --- YAML -> message and message -> YAML --------------------------------------------------------------
 
-def _now():  # noqa: ANN202 - builtin_interfaces/Time
+def _now():
     from builtin_interfaces.msg import Time
 
     return Time(sec=12, nanosec=34)

@@ -30,7 +30,7 @@ def test_joint_state_and_torque_command_round_trip() -> None:
         torque_command_arrays(bad)
 
 
-def _real_cell_joint_state(prefix: str, order: list[int], q: np.ndarray):  # noqa: ANN202 - sensor_msgs/JointState
+def _real_cell_joint_state(prefix: str, order: list[int], q: np.ndarray):
     """A joint state as franka_ros2's merged /joint_states gives it: the arm joints in `order`, then the fingers."""
     from sensor_msgs.msg import JointState
 

@@ -83,7 +83,7 @@ class _Running:
 class Supervisor:
     """Runs NodeSpecs as processes until the episode ends, one fails, a signal comes or time runs out."""
 
-    def __init__(self, specs: Sequence[NodeSpec], out=sys.stdout) -> None:  # noqa: ANN001 - a text stream
+    def __init__(self, specs: Sequence[NodeSpec], out=sys.stdout) -> None:
         self.specs = list(specs)
         self.out = out
         self.running: list[_Running] = []

@@ -42,6 +42,6 @@ def from_bag_qos(profiles: list[Qos]) -> QoSProfile:
                       liveliness=LivelinessPolicy.AUTOMATIC)
 
 
-def offered_profiles(endpoints: list) -> list[Qos]:  # noqa: ANN001 - rclpy TopicEndpointInfo list
+def offered_profiles(endpoints: list) -> list[Qos]:
     """The rosbags records of the QoS of a topic's publishers (`node.get_publishers_info_by_topic`)."""
     return [to_bag_qos(info.qos_profile) for info in endpoints]

@@ -214,7 +214,7 @@ class RecorderNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(self.cfg.topics)} topics into {self.cfg.bag_path} ({self.cfg.storage})")
 
-    def _writer(self, topic: str, msgtype: str, period_ns: int):  # noqa: ANN202 - a subscription callback
+    def _writer(self, topic: str, msgtype: str, period_ns: int):
         name = self.resolve_topic_name(topic)
         rate_class = TOPICS[topic][2]
         stride = self.cfg.image_stride if rate_class == IMAGE else 1
@@ -243,7 +243,7 @@ class RecorderNode(Node):
 
         return write
 
-    def _guarded(self, action, *args: object) -> None:  # noqa: ANN001 - a BagWriter method
+    def _guarded(self, action, *args: object) -> None:
         """`action(*args)` unless writing has stopped; an OSError (no space left, I/O error) stops it for good."""
         if self.write_error is not None:
             return

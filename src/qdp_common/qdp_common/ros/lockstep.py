@@ -19,7 +19,7 @@ from typing import Any, Protocol
 class LockstepPublisher(Protocol):
     """Where a node publishes its lockstep topic after `go_local`."""
 
-    def publish(self, msg: Any) -> None:  # noqa: ANN401 - a sensor_msgs/JointState
+    def publish(self, msg: Any) -> None:
         """Send `msg` to the peer."""
 
 

@@ -128,13 +128,13 @@ def reject_unknown_parameters(node: Node) -> None:
     overrides = getattr(node, "_parameter_overrides", {})
     unknown = sorted(n for n in overrides if not node.has_parameter(n) and not n.startswith(_ALWAYS_ALLOWED))
     if unknown:
-        declared = sorted(node._parameters)  # noqa: SLF001 - the list a user needs to fix the YAML
+        declared = sorted(node._parameters)
         near = sorted({m for n in unknown for m in difflib.get_close_matches(n, declared, n=2)})
         hint = f" (did you mean {', '.join(near)}?)" if near else ""
         raise ConfigError(f"node {node.get_name()!r}: unknown parameter(s) {unknown}{hint}; declared: {declared}")
 
 
-class ParametersChecked(Exception):  # noqa: N818 - not an error: the QDP_CHECK_ONLY=1 stop
+class ParametersChecked(Exception):
     """Raised by `parameters_checked` under QDP_CHECK_ONLY=1: the node's parameters are good, nothing more is done."""
 
 

@@ -111,7 +111,7 @@ class SimNode(Node):
         # Crumpling takes seconds of wall time; the node does nothing else meanwhile (nothing else could move).
         try:
             response.episode_id = self._start(int(request.seed))
-        except Exception as exc:  # noqa: BLE001 - the caller gets the reason, the old world is gone either way
+        except Exception as exc:
             response.success, response.message = False, f"reset with seed {request.seed} failed: {exc}"
             return response
         response.success, response.coverage = True, self.runner.episode.initial_coverage
@@ -198,18 +198,18 @@ class SimNode(Node):
         self.episode_pub.publish(msg)
 
     # --- the hand: franka_gripper's actions --------------------------------------------------------------------
-    def _on_hand_grasp(self, goal_handle) -> Grasp.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+    def _on_hand_grasp(self, goal_handle) -> Grasp.Result:
         g = goal_handle.request
         return self._answer(goal_handle, Grasp, self.runner.hand_grasp(g.width, g.speed, g.force))
 
-    def _on_hand_move(self, goal_handle) -> Move.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+    def _on_hand_move(self, goal_handle) -> Move.Result:
         g = goal_handle.request
         return self._answer(goal_handle, Move, self.runner.hand_move(g.width, g.speed))
 
-    def _on_hand_homing(self, goal_handle) -> Homing.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+    def _on_hand_homing(self, goal_handle) -> Homing.Result:
         return self._answer(goal_handle, Homing, self.runner.hand_homing())
 
-    def _answer(self, goal_handle, action: type, answer: HandAnswer):  # noqa: ANN001, ANN202 - rclpy types
+    def _answer(self, goal_handle, action: type, answer: HandAnswer):
         """The result franka_gripper gives: feedback with the width, then succeeded, or aborted with the error."""
         goal_handle.publish_feedback(action.Feedback(current_width=answer.width_m))
         if answer.success:

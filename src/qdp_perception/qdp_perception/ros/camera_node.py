@@ -97,7 +97,7 @@ class CameraNode(Node):
         self.mirror.update(vertices, rgba, self.q_arm)
         self._publish(self.mirror.render(self.render_camera), stamp)
 
-    def _publish(self, view, stamp: int) -> None:  # noqa: ANN001 - RenderResult
+    def _publish(self, view, stamp: int) -> None:
         rgb, depth = self.lens.distort(view.rgb), self.lens.distort(view.depth_m, nearest=True)
         if self.noise_std_m > 0:
             depth = (depth + self.rng.normal(0.0, self.noise_std_m, depth.shape)).astype(np.float32)

@@ -99,7 +99,7 @@ class ReplayBuffer:
 
     def gather(self, idx: np.ndarray) -> Batch:
         d = self.side_px
-        unpack = lambda a: np.unpackbits(a[idx], axis=1)[:, : d * d].reshape(-1, d, d).astype(bool)  # noqa: E731
+        unpack = lambda a: np.unpackbits(a[idx], axis=1)[:, : d * d].reshape(-1, d, d).astype(bool)
         return Batch(
             gray=self._gray[idx].astype(np.float32) / 255.0, pick_uv=self._pick[idx].copy(),
             place_uv=self._place[idx].copy(), theta=self._theta[idx].copy(), reward=self._reward[idx].copy(),

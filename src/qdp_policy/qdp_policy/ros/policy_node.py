@@ -247,7 +247,7 @@ class PolicyNode(Node):
         self._image_problem = ""
         return (*images, Camera(self.lens.intrinsics, self.T_base_camera))
 
-    def _publish_views(self, decision, stamp: int) -> None:  # noqa: ANN001 - Decision
+    def _publish_views(self, decision, stamp: int) -> None:
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):
             view = np.where(np.asarray(q) <= -1e8, np.nan, q).astype(np.float32)
             pub.publish(float_image_msg(view, stamp, "policy_view"))

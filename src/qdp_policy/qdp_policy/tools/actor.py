@@ -136,7 +136,7 @@ def _node_id() -> str:
         import ray
 
         return ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
-    except Exception:  # noqa: BLE001 - a worker outside Ray has no node
+    except Exception:
         return "local"
 
 

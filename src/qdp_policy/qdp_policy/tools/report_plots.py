@@ -45,8 +45,8 @@ def plot_coverage(path: Path, groups: list[tuple[str, list[Episode]]], title: st
     w = margin + plot_w + legend
     legend_lines = [_wrap(text, font, scale, legend - 24) for text in labels]
     img = np.full((h, w, 3), 255, np.uint8)
-    x_of = lambda i, n: int(margin + i / max(n - 1, 1) * (w - legend - margin))  # noqa: E731
-    y_of = lambda c: int(h - margin - min(max(c, 0.0), 1.1) / 1.1 * (h - 1.5 * margin))  # noqa: E731
+    x_of = lambda i, n: int(margin + i / max(n - 1, 1) * (w - legend - margin))
+    y_of = lambda c: int(h - margin - min(max(c, 0.0), 1.1) / 1.1 * (h - 1.5 * margin))
     n = max(len(e.coverages) for _, eps in groups for e in eps)
     cv2.rectangle(img, (margin, y_of(1.1)), (w - legend, h - margin), (0, 0, 0), 1)
     for tick in range(0, 11, 2):
@@ -81,7 +81,7 @@ def plot_thetas(path: Path, groups: list[tuple[str, dict[float, int]]], title: s
     values = sorted({v for _, c in groups for v in c})
     slot = (w - 2 * margin) / max(len(values), 1)
     bar = slot * 0.8 / max(len(groups), 1)
-    y_of = lambda share: int(h - margin - share * (h - 2 * margin))  # noqa: E731
+    y_of = lambda share: int(h - margin - share * (h - 2 * margin))
     cv2.line(img, (margin, h - margin), (w - margin, h - margin), (0, 0, 0), 1)
     for tick in (0.0, 0.5, 1.0):
         cv2.putText(img, f"{tick:.1f}", (12, y_of(tick) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
@@ -106,8 +106,8 @@ def plot_curves(path: Path, results: list[Episode]) -> None:
     img = np.full((h, w, 3), 255, np.uint8)
     cv2.rectangle(img, (margin, margin // 2), (w - 220, h - margin), (0, 0, 0), 1)
     keys = sorted({(r.method, r.cloth_set) for r in results})
-    x_of = lambda i: int(margin + i / INTERACTIONS * (w - 220 - margin))  # noqa: E731
-    y_of = lambda c: int(h - margin - c * (h - 1.5 * margin))  # noqa: E731
+    x_of = lambda i: int(margin + i / INTERACTIONS * (w - 220 - margin))
+    y_of = lambda c: int(h - margin - c * (h - 1.5 * margin))
     for tick in range(0, 11, 2):
         cv2.putText(img, f"{tick / 10:.1f}", (10, y_of(tick / 10) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
         cv2.putText(img, str(tick), (x_of(tick) - 5, h - margin + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)

@@ -148,7 +148,7 @@ class PrimitivesNode(Node):
                                 f"({how}); they get no status. {self.ledger.lost} lost in all: send goals no faster "
                                 "than their statuses come back", throttle_duration_sec=1.0)
 
-    async def _execute(self, goal_handle) -> ExecutePrimitive.Result:  # noqa: ANN001 - rclpy ServerGoalHandle
+    async def _execute(self, goal_handle) -> ExecutePrimitive.Result:
         done = self._submit(goal_handle.request.goal, goal_handle)
         status = await done
         if status.state == S.SUCCEEDED:

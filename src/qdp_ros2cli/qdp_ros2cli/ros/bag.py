@@ -96,7 +96,7 @@ class _Recorder:
     def _wanted(self, name: str) -> bool:
         return name in self.topics if self.topics else visible(name)
 
-    def _write(self, topic: str, msgtype: str):  # noqa: ANN202 - a subscription callback
+    def _write(self, topic: str, msgtype: str):
         def write(data: bytes) -> None:
             if topic in self.pending:
                 self._add(topic, msgtype)
