@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from qdp_common import cli
+from qdp_common.config import ConfigError
+from qdp_common.dds import ensure_localhost_dds
 from qdp_policy.core.learner import export_policy
 from qdp_policy.tools.loop import train
 
@@ -47,7 +49,7 @@ def train_config_file(text: str) -> Path:
 
 def sim_config_file(text: str) -> Path:
     """type= of --sim-config: a YAML that loads as config/sim.yaml does."""
-    from qdp_franka_sim.core.load import load_sim_config
+    from qdp_franka_sim.core.load import load_sim_config  # deferred: pybullet, needed only for --sim-config
 
     with cli.quiet_native_stderr():  # the sim's loader imports pybullet, which prints its build time
         return cli.loadable_file(load_sim_config, "a sim config YAML (config/sim.yaml's form)")(text)
@@ -83,7 +85,6 @@ class Plan:
 def _run_config(args):
     """The TrainConfig the run trains with: --resume's recorded one or --config's, the --set overrides and the
     --total-env-steps / --workers flags on top; each refusal names its argument."""
-    from qdp_common.config import ConfigError
     from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint
     from qdp_policy.core.train_config import load_train_config, recorded_train_config
 
@@ -192,7 +193,6 @@ def run(plan: Plan) -> Path:
 
 @cli.entry_point(PROG)
 def main(argv: list[str] | None = None) -> int:
-    from qdp_common.dds import ensure_localhost_dds
     from qdp_policy.core.train_config import MAX_WORKERS, add_override_argument
 
     ensure_localhost_dds()  # nothing here starts DDS, but a child may import rclpy-using code
