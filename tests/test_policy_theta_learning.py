@@ -8,25 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from test_policy_checkpoint import CPU, D_PX, NET, SPEC, make_net
 from test_policy_observation import scene_observation
 
-from qdp_policy.core.actions import ActionSpec
-from qdp_policy.core.nets import NetConfig, QdpNet, crop_at
+from qdp_policy.core.nets import QdpNet, crop_at
 from qdp_policy.core.policy import QdpPolicy
 
-torch.set_num_threads(1)  # tiny nets gain nothing from threads; the machine's cores belong to training
-
-D_PX = 64
-CPU = torch.device("cpu")
-SPEC = ActionSpec()  # P-n-P learning the height: 5 values
-NET = NetConfig(image_side_px=D_PX, channels=(4, 8), stem_stride=2, crop_px=8, crop_channels=(4,), theta_hidden=16,
-                num_theta=SPEC.num_values)
 PLACE_NET = dataclasses.replace(NET, theta_sees_place=True)
-
-
-def make_net(cfg: NetConfig = NET, seed: int = 0) -> QdpNet:
-    torch.manual_seed(seed)
-    return QdpNet(cfg).eval()
 
 
 @pytest.fixture(scope="module")
