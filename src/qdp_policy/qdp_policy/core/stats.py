@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qdp_policy.core.episodes import Episode
+from qdp_policy.core.stop import StopRule, truncate
 
 Cloth = tuple[str, int]
 """An evaluation cloth: (set, index)."""
@@ -161,3 +162,29 @@ def gap_verdict(mean: float, se: float, target: float) -> str:
     if mean + 2 * se <= target:
         return "met at 2 SE"
     return "mean within target, not at 2 SE" if mean <= target else "not met"
+
+
+def stop_rule(episodes: list[Episode], threshold: float) -> dict:
+    """The episodes as if the policy had stopped before its first move whose Q3 is below `threshold` (the moves
+    before it are the same, so this needs no new run): final and max coverage, moves made, and the final
+    coverage paired against running all the moves."""
+    finals, maxes, made, full, stopped = [], [], [], [], 0
+    for e in episodes:
+        if e.q_values is None or np.isnan(e.q_values).any():
+            raise ValueError(f"{e.method} cloth {e.index} has no Q-values of its moves (a method without them, or "
+                             "an evaluation from before the q_values column)")
+        n = min(len(e.q_values), len(e.coverages) - 1)
+        cut = truncate(e.coverages, e.q_values, StopRule(max(n, 1), None, threshold))
+        stopped += int(cut.moves < n)
+        finals.append(cut.coverages[-1])
+        maxes.append(cut.coverages.max())
+        made.append(cut.moves)
+        full.append(e.coverages[n])
+    if not finals:
+        raise ValueError("no episodes for the stop rule")
+    diff = np.array(finals) - np.array(full)
+    se = standard_error(diff)
+    return {"threshold": threshold, "episodes": len(finals), "stopped": stopped, "moves_mean": float(np.mean(made)),
+            "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)),
+            "full_final_mean": float(np.mean(full)), "final_diff_mean": float(diff.mean()), "final_diff_se": se,
+            "better": int((diff > 1e-9).sum()), "worse": int((diff < -1e-9).sum())}

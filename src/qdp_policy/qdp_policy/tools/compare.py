@@ -54,8 +54,7 @@ from qdp_common import cli
 from qdp_common.workspace import Workspace
 from qdp_policy.core.episodes import Episode, read_episodes, read_moves
 from qdp_policy.core.move_stats import MissingActions, executor_summary, first_moves, moves
-from qdp_policy.core.stats import pair, pooled, standard_error
-from qdp_policy.core.stop import StopRule, truncate
+from qdp_policy.core.stats import pair, pooled, standard_error, stop_rule
 from qdp_policy.tools.evaluate import target_coverage_value
 
 
@@ -104,32 +103,6 @@ def pool_report(specs_a: list[str], specs_b: list[str]) -> str:
                      f"{r['diff_mean'] * 100:+.1f} ± {se} pp | {r['a_better']} of {r['cloths']} | "
                      f"{r['diff_median'] * 100:+.1f} pp |")
     return "\n".join(lines) + "\n"
-
-
-def stop_rule(episodes: list[Episode], threshold: float) -> dict:
-    """The episodes as if the policy had stopped before its first move whose Q3 is below `threshold` (the moves
-    before it are the same, so this needs no new run): final and max coverage, moves made, and the final
-    coverage paired against running all the moves."""
-    finals, maxes, made, full, stopped = [], [], [], [], 0
-    for e in episodes:
-        if e.q_values is None or np.isnan(e.q_values).any():
-            raise ValueError(f"{e.method} cloth {e.index} has no Q-values of its moves (a method without them, or "
-                             "an evaluation from before the q_values column)")
-        n = min(len(e.q_values), len(e.coverages) - 1)
-        cut = truncate(e.coverages, e.q_values, StopRule(max(n, 1), None, threshold))
-        stopped += int(cut.moves < n)
-        finals.append(cut.coverages[-1])
-        maxes.append(cut.coverages.max())
-        made.append(cut.moves)
-        full.append(e.coverages[n])
-    if not finals:
-        raise ValueError("no episodes for the stop rule")
-    diff = np.array(finals) - np.array(full)
-    se = standard_error(diff)
-    return {"threshold": threshold, "episodes": len(finals), "stopped": stopped, "moves_mean": float(np.mean(made)),
-            "final_mean": float(np.mean(finals)), "max_mean": float(np.mean(maxes)),
-            "full_final_mean": float(np.mean(full)), "final_diff_mean": float(diff.mean()), "final_diff_se": se,
-            "better": int((diff > 1e-9).sum()), "worse": int((diff < -1e-9).sum())}
 
 
 def choose_stop_report(spec: str, target_coverage: float | None = None) -> str:
