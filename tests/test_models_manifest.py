@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from qdp_common.config import flatten
+
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO / "models"
 
@@ -89,16 +91,6 @@ def test_each_checkpoint_records_the_config_of_its_training_command(row: dict[st
         (int(grid[1]), float(grid[2]) / 1000, float(grid[3]) / 100))
 
 
-def leaves(tree: dict, prefix: str = "") -> dict[str, object]:
-    out: dict[str, object] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(leaves(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 @pytest.mark.parametrize("row", manifest_rows(), ids=lambda row: row["file"].strip("`"))
 def test_each_checkpoints_commands_are_one_overlay_and_where_the_run_goes(row: dict[str, str]) -> None:
     """Every command of a checkpoint (a continued run names two) takes its recipe from one --config file and
@@ -126,8 +118,8 @@ def test_the_overlays_are_the_recipes_the_docs_name() -> None:
 def test_an_overlay_names_only_what_differs_from_its_base(name: str) -> None:
     doc = yaml.safe_load((REPO / "config" / name).read_text())
     base = yaml.safe_load((REPO / "config" / doc["base"]).read_text())["qdp_train"]["ros__parameters"]
-    base_leaves = leaves(base)
-    for key, value in leaves(doc["qdp_train"]["ros__parameters"]).items():
+    base_leaves = flatten(base)
+    for key, value in flatten(doc["qdp_train"]["ros__parameters"]).items():
         assert base_leaves.get(key, object()) != value, f"config/{name}: {key} repeats {doc['base']}'s value"
 
 

@@ -17,7 +17,7 @@ from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor
 from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig, JointLimitError
-from qdp_primitives.core.in_process import run_in_world
+from qdp_primitives.core.in_process import RunListener, run_in_world
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 from qdp_primitives.core.stepper import PrimitiveRun, Torque, joint_move_home
 
@@ -212,23 +212,18 @@ def test_a_place_beyond_reach_at_the_far_corner_still_ends_at_home(world: ClothW
     c = CartesianImpedanceController(ImpedanceConfig(), ARM_TIME_STEP_S)
     goal = PrimitiveGoal("pick_and_place", np.array([0.69, 0.315, 0.0]), np.array([0.72, 0.35, 0.0]), 0.2, 10.0)
     run = PrimitiveRun(goal, PrimitiveConfig(), Workspace(max_reach_m=0.85), c, panda.joint_state().q_rad)
-    elbow_max = -np.inf
 
-    def grasp() -> SimpleNamespace:
-        return SimpleNamespace(success=True)  # carry as if holding the cloth, so that the place is reached
+    class Elbow(RunListener):
+        highest_rad = -np.inf
 
-    js = panda.joint_state()
-    request = run.start(js.q_rad, js.dq_rad_s)
-    while request is not None:
-        if isinstance(request, Torque):
-            panda.apply_torques(request.torque_nm)
-            world.step(1)
-            js = panda.joint_state()
-            elbow_max = max(elbow_max, js.q_rad[ELBOW])
-            request = run.send_state(js.q_rad, js.dq_rad_s)
-        else:
-            request = run.send_gripper(grasp().success if request.close else False)
-    assert elbow_max > upper(c, ELBOW) - c.config.joint_limit_zone_rad  # the elbow did enter the zone
+        def on_state(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
+            self.highest_rad = max(self.highest_rad, float(q_rad[ELBOW]))
+
+    # carry as if holding the cloth, so that the place is reached
+    holding = SimpleNamespace(grasp=lambda: SimpleNamespace(success=True), release=lambda: None)
+    elbow = Elbow()
+    run_in_world(run, world, holding, elbow)
+    assert elbow.highest_rad > upper(c, ELBOW) - c.config.joint_limit_zone_rad  # the elbow did enter the zone
     assert run.stats.failure is None
     assert np.abs(panda.joint_state().q_rad - Q_HOME).max() < 0.01
 

@@ -33,7 +33,7 @@ from typing import Any
 import yaml
 
 from qdp_common import cli
-from qdp_common.config import ConfigError, dataclass_from_dict, load_ros_yaml
+from qdp_common.config import ConfigError, dataclass_from_dict, flatten, load_ros_yaml, nest
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 
@@ -264,27 +264,6 @@ def _leaves(cls: type, prefix: str = "") -> list[str]:
     return names
 
 
-def _flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in params.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
-def _nest(flat: dict[str, Any]) -> dict[str, Any]:
-    nested: dict[str, Any] = {}
-    for key, value in flat.items():
-        *groups, leaf = key.split(".")
-        node = nested
-        for group in groups:
-            node = node.setdefault(group, {})
-        node[leaf] = value
-    return nested
-
-
 @dataclass(frozen=True)
 class _NodeParams:
     """A node whose parameters qdp_bringup checks before starting it: its YAML, its config dataclasses by prefix."""
@@ -306,7 +285,7 @@ class _NodeParams:
         for key, value in flat.items():
             prefix = next(p for p, _cls in by_prefix if key.startswith(p))
             parts[prefix][key[len(prefix):]] = value
-        return [dataclass_from_dict(cls, _nest(parts[prefix]), f"{where} {prefix or ''}".strip())
+        return [dataclass_from_dict(cls, nest(parts[prefix]), f"{where} {prefix or ''}".strip())
                 for prefix, cls in self.configs]
 
 
@@ -331,7 +310,7 @@ def _yaml_params(node: _NodeParams, files: Sequence[Path]) -> dict[str, Any]:
     for path in files:
         doc = yaml.safe_load(Path(path).read_text())
         if isinstance(doc, dict) and node.name in doc:
-            flat.update(_flatten(load_ros_yaml(path, node.name)))
+            flat.update(flatten(load_ros_yaml(path, node.name)))
     return flat
 
 
