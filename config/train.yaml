@@ -45,6 +45,9 @@ qdp_train:
       huber_delta: 1.0
       grad_clip_norm: 10.0
       precision: fp32            # fp32, or bf16: the update in bfloat16 autocast, faster; its one online run trained worse
+    starts:                      # training episodes' fresh cloths (qdp_policy.core.train_config.StartsConfig)
+      size_presets: [normal]     # drawn uniformly per episode: normal | large | towel | napkin | chequered_rag
+      folded_fraction: 0.0       # chance a cloth starts flat with one corner folded over it instead of crumpled
     sim:
       grid_per_edge: 12
       time_step_s: 0.0025

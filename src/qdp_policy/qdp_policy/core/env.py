@@ -1,22 +1,25 @@
 """The unfolding environment for training and evaluation: the sim core driven in-process, no ROS.
 
-An episode starts from a seeded crumpled cloth (fresh, or a task set's state), each step executes one
+An episode starts from a seeded cloth (a task set's state, or fresh: crumpled, or flat with one corner folded
+over it, of the sim's size preset or the `Start`'s), each step executes one
 primitive goal with the fast gripper (or the arm) and renders the policy's top view; the reward is
 C(s') / C_max, the coverage after the step over the flat cloth's area.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from qdp_franka_sim.core.config import SimConfig
+from qdp_franka_sim.core.config import SIZE_PRESETS, SimConfig
 from qdp_franka_sim.core.tasks import CrumpleFailed, Task, crumple_fresh, restore
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_perception.core.self_filter import RobotSelfFilter
 from qdp_policy.core.observation import Observation, mask_robot, policy_view
+from qdp_policy.core.parameter_runs import FOLD_KINDS, fold_fresh
 from qdp_primitives.core.executor import ArmExecutor, ExecutionResult, FastExecutor
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal, goal_problem
 
@@ -25,6 +28,22 @@ MAX_CRUMPLE_REDRAWS = 10
 
 class EpisodeFailed(RuntimeError):
     """The cloth exploded or fell off the table; the episode cannot go on (the message says how)."""
+
+
+@dataclass(frozen=True)
+class Start:
+    """How a fresh episode's cloth starts: its size preset (None: the sim config's own, with its width and length
+    overrides) and its shape (`fold` None: crumpled; one of parameter_runs.FOLD_KINDS: flat with one corner
+    folded over it in the world, so its rest shape stays flat)."""
+
+    preset: str | None = None
+    fold: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.preset is not None and self.preset not in SIZE_PRESETS:
+            raise ValueError(f"start preset {self.preset!r} is unknown; allowed: {sorted(SIZE_PRESETS)}")
+        if self.fold is not None and self.fold not in FOLD_KINDS:
+            raise ValueError(f"start fold {self.fold!r} is unknown; allowed: {list(FOLD_KINDS)} (or none: crumpled)")
 
 
 @dataclass(frozen=True)
@@ -87,14 +106,22 @@ class ClothEnv:
         cls = ArmExecutor if self.sim.with_arm else FastExecutor
         self.executor = cls(self.world, self.primitives, self.sim.workspace)
 
-    def reset(self, rng: np.random.Generator, task: Task | None = None) -> Observation:
-        """A new episode: the task's state, or a fresh cloth (domain-randomised) crumpled with `rng`."""
+    def reset(self, rng: np.random.Generator, task: Task | None = None, start: Start | None = None) -> Observation:
+        """A new episode: the task's state, or a fresh cloth (domain-randomised) drawn and shaped with `rng` as
+        `start` says (None: crumpled, of the sim's size preset)."""
+        start = start if start is not None else Start()
         if task is not None:
             restore(self.world, task)
         else:
+            ranges = self.sim.cloth if start.preset is None else dataclasses.replace(
+                self.sim.cloth, size_preset=start.preset, width_m=None, length_m=None)
             try:
-                crumple_fresh(self.world, rng, max_redraws=MAX_CRUMPLE_REDRAWS - 1,
-                              time_step_s=self.crumple_time_step_s)
+                if start.fold is None:
+                    crumple_fresh(self.world, rng, ranges, max_redraws=MAX_CRUMPLE_REDRAWS - 1,
+                                  time_step_s=self.crumple_time_step_s)
+                else:
+                    fold_fresh(self.world, rng, ranges, start.fold, max_redraws=MAX_CRUMPLE_REDRAWS - 1,
+                               time_step_s=self.crumple_time_step_s)
             except CrumpleFailed as exc:
                 raise EpisodeFailed(str(exc)) from exc
         if self.world.panda is not None:

@@ -20,18 +20,39 @@ from qdp_policy.core.episodes import Episode, move_record
 from qdp_policy.core.eval_methods import make_actor, method_label, parse_method
 from qdp_policy.core.stop import FAILED, StopRule
 
+MIXED = "mixed"
+"""The preset of the set whose cloths cycle through every size preset."""
+FOLDED_SETS = frozenset({"folded"})
+
 EVAL_SETS: dict[str, tuple[str, int]] = {"train": ("normal", 1000), "normal": ("normal", 2000),
                                          "large": ("large", 3000), "towel": ("towel", 4000), "napkin": ("napkin", 5000),
-                                         "chequered_rag": ("chequered_rag", 6000)}
-"""Evaluation set name -> (cloth size preset, seed); training uses other seeds. The last three are the sizes of
-the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised materials. `train`
-holds normal cloths from the training distribution that no evaluation uses, for choosing deployment settings (the
-stop rule's threshold) on cloths other than the evaluation's."""
+                                         "chequered_rag": ("chequered_rag", 6000), "mixed": (MIXED, 11000),
+                                         "folded": ("normal", 12000)}
+"""Evaluation set name -> (cloth size preset, seed); training uses other seeds. `large` .. `chequered_rag` are the
+sizes of the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised
+materials. `train` holds normal cloths from the training distribution that no evaluation uses, for choosing
+deployment settings (the stop rule's threshold, a fixed parameter value) on cloths other than the evaluation's.
+`mixed` cycles through every size preset by cloth index (cloth i: SIZE_PRESETS' i % 5-th), crumpled; `folded` holds
+flat normal cloths with one corner folded over them (cloth i: FOLD_KINDS' i % 2-th), see `episode_start`."""
 INTERACTIONS = 10
 """The paper's budget of interactions per episode."""
 _SET_SEEDS = sorted(seed for _, seed in EVAL_SETS.values())
 MAX_CLOTHS = 1000 * min(b - a for a, b in zip(_SET_SEEDS, _SET_SEEDS[1:]))
 """Cloth indices stay below this (1 000 000), so that no two sets share a cloth's seed (set seed * 1000 + index)."""
+
+def episode_start(cloth_set: str, index: int):
+    """The env.Start of cloth `index` of `cloth_set` (None: crumpled, of the set's size preset)."""
+    from qdp_franka_sim.core.config import SIZE_PRESETS
+    from qdp_policy.core.env import Start
+    from qdp_policy.core.parameter_runs import FOLD_KINDS
+
+    preset, _seed = EVAL_SETS[cloth_set]
+    if preset == MIXED:
+        return Start(preset=tuple(SIZE_PRESETS)[index % len(SIZE_PRESETS)])
+    if cloth_set in FOLDED_SETS:
+        return Start(fold=FOLD_KINDS[index % len(FOLD_KINDS)])
+    return None
+
 
 Job = tuple[str, str, int]
 """One episode to run: (set, method as given on the command line, cloth index)."""
@@ -78,18 +99,19 @@ def episode_jobs(methods: list[str], sets: list[str], count: int, first_index: i
             for i in range(first_index, first_index + count)]
 
 
-def run_episode(env, act, rng_seed: int, interactions: int | StopRule
+def run_episode(env, act, rng_seed: int, interactions: int | StopRule, start=None
                 ) -> tuple[list[float], list[float], int, list[tuple[float, float, float, float]], list[float],
                            list[dict], str]:
     """(coverages from the start on, theta per interaction, grasps, pick and place xy per interaction, Q3 of
     each move or NaN, each interaction's move_record, why it ended). `interactions`: the budget, or the StopRule
-    that ends the episode (the budget, the target coverage, the greedy move's Q3)."""
+    that ends the episode (the budget, the target coverage, the greedy move's Q3); `start`: the env.Start of the
+    cloth (None: crumpled, of the env's size preset)."""
     from qdp_policy.core.env import EpisodeFailed
     from qdp_policy.core.mvp import NoValidAction
 
     rule = interactions if isinstance(interactions, StopRule) else StopRule(interactions)
     rng = np.random.default_rng(rng_seed)
-    obs = env.reset(rng)
+    obs = env.reset(rng, start=start)
     coverages, thetas, grasps, actions, q_values, moves = [env.start_coverage], [], 0, [], [], []
     act_rng = np.random.default_rng(rng_seed + 1)
     stop = None
@@ -137,7 +159,8 @@ def run_jobs(setup: EvalSetup, jobs: list[Job]) -> list[Episode]:
     results: dict[int, Episode] = {}
     for cloth_set in dict.fromkeys(job[0] for job in jobs):
         preset, seed = EVAL_SETS[cloth_set]
-        sim = dataclasses.replace(sim_base, cloth=dataclasses.replace(sim_base.cloth, size_preset=preset))
+        sim = sim_base if preset == MIXED else dataclasses.replace(
+            sim_base, cloth=dataclasses.replace(sim_base.cloth, size_preset=preset))
         crumple_dt = None
         if setup.with_arm:  # crumpled in the arm's world before the arm is added, with the fast gripper's step
             sim, crumple_dt = dataclasses.replace(sim, with_arm=True, physics=dataclasses.replace(
@@ -154,7 +177,8 @@ def run_jobs(setup: EvalSetup, jobs: list[Job]) -> list[Episode]:
                     actors[text] = (method_label(text, setup.min_move_m, setup.place_margin_m, rule), act)
                 label, act = actors[text]
                 t0 = time.perf_counter()
-                covs, thetas, grasps, actions, qs, moves, stop = run_episode(env, act, seed * 1000 + i, rule)
+                covs, thetas, grasps, actions, qs, moves, stop = run_episode(env, act, seed * 1000 + i, rule,
+                                                                          episode_start(cloth_set, i))
                 results[k] = Episode(label, cloth_set, i, np.array(covs, float),
                                      np.array(actions, float).reshape(-1, 4), np.array(qs, float),
                                      np.array(thetas, float), stop, grasps, time.perf_counter() - t0, tuple(moves))

@@ -91,10 +91,11 @@ def fold(world: ClothWorld, gripper: FastGripper, kind: str, corner: int) -> Non
 
 
 def fold_fresh(world: ClothWorld, rng: np.random.Generator, ranges: ClothRanges, kind: str,
-               max_redraws: int = 10) -> ClothParams:
+               max_redraws: int = 10, time_step_s: float | None = None) -> ClothParams:
     """Draw a cloth from `ranges` with `rng`, build it flat in `world` and fold one corner (drawn with `rng`) in
-    the world (`fold`), so its rest shape stays flat. A cloth that explodes or ends out of reach is replaced by
-    the next draw, up to `max_redraws` times (CrumpleFailed after). Returns the cloth."""
+    the world (`fold`, before the arm is added, at the physics step `time_step_s`, default the world's own), so
+    its rest shape stays flat. A cloth that explodes or ends out of reach is replaced by the next draw, up to
+    `max_redraws` times (CrumpleFailed after). Returns the cloth."""
     for _attempt in range(max_redraws + 1):
         cloth = ranges.sample(rng)
         corner = int(rng.integers(0, 4))
@@ -103,7 +104,7 @@ def fold_fresh(world: ClothWorld, rng: np.random.Generator, ranges: ClothRanges,
             fold(w, FastGripper(w, np.array([*w.config.workspace.centre_xy_m, 0.3])), kind, corner)
 
         try:
-            world.reset(cloth, prepare=prepare)
+            world.reset(cloth, prepare=prepare, prepare_time_step_s=time_step_s)
             problem = out_of_reach(world)
         except ClothExplodedError as exc:
             problem = str(exc)

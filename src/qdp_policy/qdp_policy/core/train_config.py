@@ -57,6 +57,40 @@ class SimOverrides:
     would still close on cloth there."""
 
 
+@dataclass(frozen=True)
+class StartsConfig:
+    """The training episodes' start distribution: each fresh cloth's size preset is drawn uniformly from
+    `size_presets` and, with probability `folded_fraction`, the cloth starts flat with one corner folded over it
+    (a fold kind drawn uniformly) instead of crumpled. The default (normal only, never folded) draws nothing: the
+    sim config's own cloth, crumpled."""
+
+    size_presets: tuple[str, ...] = ("normal",)
+    """Names from qdp_franka_sim's SIZE_PRESETS (normal, large, towel, napkin, chequered_rag)."""
+    folded_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        from qdp_franka_sim.core.config import SIZE_PRESETS
+
+        if not self.size_presets:
+            raise ValueError(f"starts.size_presets is empty; name one or more of {sorted(SIZE_PRESETS)}")
+        for name in self.size_presets:
+            if name not in SIZE_PRESETS:
+                raise ValueError(f"starts.size_presets: {name!r} is unknown; allowed: {sorted(SIZE_PRESETS)}")
+        if not 0.0 <= self.folded_fraction <= 1.0:
+            raise ValueError(f"starts.folded_fraction = {self.folded_fraction} must be in [0, 1]")
+
+    def draw(self, rng):
+        """The next episode's env.Start drawn with `rng`; None for the default (no number drawn)."""
+        from qdp_policy.core.env import Start
+        from qdp_policy.core.parameter_runs import FOLD_KINDS
+
+        if tuple(self.size_presets) == ("normal",) and self.folded_fraction == 0.0:
+            return None
+        preset = self.size_presets[int(rng.integers(len(self.size_presets)))]
+        fold = FOLD_KINDS[int(rng.integers(len(FOLD_KINDS)))] if rng.random() < self.folded_fraction else None
+        return Start(preset, fold)
+
+
 MAX_WORKERS = 1024
 """The most environment workers one learner is given (a cluster's; the embedded Ray allows its cores)."""
 
@@ -99,6 +133,7 @@ class TrainConfig:
     net: NetConfig = field(default_factory=NetConfig)
     sdqn: SdqnConfig = field(default_factory=SdqnConfig)
     sim: SimOverrides = field(default_factory=SimOverrides)
+    starts: StartsConfig = field(default_factory=StartsConfig)
     mvp: MvpConfig = field(default_factory=MvpConfig)
 
     def __post_init__(self) -> None:

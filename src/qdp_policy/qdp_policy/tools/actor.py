@@ -101,7 +101,7 @@ class EnvWorker:
         started = None
         try:
             if self.obs is None or self.env.done:
-                self.obs = self.env.reset(self.rng)
+                self.obs = self.env.reset(self.rng, start=self.cfg.starts.draw(self.rng))
                 started = self.env.start_coverage
             explore = {"theta_epsilon": self.cfg.theta_epsilon} if self.cfg.theta_epsilon > 0.0 else {}
             action = self.policy.act(self.obs, self.rng, epsilon=epsilon, **explore)
