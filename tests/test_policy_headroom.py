@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qdp_policy.core.headroom import headroom
+from qdp_policy.core.headroom import choice, headroom
 from qdp_policy.tools.headroom_report import RUN_COLUMNS, matrices, render_headroom, summarise
 
 
@@ -42,6 +42,26 @@ def test_a_best_value_that_moves_with_the_state_gives_the_known_headroom() -> No
     assert res.first_means == pytest.approx((6.0, 4.0, 0.0)) and res.replicate_abs_diff == 0.0
     assert res.low <= 4.0 <= res.high and res.low >= 0.0
     assert (res.states, res.cloths) == (10, 10)
+
+
+def test_a_chooser_is_scored_against_the_best_fixed_value_with_the_known_answer() -> None:
+    # the states of the test above: 6 best at value 0, 4 at value 1; the best fixed value (0) gains 6 on average
+    first = np.array([[10.0, 0.0, 0.0]] * 6 + [[0.0, 10.0, 0.0]] * 4)
+    cloths = [f"c{i}" for i in range(10)]
+    oracle = choice(first, first.copy(), cloths, first.copy(), np.random.default_rng(2))
+    assert oracle.captured == pytest.approx(4.0) == pytest.approx(oracle.headroom)  # the oracle captures H
+    assert oracle.chosen_counts == (6, 4, 0) and oracle.rank_correlation > 0.8
+    constant = choice(first, first.copy(), cloths, np.tile([0.0, 1.0, 0.0], (10, 1)), np.random.default_rng(2))
+    assert constant.captured == pytest.approx(4.0 - 6.0)  # always value 1: 4 states gain 10, the fixed value 6
+    assert constant.chosen_counts == (0, 10, 0)
+    wrong = choice(first, first.copy(), cloths, -first, np.random.default_rng(2))
+    assert wrong.captured == pytest.approx(-6.0) and wrong.rank_correlation < -0.8  # never a state's best
+    half = first.copy()
+    half[:3] = [0.0, 0.0, 1.0]  # 3 of the 6 value-0 states mis-chosen: 3 x 10 pp lost of the oracle's 100
+    assert choice(first, first.copy(), cloths, half, np.random.default_rng(2)).captured == pytest.approx(1.0)
+    assert wrong.low <= wrong.captured <= wrong.high
+    with pytest.raises(ValueError, match="scores"):
+        choice(first, first, cloths, first[:, :2], np.random.default_rng(0))
 
 
 def test_states_of_one_cloth_are_resampled_together() -> None:

@@ -13,6 +13,7 @@ from test_policy_observation import scene_observation
 
 from qdp_policy.core.nets import QdpNet, crop_at
 from qdp_policy.core.policy import QdpPolicy
+from qdp_policy.core.sdqn import greedy, q3_at
 
 PLACE_NET = dataclasses.replace(NET, theta_sees_place=True)
 
@@ -76,6 +77,16 @@ def test_the_place_aware_theta_net_values_theta_differently_at_another_place() -
     assert not torch.allclose(_q3(aware, s, pick, near), _q3(aware, s, pick, far))
     paper = make_net(NET)  # the paper's theta-net ignores the place it is given
     torch.testing.assert_close(_q3(paper, s, pick, near), _q3(paper, s, pick, far))
+
+
+@torch.no_grad()
+def test_q3_at_the_greedy_pick_and_place_is_the_greedy_q3() -> None:
+    s = torch.rand(2, 1, D_PX, D_PX, generator=torch.Generator().manual_seed(4))
+    masks = torch.ones(2, D_PX, D_PX, dtype=torch.bool)
+    for cfg in (NET, PLACE_NET):
+        net = make_net(cfg).eval()
+        best = greedy(net, s, masks, masks)
+        torch.testing.assert_close(q3_at(net, s, best.pick_uv, best.place_uv), best.q_theta)
 
 
 @torch.no_grad()

@@ -106,3 +106,65 @@ def headroom(first: np.ndarray, replicate: np.ndarray, cloth_of_state: np.ndarra
         replicate_means=tuple(float(m) for m in replicate.mean(axis=0)),
         best_counts=tuple(int(c) for c in np.bincount(best, minlength=first.shape[1])),
         replicate_abs_diff=float(np.abs(first - replicate).mean()), states=len(first), cloths=cloths)
+
+
+@dataclass(frozen=True)
+class ChoiceResult:
+    """How well a chooser's per-state values score on the replicate, against the best fixed value (pp)."""
+
+    captured: float
+    """Mean replicate gain at the chosen values minus the best fixed value's (chosen on the first runs)."""
+    low: float
+    high: float
+    """The bootstrap interval of `captured` over cloths (v* re-chosen in every resample)."""
+    headroom: float
+    """H on the same states: what the oracle captures."""
+    chosen_counts: tuple[int, ...]
+    """(V,) how many states the chooser gave each value."""
+    rank_correlation: float
+    """Mean over states of the Spearman correlation of the chooser's scores with the mean of both runs' gains
+    (NaN where a state's scores or gains are all equal)."""
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks with ties given their mean rank."""
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    starts = np.cumsum(counts) - counts
+    return (starts + (counts - 1) / 2.0)[inverse]
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    ra, rb = _ranks(a), _ranks(b)
+    if ra.std() == 0.0 or rb.std() == 0.0:
+        return float("nan")
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def choice(first: np.ndarray, replicate: np.ndarray, cloth_of_state: np.ndarray | list, scores: np.ndarray,
+           rng: np.random.Generator, resamples: int = BOOTSTRAP_RESAMPLES,
+           confidence: float = CONFIDENCE) -> ChoiceResult:
+    """Score a chooser (a policy's Q3) on the headroom's states: `scores` (S, V) are its values of each value at
+    each state (it chooses the argmax); the rest as in `headroom`. A chooser that picks each state's best value
+    captures about H; one that picks a constant captures at most zero (the best fixed value is the best constant
+    on the first runs)."""
+    first, replicate, scores = (np.asarray(x, dtype=float) for x in (first, replicate, scores))
+    if scores.shape != first.shape:
+        raise ValueError(f"scores {scores.shape} must have the gains' (states, values) shape {first.shape}")
+    base = headroom(first, replicate, cloth_of_state, np.random.default_rng(0), resamples=1)
+    chosen = np.argmax(scores, axis=1)
+    # scored as the oracle is, with the chooser's values in place of the first runs' best
+    _, cloth_index = np.unique(np.asarray(cloth_of_state), return_inverse=True)
+    cloths = int(cloth_index.max()) + 1
+    first_sum, replicate_sum, _, count = _cloth_sums(first, replicate, cloth_of_state)
+    chosen_sum = np.bincount(cloth_index, weights=replicate[np.arange(len(first)), chosen], minlength=cloths)
+    estimate = float(_headroom_of_weights(np.ones((1, cloths)), first_sum, replicate_sum, chosen_sum, count)[0])
+    weights = rng.multinomial(cloths, np.full(cloths, 1.0 / cloths), size=resamples).astype(float)
+    draws = _headroom_of_weights(weights, first_sum, replicate_sum, chosen_sum, count)
+    tail = 100.0 * (1.0 - confidence) / 2.0
+    mean_gain = (first + replicate) / 2.0
+    corr = [_spearman(scores[i], mean_gain[i]) for i in range(len(first))]
+    corr = [c for c in corr if np.isfinite(c)]
+    return ChoiceResult(captured=estimate, low=float(np.percentile(draws, tail)),
+                        high=float(np.percentile(draws, 100.0 - tail)), headroom=base.headroom,
+                        chosen_counts=tuple(int(c) for c in np.bincount(chosen, minlength=first.shape[1])),
+                        rank_correlation=float(np.mean(corr)) if corr else float("nan"))

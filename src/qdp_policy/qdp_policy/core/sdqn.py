@@ -198,6 +198,15 @@ def greedy(net: QdpNet, gray: torch.Tensor, pick_mask: torch.Tensor, workspace_m
     return GreedyChoice(pick_uv, place_uv, q3.argmax(dim=1), q1, q2, q3)
 
 
+@torch.no_grad()
+def q3_at(net: QdpNet, gray: torch.Tensor, pick_uv: torch.Tensor, place_uv: torch.Tensor) -> torch.Tensor:
+    """(B, K) Q3 of every theta at the given (B, 2) pick and place pixels (u, v) of (B, 1, D, D) images: the
+    theta-net as `greedy` runs it, with the pick and place given instead of chosen."""
+    picked = net.pick(gray)
+    w, q2 = net.place(gray, picked, crop_at(gray, pick_uv, net.cfg.crop_px), pick_uv)
+    return net.theta(gray, picked, w, q2, pick_uv, place_uv)
+
+
 class SdqnLearner:
     """Online and target QDP-Nets, the optimiser and the update."""
 
