@@ -11,7 +11,7 @@ intro: |
   evaluations ran the fast gripper (the kinematic gripper follows the planned Cartesian path) unless they say
   they ran the arm, on the evaluation physics of config/train.yaml
   (12 x 12 cloth, dt 2.5 ms), on a 2-core x86_64 CPU machine (Debian 12, torch 2.13.0 CPU).
-set_order: [train, normal, large, towel, napkin, chequered_rag]
+set_order: [train, train_mixed, normal, mixed, folded, large, towel, napkin, chequered_rag]
 evaluations:
   pnp_normal:
     title: "Pick-and-place on 10 normal cloths: the shipped policy, its h fixed, random"

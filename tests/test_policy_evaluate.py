@@ -140,7 +140,7 @@ def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
 
 def test_an_unknown_set_names_the_allowed_ones(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"--sets: tablecloth is not allowed \(unknown evaluation set 'tablecloth'\); "
-                                         r"expected one of chequered_rag, folded, large, mixed, napkin, normal, towel, train"):
+                                         r"expected one of chequered_rag, folded, large, mixed, napkin, normal, towel, train, train_mixed"):
         evaluate(["random"], ["tablecloth"], count=1, interactions=1, out=tmp_path / "e")
     assert not (tmp_path / "e").exists()
 

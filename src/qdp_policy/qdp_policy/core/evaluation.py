@@ -27,11 +27,12 @@ FOLDED_SETS = frozenset({"folded"})
 EVAL_SETS: dict[str, tuple[str, int]] = {"train": ("normal", 1000), "normal": ("normal", 2000),
                                          "large": ("large", 3000), "towel": ("towel", 4000), "napkin": ("napkin", 5000),
                                          "chequered_rag": ("chequered_rag", 6000), "mixed": (MIXED, 11000),
-                                         "folded": ("normal", 12000)}
+                                         "folded": ("normal", 12000), "train_mixed": (MIXED, 13000)}
 """Evaluation set name -> (cloth size preset, seed); training uses other seeds. `large` .. `chequered_rag` are the
 sizes of the paper's Table I cloths (its real towel, napkin and chequered rag), with the sim's randomised
 materials. `train` holds normal cloths from the training distribution that no evaluation uses, for choosing
-deployment settings (the stop rule's threshold, a fixed parameter value) on cloths other than the evaluation's.
+deployment settings (the stop rule's threshold, a fixed parameter value) on cloths other than the evaluation's;
+`train_mixed` does the same for `mixed`.
 `mixed` cycles through every size preset by cloth index (cloth i: SIZE_PRESETS' i % 5-th), crumpled; `folded` holds
 flat normal cloths with one corner folded over them (cloth i: FOLD_KINDS' i % 2-th), see `episode_start`."""
 INTERACTIONS = 10
