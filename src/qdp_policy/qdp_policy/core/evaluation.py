@@ -43,6 +43,7 @@ MAX_CLOTHS = 1000 * min(b - a for a, b in zip(_SET_SEEDS, _SET_SEEDS[1:]))
 
 def episode_start(cloth_set: str, index: int):
     """The env.Start of cloth `index` of `cloth_set` (None: crumpled, of the set's size preset)."""
+    # deferred: the sim and the env bring pybullet, loaded only when episodes run
     from qdp_franka_sim.core.config import SIZE_PRESETS
     from qdp_policy.core.env import Start
     from qdp_policy.core.parameter_runs import FOLD_KINDS

@@ -10,7 +10,7 @@ import yaml
 
 from qdp_common.config import ConfigError, dataclass_from_dict, load_ros_yaml
 from qdp_common.paths import config_dir
-from qdp_franka_sim.core.config import SimConfig
+from qdp_franka_sim.core.config import SIZE_PRESETS, SimConfig
 from qdp_franka_sim.core.load import load_sim_config
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.mvp import MvpConfig
@@ -69,8 +69,6 @@ class StartsConfig:
     folded_fraction: float = 0.0
 
     def __post_init__(self) -> None:
-        from qdp_franka_sim.core.config import SIZE_PRESETS
-
         if not self.size_presets:
             raise ValueError(f"starts.size_presets is empty; name one or more of {sorted(SIZE_PRESETS)}")
         for name in self.size_presets:
@@ -81,6 +79,7 @@ class StartsConfig:
 
     def draw(self, rng):
         """The next episode's env.Start drawn with `rng`; None for the default (no number drawn)."""
+        # deferred: the env brings pybullet, loaded only where episodes run
         from qdp_policy.core.env import Start
         from qdp_policy.core.parameter_runs import FOLD_KINDS
 
