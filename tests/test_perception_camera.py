@@ -225,8 +225,8 @@ def test_invalid_intrinsics_raise_naming_the_field(kwargs: dict, match: str) -> 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"policy_side_px": 8}, r"camera.policy_side_px = 8 must be in \[16, 1024\]"),
-        ({"depth_noise_std_m": -0.01}, r"camera.depth_noise_std_m = -0.01 must be in \[0, 0.05\] m"),
+        ({"policy_side_px": 8}, r"camera.policy_side_px = 8 must be within \[16, 1024\]"),
+        ({"depth_noise_std_m": -0.01}, r"camera.depth_noise_std_m = -0.01 must be within \[0.0, 0.05\]"),
     ],
 )
 def test_invalid_camera_config_raises_naming_the_field(kwargs: dict, match: str) -> None:

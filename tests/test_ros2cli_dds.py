@@ -95,7 +95,6 @@ PRESENT_S = PRESENT_DISCOVERY_S  # what is there is found as soon as discovery s
     (("topic", "info", "/no_such_topic"), ABSENT_S, "Unknown topic '/no_such_topic'"),
     (("param", "list", "/no_such_node"), ABSENT_S, "Node not found: '/no_such_node'"),
     (("param", "get", "/recorder_node", "no_such_param"), PRESENT_S, "Parameter not set: 'no_such_param'"),
-    (("param", "set", "/recorder_node", "image_stride", "99"), PRESENT_S, "Setting parameter failed"),
     (("topic", "pub", "--once", "--max-wait-time-secs", "3", "/nobody_listens", STATUS, "{}"), ABSENT_S,
      "Timed out after 3 s"),
     (("action", "send_goal", "--timeout", "2", "/no_server", "qdp_interfaces/action/ExecutePrimitive", "{}"),
@@ -146,9 +145,11 @@ def test_param_list_get_set(graph: dict[str, object]) -> None:
     names = ros2("param", "list", "/recorder_node").stdout.splitlines()
     assert "  image_stride" in names and "  use_sim_time" in names and names == sorted(names)
     assert ros2("param", "get", "/recorder_node", "storage").stdout == "String value is: mcap\n"
-    result = ros2("param", "set", "/recorder_node", "drain_s", "3.5")
+    result = ros2("param", "set", "/recorder_node", "image_period_s", "3.5")
     assert result.returncode == 0 and result.stdout == "Set parameter successful\n", result.stderr
-    assert ros2("param", "get", "/recorder_node", "drain_s").stdout == "Double value is: 3.5\n"
+    assert ros2("param", "get", "/recorder_node", "image_period_s").stdout == "Double value is: 3.5\n"
+    refused = ros2("param", "set", "/recorder_node", "image_stride", "99")  # as ros2cli: on stderr, exit code 0
+    assert (refused.returncode, refused.stdout) == (0, "") and refused.stderr.startswith("Setting parameter failed: ")
 
 
 def _rows(db: Path) -> int:

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from qdp_common.config import ConfigError
-from qdp_common.fields import bounded, check_bounds, field_docs
+from qdp_common.fields import bounded, check_bounds, field_docs, ruled
 
 pytestmark = pytest.mark.ros
 
@@ -37,10 +37,14 @@ class Outer:
     """How many."""
     flag: bool = True
     """Whether."""
+    ceiling_hz: float = ruled(20.0, "at least rate_hz")
+    """Highest rate [Hz]."""
     inner: Inner = field(default_factory=Inner)
 
     def __post_init__(self) -> None:
         check_bounds(self)
+        if self.ceiling_hz < self.rate_hz:
+            raise ValueError(f"ceiling_hz = {self.ceiling_hz} must be at least rate_hz = {self.rate_hz}")
 
 
 def _node(context: Any, tmp_path: Path, yaml_text: str | None):
@@ -176,19 +180,24 @@ def _flatten(d: dict, prefix: str = "") -> list[str]:
     return out
 
 
+_NODE_CONFIGS = {
+    "SimNode": [("", "qdp_franka_sim.core.config:SimConfig"), ("node.", "qdp_franka_sim.core.runner:SimNodeConfig")],
+    "PrimitivesNode": [("", "qdp_primitives.core.load:PrimitivesNodeConfig"),
+                       ("workspace.", "qdp_common.workspace:Workspace"),
+                       ("node.", "qdp_primitives.core.stepper:ExecutionConfig"),
+                       ("gripper.", "qdp_primitives.core.stepper:GripperConfig")],
+    "RecorderNode": [("", "qdp_bringup.ros.recorder_node:RecorderConfig")],
+    "CameraNode": [("", "qdp_perception.core.stream:CameraStreamConfig")],
+    "PolicyNode": [("", "qdp_policy.core.deploy:PolicyNodeConfig")],
+}
+"""The config dataclasses each node declares, with their parameter prefixes."""
+
+
 def _declared_names(module: str, cls: str) -> set[str]:
     import dataclasses
     import typing
 
-    configs = {
-        "SimNode": [("", "qdp_franka_sim.core.config:SimConfig"),
-                    ("node.", "qdp_franka_sim.core.runner:SimNodeConfig")],
-        "PrimitivesNode": [("", "qdp_primitives.core.load:PrimitivesNodeConfig"),
-                           ("workspace.", "qdp_common.workspace:Workspace"),
-                           ("node.", "qdp_primitives.core.stepper:ExecutionConfig")],
-        "RecorderNode": [("", "qdp_bringup.ros.recorder_node:RecorderConfig")],
-        "CameraNode": [("", "qdp_perception.core.stream:CameraStreamConfig")],
-    }[cls]
+    configs = _NODE_CONFIGS[cls]
     import importlib
 
     def walk(tp: type, prefix: str) -> set[str]:
@@ -207,3 +216,125 @@ def _declared_names(module: str, cls: str) -> set[str]:
         mod, name = ref.split(":")
         out |= walk(getattr(importlib.import_module(mod), name), prefix)
     return out
+
+
+def test_a_live_parameter_is_checked_at_once_and_in_force_at_the_safe_point(ros_context: Any, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+
+    from qdp_common.ros.params import declare_live_config
+
+    node = _node(ros_context, tmp_path, None)
+    try:
+        live = declare_live_config(node, Outer, ("rate_hz", "inner.gain"), "at the next tick")
+        assert node.set_parameters([Parameter("rate_hz", value=2.0)])[0].successful
+        assert node.set_parameters([Parameter("inner.gain", value=3)])[0].successful  # an int for a float, as in YAML
+        assert live.value == Outer(), "nothing changes before the safe point"
+        assert live.take() == Outer(rate_hz=2.0, inner=Inner(gain=3.0)) == live.value
+        assert live.take() is None, "taken once"
+        assert node.get_parameter("inner.gain").type_ is Parameter.Type.DOUBLE, "an int is set as a float"
+        # refused by the range, or by the loader's own checks, the old value kept
+        refused = node.set_parameters([Parameter("rate_hz", value=99)])[0]
+        assert not refused.successful and refused.reason.startswith("Parameter rate_hz out of range")
+        refused = node.set_parameters([Parameter("rate_hz", value=25.0)])[0]
+        assert not refused.successful and refused.reason.endswith("ceiling_hz = 20.0 must be at least rate_hz = 25.0")
+        refused = node.set_parameters([Parameter("rate_hz", value="fast")])[0]
+        assert not refused.successful and "expected float, got str 'fast'" in refused.reason
+        assert node.get_parameter("rate_hz").value == 2.0 and live.take() is None
+        assert node.describe_parameter("rate_hz").type == Parameter.Type.DOUBLE.value, "the type stays"
+        other = declare_live_config(node, Inner, ("gain",), "at once", prefix="other.")  # a second one on the node
+        assert node.set_parameters([Parameter("other.gain", value=4)])[0].successful
+        assert other.take() == Inner(gain=4.0) and live.take() is None
+        assert [p.value for p in node.get_parameters(["other.gain", "inner.gain"])] == [4.0, 3.0]
+        read_only = node.set_parameters([Parameter("count", value=4)])[0]
+        assert (read_only.successful, read_only.reason) == (False, "Trying to set a read-only parameter: count.")
+        assert node.describe_parameter("count").read_only and not node.describe_parameter("rate_hz").read_only
+        assert node.describe_parameter("rate_hz").description == "How often [Hz]. [live: a set takes effect at the " \
+                                                                "next tick]"
+    finally:
+        node.destroy_node()
+
+
+def test_declare_config_makes_every_parameter_read_only(ros_context: Any, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+
+    from qdp_common.ros.params import declare_config
+
+    node = _node(ros_context, tmp_path, None)
+    try:
+        declare_config(node, Outer)
+        result = node.set_parameters([Parameter("inner.gain", value=1.0)])[0]
+        assert not result.successful and "read-only" in result.reason
+    finally:
+        node.destroy_node()
+
+
+def _numeric_fields_without_a_rule(cls: type, prefix: str = "") -> list[str]:
+    import dataclasses
+    import typing
+
+    from qdp_common.fields import field_range, field_rule
+
+    out = []
+    hints = typing.get_type_hints(cls)
+    for f in (f for f in dataclasses.fields(cls) if f.init):
+        tp = hints[f.name]
+        if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+            out += _numeric_fields_without_a_rule(tp, f"{prefix}{f.name}.")
+        elif {int, float} & {tp, *typing.get_args(tp)} and not (field_range(f) or field_rule(f)):
+            out.append(f"{prefix}{f.name}")
+    return out
+
+
+@pytest.mark.parametrize("ref", [ref for refs in _NODE_CONFIGS.values() for _, ref in refs])
+def test_every_numeric_parameter_carries_its_range_or_rule(ref: str) -> None:
+    import importlib
+
+    mod, name = ref.split(":")
+    assert _numeric_fields_without_a_rule(getattr(importlib.import_module(mod), name)) == []
+
+
+def test_descriptors_carry_choices_and_rules(ros_context: Any, tmp_path: Path) -> None:
+    from qdp_common.ros.params import declare_config
+    from qdp_primitives.core.load import PrimitivesNodeConfig
+
+    node = _node(ros_context, tmp_path, None)
+    try:
+        declare_config(node, PrimitivesNodeConfig)
+        assert node.describe_parameter("robot.joint_prefix").additional_constraints == "one of ['panda', 'fr3']"
+        lifts = node.describe_parameter("primitives.lift_heights_m").additional_constraints
+        assert lifts == "every item within [0.02, 0.8]; a non-empty, strictly increasing list"
+        zone = node.describe_parameter("impedance.joint_limit_zone_rad")
+        assert zone.floating_point_range[0].to_value == 0.5
+        assert zone.additional_constraints == "at least joint_limit_margin_rad"
+    finally:
+        node.destroy_node()
+
+
+def test_docs_list_the_live_parameters_the_nodes_declare() -> None:
+    import re
+
+    from qdp_bringup.ros import recorder_node
+    from qdp_policy.ros import policy_node
+    from qdp_primitives.ros import primitives_node
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "ros2_cli.md").read_text()
+    table = text.split("## Parameters: live or read-only")[1]
+    rows = {node: re.findall(r"`([^`]+)`", names) for node, names in re.findall(r"^\| (\w+) \| (.*?) \|", table, re.M)}
+    assert rows == {"node": [], "policy_node": list(policy_node.LIVE), "recorder_node": list(recorder_node.LIVE),
+                    "primitives_node": list(primitives_node.LIVE_GAINS)}
+
+
+def test_a_node_may_refuse_its_live_parameters_in_a_configuration(ros_context: Any, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+
+    from qdp_common.ros.params import declare_live_config
+
+    node = _node(ros_context, tmp_path, None)
+    try:
+        live = declare_live_config(node, Outer, ("rate_hz",), "at the next tick", default=Outer(flag=False),
+                                   refusal=lambda c: "" if c.flag else "flag is off")
+        result = node.set_parameters([Parameter("rate_hz", value=2.0)])[0]
+        assert (result.successful, result.reason) == (False, "rate_hz: flag is off")
+        assert node.get_parameter("rate_hz").value == 5.0 and live.take() is None
+    finally:
+        node.destroy_node()

@@ -73,16 +73,16 @@ def test_cloth_params_validation(kwargs: dict, match: str) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"grid_per_edge": 3}, r"physics.grid_per_edge = 3 must be in \[4, 64\]"),
-        ({"grid_per_edge": 65}, r"physics.grid_per_edge = 65 must be in \[4, 64\]"),
-        ({"time_step_s": 0.02}, r"physics.time_step_s = 0.02 must be in \[0.0001, 0.01\] s"),
-        ({"time_step_s": 0.0}, r"physics.time_step_s = 0.0 must be in \[0.0001, 0.01\] s"),
-        ({"collision_margin_m": 0.05}, r"physics.collision_margin_m = 0.05 must be in \[0.0005, 0.02\] m"),
-        ({"stability_limit": 5.0}, r"physics.stability_limit = 5.0 must be in \[0.1, 4.0\]"),
-        ({"guard_max_abs_m": 0.1}, r"physics.guard_max_abs_m = 0.1 must be in \[0.5, 100\] m"),
-        ({"guard_max_step_s": 0.0}, r"physics.guard_max_step_s = 0.0 must be in \[0.001, 60\] s"),
-        ({"guard_every_n_steps": 0}, r"physics.guard_every_n_steps = 0 must be in \[1, 1000\]"),
-        ({"time_step_s": math.nan}, r"physics.time_step_s = nan must be in"),
+        ({"grid_per_edge": 3}, r"physics.grid_per_edge = 3 must be within \[4, 64\]"),
+        ({"grid_per_edge": 65}, r"physics.grid_per_edge = 65 must be within \[4, 64\]"),
+        ({"time_step_s": 0.02}, r"physics.time_step_s = 0.02 must be within \[0.0001, 0.01\]"),
+        ({"time_step_s": 0.0}, r"physics.time_step_s = 0.0 must be within \[0.0001, 0.01\]"),
+        ({"collision_margin_m": 0.05}, r"physics.collision_margin_m = 0.05 must be within \[0.0005, 0.02\]"),
+        ({"stability_limit": 5.0}, r"physics.stability_limit = 5.0 must be within \[0.1, 4.0\]"),
+        ({"guard_max_abs_m": 0.1}, r"physics.guard_max_abs_m = 0.1 must be within \[0.5, 100.0\]"),
+        ({"guard_max_step_s": 0.0}, r"physics.guard_max_step_s = 0.0 must be within \[0.001, 60.0\]"),
+        ({"guard_every_n_steps": 0}, r"physics.guard_every_n_steps = 0 must be within \[1, 1000\]"),
+        ({"time_step_s": math.nan}, r"physics.time_step_s = nan must be within"),
     ],
 )
 def test_physics_config_validation(kwargs: dict, match: str) -> None:
@@ -95,10 +95,10 @@ def test_physics_config_validation(kwargs: dict, match: str) -> None:
     [
         ({"repetitions": (2, 1)}, r"crumple.repetitions = \(2, 1\) must satisfy 1 <= low <= high <= 10"),
         ({"repetitions": (0, 1)}, r"crumple.repetitions = \(0, 1\) must satisfy 1 <= low"),
-        ({"lift_factor": 0.5}, r"crumple.lift_factor = 0.5 must be in \[1.0, 3.0\]"),
-        ({"lift_speed_mps": 0.0}, r"crumple.lift_speed_mps = 0.0 must be in \[0.05, 3.0\] m/s"),
-        ({"drop_offset_m": 0.5}, r"crumple.drop_offset_m = 0.5 must be in \[0, 0.3\] m"),
-        ({"settle_s": 0.0}, r"crumple.settle_s = 0.0 must be in \[0.1, 10\] s"),
+        ({"lift_factor": 0.5}, r"crumple.lift_factor = 0.5 must be within \[1.0, 3.0\]"),
+        ({"lift_speed_mps": 0.0}, r"crumple.lift_speed_mps = 0.0 must be within \[0.05, 3.0\]"),
+        ({"drop_offset_m": 0.5}, r"crumple.drop_offset_m = 0.5 must be within \[0.0, 0.3\]"),
+        ({"settle_s": 0.0}, r"crumple.settle_s = 0.0 must be within \[0.1, 10.0\]"),
     ],
 )
 def test_crumple_config_validation(kwargs: dict, match: str) -> None:
@@ -107,11 +107,11 @@ def test_crumple_config_validation(kwargs: dict, match: str) -> None:
 
 
 def test_gripper_and_seed_validation() -> None:
-    with pytest.raises(ValueError, match=r"gripper.grasp_radius_m = 0.0 must be in \[0.001, 0.2\] m"):
+    with pytest.raises(ValueError, match=r"gripper.grasp_radius_m = 0.0 must be within \[0.001, 0.2\]"):
         GripperConfig(grasp_radius_m=0.0)
-    with pytest.raises(ValueError, match=r"seed = -1 must be in \[0, 2\^32\)"):
+    with pytest.raises(ValueError, match=r"seed = -1 must be within \[0, 4294967295\]"):
         SimConfig(seed=-1)
-    with pytest.raises(ValueError, match=r"seed = 4294967296 must be in \[0, 2\^32\)"):
+    with pytest.raises(ValueError, match=r"seed = 4294967296 must be within \[0, 4294967295\]"):
         SimConfig(seed=2**32)
 
 
@@ -269,5 +269,5 @@ def test_a_profile_overrides_only_the_leaves_it_names(tmp_path: Path) -> None:
     assert cfg.physics == dataclasses.replace(base.physics, grid_per_edge=10)
     assert (cfg.cloth, cfg.gripper, cfg.with_arm) == (base.cloth, base.gripper, base.with_arm)
     profile.write_text("sim_node:\n  ros__parameters:\n    physics:\n      grid_per_edge: 3\n")
-    with pytest.raises(ConfigError, match=r"profile\.yaml \[sim_node\].*grid_per_edge = 3 must be in \[4, 64\]"):
+    with pytest.raises(ConfigError, match=r"profile\.yaml \[sim_node\].*grid_per_edge = 3 must be within \[4, 64\]"):
         load_profiled_sim_config(profile)

@@ -2,8 +2,11 @@
 
 `bounded(default, low, high)` makes a dataclass field whose allowed range lives in its metadata;
 `check_bounds(self)` (call it from `__post_init__`) raises ValueError naming the field, the value and the
-range; `qdp_common.ros.params` declares the same range on the node's parameter. `field_docs(cls)` reads the
-docstrings written under each field (the house style), for parameter descriptions.
+range; `qdp_common.ros.params` declares the same range on the node's parameter. A condition that is not a range
+(one field against another, a list that must increase) is checked by `__post_init__` and stated once in words in
+the field's metadata (`bounded(..., rule=...)` or `ruled(default, rule)`), which the parameter's descriptor
+carries as its additional constraints. `field_docs(cls)` reads the docstrings written under each field (the house
+style), for parameter descriptions.
 """
 
 from __future__ import annotations
@@ -12,16 +15,27 @@ import ast
 import dataclasses
 import inspect
 import math
+import numbers
 import textwrap
 from functools import cache
 from typing import Any
 
 RANGE_KEY = "qdp_range"
+RULE_KEY = "qdp_rule"
 
 
-def bounded(default: float | int, low: float | int, high: float | int) -> Any:
-    """A dataclass field with `default` whose value (or every item of a tuple value) must lie in [low, high]."""
-    return dataclasses.field(default=default, metadata={RANGE_KEY: (low, high)})
+def bounded(default: Any, low: float | int, high: float | int, rule: str = "") -> Any:
+    """A dataclass field with `default` whose value (or every item of a tuple value) must lie in [low, high];
+    `rule`: a further condition that `__post_init__` checks, in words."""
+    metadata: dict[str, Any] = {RANGE_KEY: (low, high)}
+    if rule:
+        metadata[RULE_KEY] = rule
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def ruled(default: Any, rule: str) -> Any:
+    """A dataclass field with `default` whose allowed values `__post_init__` checks by `rule` (in words)."""
+    return dataclasses.field(default=default, metadata={RULE_KEY: rule})
 
 
 def field_range(field: dataclasses.Field[Any]) -> tuple[float | int, float | int] | None:
@@ -29,17 +43,24 @@ def field_range(field: dataclasses.Field[Any]) -> tuple[float | int, float | int
     return field.metadata.get(RANGE_KEY)
 
 
+def field_rule(field: dataclasses.Field[Any]) -> str:
+    """The rule in words of a field made with `bounded(..., rule=...)` or `ruled`, else ""."""
+    return field.metadata.get(RULE_KEY, "")
+
+
 def check_bounds(obj: Any, prefix: str = "") -> None:
-    """Raise ValueError for the first field of dataclass `obj` outside its `bounded` range."""
+    """Raise ValueError for the first field of dataclass `obj` outside its `bounded` range (None: unset, allowed)."""
     for f in dataclasses.fields(obj):
         bounds = field_range(f)
         if bounds is None:
             continue
         value = getattr(obj, f.name)
+        if value is None:  # an optional field left unset
+            continue
         items = value if isinstance(value, tuple) else (value,)
         low, high = bounds
         for item in items:
-            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item) \
+            if isinstance(item, bool) or not isinstance(item, numbers.Real) or not math.isfinite(item) \
                     or not low <= item <= high:
                 raise ValueError(f"{prefix}{f.name} = {value!r} must be within [{low}, {high}]")
 

@@ -15,45 +15,41 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qdp_common.fields import bounded, check_bounds
+
+PANDA_REACH_M = 0.855
+"""The Panda's reach from its base axis [m]: no workspace bound lies beyond it."""
+
 
 @dataclass(frozen=True)
 class Workspace:
     """Axis-aligned box of allowed TCP positions in the world frame [m]."""
 
-    x_min_m: float = 0.30
+    x_min_m: float = bounded(0.30, 0.0, PANDA_REACH_M, rule="above 0 and below x_max_m")
     """Nearest reach in front of the base [m]."""
-    x_max_m: float = 0.72
+    x_max_m: float = bounded(0.72, 0.0, PANDA_REACH_M, rule="above x_min_m")
     """Farthest reach in front of the base [m]."""
-    y_abs_max_m: float = 0.35
+    y_abs_max_m: float = bounded(0.35, 0.0, PANDA_REACH_M, rule="above 0")
     """Largest lateral offset from the base axis, either side [m]."""
-    z_min_m: float = 0.0
+    z_min_m: float = bounded(0.0, 0.0, 0.9, rule="below z_max_m")
     """Lowest TCP height: the table top [m]."""
-    z_max_m: float = 0.5
+    z_max_m: float = bounded(0.5, 0.0, 0.9, rule="above z_min_m")
     """Highest TCP height [m]."""
-    max_reach_m: float = 0.78
+    max_reach_m: float = bounded(0.78, 0.0, PANDA_REACH_M, rule="above x_min_m")
     """Largest horizontal distance of the TCP from the base's z axis [m]. The box's far corners (0.72, +-0.35)
     are 0.80 m out, beyond the Panda's reach with the hand pointing down at table height: a place there
     stalled the TCP 2 mm short and pulled the elbow through its singularity (measured: 0.79 m reaches)."""
 
     def __post_init__(self) -> None:
-        for name in ("x_min_m", "x_max_m", "y_abs_max_m", "z_min_m", "z_max_m", "max_reach_m"):
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                raise ValueError(f"workspace.{name} = {value!r} is not finite")
-        if not 0.0 < self.x_min_m < self.x_max_m <= 0.855:
-            raise ValueError(
-                f"workspace x range [{self.x_min_m}, {self.x_max_m}] m must satisfy 0 < x_min < x_max <= 0.855 "
-                "(the Panda's reach)"
-            )
-        if not 0.0 < self.y_abs_max_m <= 0.855:
-            raise ValueError(f"workspace.y_abs_max_m = {self.y_abs_max_m} must be in (0, 0.855] m")
-        if not self.x_min_m < self.max_reach_m <= 0.855:
-            raise ValueError(f"workspace.max_reach_m = {self.max_reach_m} must be in (x_min_m = {self.x_min_m}, "
-                             "0.855] m")
-        if not 0.0 <= self.z_min_m < self.z_max_m <= 0.9:
-            raise ValueError(
-                f"workspace z range [{self.z_min_m}, {self.z_max_m}] m must satisfy 0 <= z_min < z_max <= 0.9"
-            )
+        check_bounds(self, "workspace.")
+        if not 0.0 < self.x_min_m < self.x_max_m:
+            raise ValueError(f"workspace x range [{self.x_min_m}, {self.x_max_m}] m must satisfy 0 < x_min < x_max")
+        if not 0.0 < self.y_abs_max_m:
+            raise ValueError(f"workspace.y_abs_max_m = {self.y_abs_max_m} must be above 0 m")
+        if not self.x_min_m < self.max_reach_m:
+            raise ValueError(f"workspace.max_reach_m = {self.max_reach_m} must be above x_min_m = {self.x_min_m} m")
+        if not self.z_min_m < self.z_max_m:
+            raise ValueError(f"workspace z range [{self.z_min_m}, {self.z_max_m}] m must satisfy z_min < z_max")
 
     @property
     def centre_xy_m(self) -> tuple[float, float]:

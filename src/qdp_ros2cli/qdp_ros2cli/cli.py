@@ -25,7 +25,7 @@ where ros2cli, rosbag2 and launch cannot be installed. Built on rclpy and rosbag
 qdp virtual environment (.venv/bin), never system-wide. Every command that starts DDS runs localhost-only.
 
 Verbs: run, pkg {{list, executables}}, topic {{list, info, echo, hz, pub}}, node list, interface {{list, show}},
-param {{list, get, set}}, action send_goal, service call, bag {{record, info, play}}. See docs/ros2_cli.md.
+param {{list, get, set, describe}}, action send_goal, service call, bag {{record, info, play}}. See docs/ros2_cli.md.
 
 On a full ROS 2 Jazzy install use the real ros2cli (apt install ros-jazzy-ros2cli ...): where one is found
 (another `ros2` on PATH or in an AMENT_PREFIX_PATH entry's bin/), this command hands over to it; set
@@ -221,6 +221,10 @@ def _add_graph(sub: argparse._SubParsersAction) -> None:
     pset.add_argument("parameter_name")
     pset.add_argument("value", help="Value of the parameter (YAML: 0.5, true, '[1, 2]', text)")
     pset.set_defaults(func=_lazy("graph", "param_set"))
+    describe = param.add_parser("describe", help="Show descriptive information about declared parameters")
+    describe.add_argument("node_name")
+    describe.add_argument("parameter_names", nargs="+", help="Names of the parameters")
+    describe.set_defaults(func=_lazy("graph", "param_describe"))
 
 
 def _add_calls(sub: argparse._SubParsersAction) -> None:

@@ -8,7 +8,8 @@ period: the newest frame before each goal (the one the policy decided on, held b
 first frame after each goal's final status. Ctrl-C / SIGTERM close the bag properly after recording
 `drain_s` more (what was already sent); every
 `checkpoint_period_s` of wall time the data is put on disk, so a SIGKILL loses at most that much and
-`qdp_bag_repair` makes the rest readable (see qdp_bringup.core.bag).
+`qdp_bag_repair` makes the rest readable (see qdp_bringup.core.bag). The three periods are live parameters
+(`ros2 param set`): a new period takes effect at the next checkpoint; the other parameters are read-only.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from qdp_common.cli import refusal, writable_dir_problem
 from qdp_common.config import ConfigError
 from qdp_common.fields import bounded, check_bounds
 from qdp_common.ros import qos
-from qdp_common.ros.params import declare_config, parameters_checked
+from qdp_common.ros.params import declare_live_config, parameters_checked
 from qdp_common.ros.runner import run_node
 
 IMAGE = "image"
@@ -90,6 +91,9 @@ class RecorderConfig:
         if unknown:
             raise ValueError(f"topics {unknown} are not recordable; known: {sorted(TOPICS)}")
 
+
+LIVE = ("image_period_s", "joint_state_period_s", "cloth_period_s")
+"""The recorder's parameters that `ros2 param set` changes while it records (at the next checkpoint)."""
 
 _STAMP = struct.Struct("<iI")
 _CDR_HEADER_BYTES = 4
@@ -184,7 +188,8 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__("recorder_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
-        self.cfg = declare_config(self, RecorderConfig)
+        self.live = declare_live_config(self, RecorderConfig, LIVE, "at the recorder's next checkpoint")
+        self.cfg = self.live.value
         problem = bag_path_problem(Path(self.cfg.bag_path))
         if problem:
             raise ConfigError(f"node {self.get_name()!r} parameter bag_path: "
@@ -195,8 +200,7 @@ class RecorderNode(Node):
         self.write_error: OSError | None = None
         """Why writing stopped (the disk is full): the node stays up, writes nothing more and exits 1."""
         self.exit_code = 0
-        periods = {IMAGE: self.cfg.image_period_s, JOINTS: self.cfg.joint_state_period_s,
-                   CLOTH: self.cfg.cloth_period_s}
+        self._period_ns = self._periods_ns(self.cfg)
         self._next: dict[str, int] = {}
         self._held: dict[str, tuple[str, str, int, bytes]] = {}
         """Per image topic: the newest frame the period skipped (written if a goal comes before the next one)."""
@@ -205,21 +209,32 @@ class RecorderNode(Node):
         self._image_topics = [t for t in self.cfg.topics if TOPICS[t][2] == IMAGE]
         for topic in self.cfg.topics:
             msgtype, profile, rate_class = TOPICS[topic]
-            period_ns = round(periods[rate_class] * 1e9) if rate_class else 0
             # The graph publishes with the profiles it is recorded with (qdp_common.ros.qos): a player can reuse them.
             self.bag.offer_qos(self.resolve_topic_name(topic), [to_bag_qos(profile)])
-            self.create_subscription(message_class(msgtype), topic, self._writer(topic, msgtype, period_ns), profile,
-                                     raw=True)
-        self.create_timer(self.cfg.checkpoint_period_s, lambda: self._guarded(self.bag.checkpoint),
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.create_subscription(message_class(msgtype), topic, self._writer(topic, msgtype), profile, raw=True)
+        self.create_timer(self.cfg.checkpoint_period_s, self._checkpoint, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(self.cfg.topics)} topics into {self.cfg.bag_path} ({self.cfg.storage})")
 
-    def _writer(self, topic: str, msgtype: str, period_ns: int):
+    @staticmethod
+    def _periods_ns(cfg: RecorderConfig) -> dict[str | None, int]:
+        """{rate class: its period [ns]}; None (every message): 0."""
+        return {None: 0, IMAGE: round(cfg.image_period_s * 1e9), JOINTS: round(cfg.joint_state_period_s * 1e9),
+                CLOTH: round(cfg.cloth_period_s * 1e9)}
+
+    def _checkpoint(self) -> None:
+        """The data on disk; then the periods set since the last checkpoint take effect (the live parameters)."""
+        self._guarded(self.bag.checkpoint)
+        new = self.live.take()
+        if new is not None:
+            self.cfg, self._period_ns = new, self._periods_ns(new)
+
+    def _writer(self, topic: str, msgtype: str):
         name = self.resolve_topic_name(topic)
         rate_class = TOPICS[topic][2]
         stride = self.cfg.image_stride if rate_class == IMAGE else 1
 
         def write(data: bytes) -> None:
+            period_ns = self._period_ns[rate_class]
             stamp = stamp_ns(data)
             if stamp is None:
                 stamp = time.time_ns()

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from qdp_common.config import ConfigError, dataclass_from_dict
+from qdp_common.fields import bounded, check_bounds
 from qdp_common.paths import config_dir
 
 
@@ -456,19 +457,16 @@ class CameraConfig:
     config/camera_calibration.yaml by qdp_franka_sim.core.load, never written in sim.yaml), the policy's view of it
     and the depth noise it adds."""
 
-    policy_side_px: int = 128
+    policy_side_px: int = bounded(128, 16, 1024)
     """Side of the policy's square view: the centred square crop of this camera, resized [px]."""
-    depth_noise_std_m: float = 0.0
+    depth_noise_std_m: float = bounded(0.0, 0.0, 0.05)
     """Standard deviation of Gaussian depth noise added by the camera node [m] (0 = none)."""
     calibration: CameraCalibration = field(default_factory=CameraCalibration, init=False)
     """Intrinsics, distortion and pose, from config/camera_calibration.yaml (`with_calibration`): not a field of
     sim.yaml nor a parameter of sim_node, so the geometry has one source."""
 
     def __post_init__(self) -> None:
-        if not (16 <= self.policy_side_px <= 1024):
-            raise ValueError(f"camera.policy_side_px = {self.policy_side_px} must be in [16, 1024]")
-        if not (0.0 <= self.depth_noise_std_m <= 0.05):
-            raise ValueError(f"camera.depth_noise_std_m = {self.depth_noise_std_m} must be in [0, 0.05] m")
+        check_bounds(self, "camera.")
 
     def with_calibration(self, calibration: CameraCalibration) -> CameraConfig:
         """This camera with `calibration`'s geometry."""

@@ -9,12 +9,13 @@ grid resolution), `bend_stiffness` that of the bending springs [N/m], `damping` 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from qdp_common.core.camera import CameraConfig
 from qdp_common.core.robot import JointNaming
+from qdp_common.fields import bounded, check_bounds, field_range, field_rule, ruled
 from qdp_common.workspace import Workspace
 
 Range = tuple[float, float]
@@ -31,14 +32,21 @@ SIZE_PRESETS: dict[str, tuple[Range, Range]] = {
 """Named cloth size sets: edge length ranges [m] for (width along x, length along y)."""
 
 _SIZE_LIMITS_M = (0.1, 1.0)
+PAIR = "a (low, high) pair with low <= high"
 
 
-def _check_range(name: str, value: Range, low: float, high: float) -> None:
-    if len(value) != 2 or not all(math.isfinite(v) for v in value):
-        raise ValueError(f"{name} = {value!r} must be a finite (low, high) pair")
-    lo, hi = value
-    if not (low <= lo <= hi <= high):
-        raise ValueError(f"{name} = ({lo}, {hi}) must satisfy {low} <= low <= high <= {high}")
+def _check_pairs(obj: object, prefix: str) -> None:
+    """Every (low, high) field of `obj` made with `bounded(..., rule=PAIR)`: ordered and within its range."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if field_rule(f) != PAIR or value is None:
+            continue
+        low, high = field_range(f)
+        if len(value) != 2 or not all(math.isfinite(v) for v in value):
+            raise ValueError(f"{prefix}{f.name} = {value!r} must be a finite (low, high) pair")
+        lo, hi = value
+        if not (low <= lo <= hi <= high):
+            raise ValueError(f"{prefix}{f.name} = ({lo}, {hi}) must satisfy {low} <= low <= high <= {high}")
 
 
 def _uniform(rng: np.random.Generator, value: Range) -> float:
@@ -49,29 +57,29 @@ def _uniform(rng: np.random.Generator, value: Range) -> float:
 class ClothRanges:
     """Domain-randomisation ranges of the cloth. Sizes come from a named preset unless given explicitly."""
 
-    size_preset: str = "normal"
+    size_preset: str = ruled("normal", f"one of {sorted(SIZE_PRESETS)}")
     """One of SIZE_PRESETS; ignored where `width_m` and `length_m` are both given."""
-    width_m: Range | None = None
+    width_m: Range | None = bounded(None, *_SIZE_LIMITS_M, rule=PAIR)
     """Override of the preset's width range (along world x) [m]."""
-    length_m: Range | None = None
+    length_m: Range | None = bounded(None, *_SIZE_LIMITS_M, rule=PAIR)
     """Override of the preset's length range (along world y) [m]."""
-    mass_kg: Range = (0.15, 0.30)
+    mass_kg: Range = bounded((0.15, 0.30), 0.01, 2.0, rule=PAIR)
     """Total cloth mass [kg]."""
-    stretch_stiffness: Range = (60.0, 100.0)
+    stretch_stiffness: Range = bounded((60.0, 100.0), 1.0, 1000.0, rule=PAIR)
     """Structural/shear spring stiffness [N/m]. Below about 40 N/m the cloth is so stretchy that it soaks up the
     dynamics: the dynamic primitive's speed then hardly changes the outcome (bench/parameter_sensitivity.py)."""
-    bend_stiffness: Range = (0.05, 0.3)
+    bend_stiffness: Range = bounded((0.05, 0.3), 0.0, 100.0, rule=PAIR)
     """Bending spring stiffness [N/m]. Above about 0.3 N/m a folded flap of a 16^2 cloth springs back open
     (linear springs between second neighbours resist a fold far more than real cloth does)."""
-    damping: Range = (0.01, 0.05)
+    damping: Range = bounded((0.01, 0.05), 0.0, 1.0, rule=PAIR)
     """Spring damping [N s/m]."""
-    friction: Range = (0.5, 1.0)
+    friction: Range = bounded((0.5, 1.0), 0.0, 2.0, rule=PAIR)
     """Cloth-table Coulomb friction coefficient."""
-    colour_hue: Range = (0.0, 1.0)
+    colour_hue: Range = bounded((0.0, 1.0), 0.0, 1.0, rule=PAIR)
     """Hue range of the cloth colour, in [0, 1]."""
-    colour_saturation: Range = (0.4, 0.9)
+    colour_saturation: Range = bounded((0.4, 0.9), 0.0, 1.0, rule=PAIR)
     """Saturation range of the cloth colour, in [0, 1]."""
-    colour_value: Range = (0.5, 0.95)
+    colour_value: Range = bounded((0.5, 0.95), 0.0, 1.0, rule=PAIR)
     """Value (brightness) range of the cloth colour, in [0, 1]."""
 
     def __post_init__(self) -> None:
@@ -79,16 +87,7 @@ class ClothRanges:
             raise ValueError(f"cloth.size_preset = {self.size_preset!r} is unknown; allowed: {sorted(SIZE_PRESETS)}")
         if (self.width_m is None) != (self.length_m is None):
             raise ValueError("cloth.width_m and cloth.length_m must be given together (or neither, to use the preset)")
-        for name in ("width_m", "length_m"):
-            if getattr(self, name) is not None:
-                _check_range(f"cloth.{name}", getattr(self, name), *_SIZE_LIMITS_M)
-        _check_range("cloth.mass_kg", self.mass_kg, 0.01, 2.0)
-        _check_range("cloth.stretch_stiffness", self.stretch_stiffness, 1.0, 1000.0)
-        _check_range("cloth.bend_stiffness", self.bend_stiffness, 0.0, 100.0)
-        _check_range("cloth.damping", self.damping, 0.0, 1.0)
-        _check_range("cloth.friction", self.friction, 0.0, 2.0)
-        for name in ("colour_hue", "colour_saturation", "colour_value"):
-            _check_range(f"cloth.{name}", getattr(self, name), 0.0, 1.0)
+        _check_pairs(self, "cloth.")
 
     @property
     def size_ranges_m(self) -> tuple[Range, Range]:
@@ -156,39 +155,26 @@ class ClothParams:
 class PhysicsConfig:
     """PyBullet settings for the cloth world."""
 
-    grid_per_edge: int = 16
+    grid_per_edge: int = bounded(16, 4, 64)
     """Cloth vertices per edge (the mesh is grid_per_edge^2 vertices)."""
-    time_step_s: float = 0.002
+    time_step_s: float = bounded(0.002, 1e-4, 0.01)
     """Physics step [s] (2 ms keeps k dt^2/m_node <= 1 for the default ranges on a 16^2 grid; bench/sim_speed.py)."""
-    collision_margin_m: float = 0.004
+    collision_margin_m: float = bounded(0.004, 0.0005, 0.02)
     """Soft-body collision margin [m]; also the cloth's resting height above the table."""
     self_collision: bool = False
     """Cloth self-collision (several times slower; folded layers need margin about 0.002 m)."""
-    stability_limit: float = 0.7
+    stability_limit: float = bounded(0.7, 0.1, 4.0)
     """Upper bound of stretch_stiffness * dt^2 / node_mass (explicit mass-spring stability). The linear bound is
     about 1; with table contacts and fast grasps, cloths near 1 sometimes blew through the table (measured)."""
-    guard_max_abs_m: float = 2.0
+    guard_max_abs_m: float = bounded(2.0, 0.5, 100.0)
     """A cloth vertex farther than this from the world origin on any axis is an explosion [m]."""
-    guard_max_step_s: float = 0.25
+    guard_max_step_s: float = bounded(0.25, 0.001, 60.0)
     """A single physics step taking longer than this (wall clock) is an explosion [s]."""
-    guard_every_n_steps: int = 10
+    guard_every_n_steps: int = bounded(10, 1, 1000)
     """Check the vertices for explosions every this many steps."""
 
     def __post_init__(self) -> None:
-        if not (4 <= self.grid_per_edge <= 64):
-            raise ValueError(f"physics.grid_per_edge = {self.grid_per_edge} must be in [4, 64]")
-        if not (1e-4 <= self.time_step_s <= 0.01):
-            raise ValueError(f"physics.time_step_s = {self.time_step_s} must be in [0.0001, 0.01] s")
-        if not (0.0005 <= self.collision_margin_m <= 0.02):
-            raise ValueError(f"physics.collision_margin_m = {self.collision_margin_m} must be in [0.0005, 0.02] m")
-        if not (0.1 <= self.stability_limit <= 4.0):
-            raise ValueError(f"physics.stability_limit = {self.stability_limit} must be in [0.1, 4.0]")
-        if not (0.5 <= self.guard_max_abs_m <= 100.0):
-            raise ValueError(f"physics.guard_max_abs_m = {self.guard_max_abs_m} must be in [0.5, 100] m")
-        if not (0.001 <= self.guard_max_step_s <= 60.0):
-            raise ValueError(f"physics.guard_max_step_s = {self.guard_max_step_s} must be in [0.001, 60] s")
-        if not (1 <= self.guard_every_n_steps <= 1000):
-            raise ValueError(f"physics.guard_every_n_steps = {self.guard_every_n_steps} must be in [1, 1000]")
+        check_bounds(self, "physics.")
 
     def stability_number(self, stretch_stiffness: float, mass_kg: float) -> float:
         """k dt^2 / m_node for a cloth of this stiffness [N/m] and total mass [kg]."""
@@ -204,49 +190,35 @@ class CrumpleConfig:
     either piles it into a tight heap (coverage about 0.2) or lets it topple out of the robot's reach.
     """
 
-    repetitions: tuple[int, int] = (1, 2)
+    repetitions: tuple[int, int] = bounded((1, 2), 1, 10, rule=PAIR)
     """Inclusive range of grasp-lift-drop repetitions."""
-    lift_factor: float = 1.5
+    lift_factor: float = bounded(1.5, 1.0, 3.0)
     """Lift height as a multiple of the cloth's longer edge (the cloth must hang free) [-]."""
-    lift_speed_mps: float = 0.8
+    lift_speed_mps: float = bounded(0.8, 0.05, 3.0)
     """Gripper speed while lifting [m/s]."""
-    drop_offset_m: float = 0.12
+    drop_offset_m: float = bounded(0.12, 0.0, 0.3)
     """Largest horizontal offset of the drop point from the workspace centre [m]."""
-    settle_s: float = 1.5
+    settle_s: float = bounded(1.5, 0.1, 10.0)
     """Time to let the cloth settle after each drop [s]."""
-    drape_m: float = 0.2
+    drape_m: float = bounded(0.2, 0.0, 0.5)
     """Horizontal distance the gripper travels while laying the hanging cloth down [m]."""
-    release_height_m: float = 0.05
+    release_height_m: float = bounded(0.05, 0.0, 1.5)
     """Gripper height at which the cloth is let go [m]."""
 
     def __post_init__(self) -> None:
-        lo, hi = self.repetitions
-        if not (1 <= lo <= hi <= 10):
-            raise ValueError(f"crumple.repetitions = {self.repetitions} must satisfy 1 <= low <= high <= 10")
-        if not (1.0 <= self.lift_factor <= 3.0):
-            raise ValueError(f"crumple.lift_factor = {self.lift_factor} must be in [1.0, 3.0]")
-        if not (0.05 <= self.lift_speed_mps <= 3.0):
-            raise ValueError(f"crumple.lift_speed_mps = {self.lift_speed_mps} must be in [0.05, 3.0] m/s")
-        if not (0.0 <= self.drop_offset_m <= 0.3):
-            raise ValueError(f"crumple.drop_offset_m = {self.drop_offset_m} must be in [0, 0.3] m")
-        if not (0.1 <= self.settle_s <= 10.0):
-            raise ValueError(f"crumple.settle_s = {self.settle_s} must be in [0.1, 10] s")
-        if not (0.0 <= self.drape_m <= 0.5):
-            raise ValueError(f"crumple.drape_m = {self.drape_m} must be in [0, 0.5] m")
-        if not (0.0 <= self.release_height_m <= 1.5):
-            raise ValueError(f"crumple.release_height_m = {self.release_height_m} must be in [0, 1.5] m")
+        _check_pairs(self, "crumple.")
+        check_bounds(self, "crumple.")
 
 
 @dataclass(frozen=True)
 class GripperConfig:
     """The grasp model: attach the cloth vertex nearest the fingertip."""
 
-    grasp_radius_m: float = 0.03
+    grasp_radius_m: float = bounded(0.03, 0.001, 0.2)
     """A grasp succeeds if a cloth vertex lies within this distance of the TCP [m]; else it is a miss."""
 
     def __post_init__(self) -> None:
-        if not (0.001 <= self.grasp_radius_m <= 0.2):
-            raise ValueError(f"gripper.grasp_radius_m = {self.grasp_radius_m} must be in [0.001, 0.2] m")
+        check_bounds(self, "gripper.")
 
 
 MIN_NODE_MASS_KG = 7e-4
@@ -259,36 +231,26 @@ class AeroConfig:
 
     enabled: bool = False
     """Apply the drag; False is PyBullet's cloth in vacuum (cheaper; what every figure before the drag used)."""
-    air_density_kg_m3: float = 1.2
+    air_density_kg_m3: float = bounded(1.2, 0.0, 10.0)
     """Air at 20 C, sea level."""
-    normal_drag_coefficient: float = 1.2
+    normal_drag_coefficient: float = bounded(1.2, 0.0, 5.0)
     """C_n of a face moving along its normal (a flat plate broadside to the flow: about 1.2)."""
-    tangential_drag_coefficient: float = 0.02
+    tangential_drag_coefficient: float = bounded(0.02, 0.0, 1.0)
     """C_t of a face moving in its own plane (skin friction of a rough plate: about 0.01-0.05)."""
-    carrier_mass_fraction: float = 0.1
+    carrier_mass_fraction: float = bounded(0.1, 0.02, 0.5)
     """Share of each node's mass held by its collision-free carrier body, to which the drag is applied."""
-    guard_max_speed_mps: float = 20.0
+    guard_max_speed_mps: float = bounded(20.0, 1.0, 1000.0)
     """A cloth node faster than this is an explosion (the anchors can fling a too-light cloth) [m/s]."""
 
     def __post_init__(self) -> None:
-        if not (0.0 <= self.air_density_kg_m3 <= 10.0):
-            raise ValueError(f"aero.air_density_kg_m3 = {self.air_density_kg_m3} must be in [0, 10] kg/m^3")
-        if not (0.0 <= self.normal_drag_coefficient <= 5.0):
-            raise ValueError(f"aero.normal_drag_coefficient = {self.normal_drag_coefficient} must be in [0, 5]")
-        if not (0.0 <= self.tangential_drag_coefficient <= 1.0):
-            raise ValueError(f"aero.tangential_drag_coefficient = {self.tangential_drag_coefficient} must be "
-                             "in [0, 1]")
-        if not (0.02 <= self.carrier_mass_fraction <= 0.5):
-            raise ValueError(f"aero.carrier_mass_fraction = {self.carrier_mass_fraction} must be in [0.02, 0.5]")
-        if not (1.0 <= self.guard_max_speed_mps <= 1000.0):
-            raise ValueError(f"aero.guard_max_speed_mps = {self.guard_max_speed_mps} must be in [1, 1000] m/s")
+        check_bounds(self, "aero.")
 
 
 @dataclass(frozen=True)
 class SimConfig:
     """Everything the simulator core needs; loaded from config/sim.yaml (`sim_node: ros__parameters:`)."""
 
-    seed: int = 0
+    seed: int = bounded(0, 0, 2**32 - 1)
     """Seed of the episode's random generator."""
     with_arm: bool = False
     """Load the Panda (arm mode); False for the fast gripper only (training)."""
@@ -303,8 +265,7 @@ class SimConfig:
     """The joint names sim_node publishes the arm under (`panda` or `fr3`); the simulated Panda is the same."""
 
     def __post_init__(self) -> None:
-        if not (0 <= self.seed < 2**32):
-            raise ValueError(f"seed = {self.seed} must be in [0, 2^32)")
+        check_bounds(self)
         worst = self.physics.stability_number(self.cloth.stretch_stiffness[1], self.cloth.mass_kg[0])
         if worst > self.physics.stability_limit:
             raise ValueError(

@@ -1,8 +1,12 @@
-"""`ros2 node list` and `ros2 param list | get | set NODE ...` (rcl_interfaces' parameter services)."""
+"""`ros2 node list` and `ros2 param list | get | set | describe NODE ...` (rcl_interfaces' parameter services).
+
+As ros2cli's: a set the node refuses prints "Setting parameter failed: REASON" on stderr and exits 0 (the
+command itself worked); `describe` prints each descriptor in ros2cli's layout."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 import yaml
@@ -109,7 +113,43 @@ def param_set(args: argparse.Namespace) -> int:
                         SetParameters.Request(parameters=[Parameter(name=args.parameter_name, value=value)]),
                         SERVICE_TIMEOUT_S)
         result = response.results[0]
-        if not result.successful:
-            raise CliError("Setting parameter failed" + (f": {result.reason}" if result.reason else ""))
-        print("Set parameter successful")
+        if result.successful:
+            print("Set parameter successful" + (f": {result.reason}" if result.reason else ""))
+        else:
+            print("Setting parameter failed" + (f": {result.reason}" if result.reason else ""), file=sys.stderr)
+    return 0
+
+
+TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string", 5: "byte array",
+              6: "boolean array", 7: "integer array", 8: "double array", 9: "string array"}
+"""rcl_interfaces/msg/ParameterType -> its name in `ros2 param describe` (ros2param.api.get_parameter_type_string)."""
+
+
+def descriptor_lines(descriptor: Any) -> list[str]:
+    """A ParameterDescriptor as ros2cli's `ros2 param describe` prints it."""
+    lines = [f"Parameter name: {descriptor.name}", f"  Type: {TYPE_NAMES[descriptor.type]}"]
+    if descriptor.description:
+        lines.append(f"  Description: {descriptor.description}")
+    lines.append("  Constraints:")
+    if descriptor.read_only:
+        lines.append("    Read only: true")
+    ranges = list(descriptor.floating_point_range) + list(descriptor.integer_range)
+    if ranges:
+        lines += [f"    Min value: {ranges[0].from_value}", f"    Max value: {ranges[0].to_value}"]
+        if ranges[0].step:
+            lines.append(f"    Step: {ranges[0].step}")
+    if descriptor.additional_constraints:
+        lines.append(f"    Additional constraints: {descriptor.additional_constraints}")
+    return lines
+
+
+def param_describe(args: argparse.Namespace) -> int:
+    from rcl_interfaces.srv import DescribeParameters
+
+    with cli_node() as (node, executor):
+        target = find_node(node, executor, args.node_name, DISCOVERY_S)
+        response = call(executor, _client(node, DescribeParameters, target, "describe_parameters"),
+                        DescribeParameters.Request(names=args.parameter_names), SERVICE_TIMEOUT_S)
+        for descriptor in response.descriptors:
+            print("\n".join(descriptor_lines(descriptor)))
     return 0
