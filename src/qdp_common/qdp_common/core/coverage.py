@@ -3,6 +3,7 @@
 Two independent estimates that must agree:
 - `coverage_from_mask`: from a top-down camera's cloth mask and depth image. Each cloth pixel counts
   with its footprint (depth/fx)(depth/fy), so a perspective camera does not over-count raised cloth.
+  `covered_area_m2` is that area itself: of an image of the cloth spread flat, the flat area C_max.
 - `coverage_from_vertices`: from the simulated mesh, each triangle projected onto the table and
   rasterised on its own (a single fillPoly over all triangles would use even-odd filling and cancel
   overlapping layers).
@@ -18,15 +19,21 @@ from qdp_common.core.camera import Camera
 _SUBPIXEL_BITS = 4
 
 
-def coverage_from_mask(mask: np.ndarray, depth_m: np.ndarray, camera: Camera, flat_area_m2: float) -> float:
-    """Coverage from a (H, W) bool cloth mask and (H, W) float32 depth [m] seen by `camera`."""
+def covered_area_m2(mask: np.ndarray, depth_m: np.ndarray, camera: Camera) -> float:
+    """The table area [m^2] a (H, W) bool cloth mask covers, from the (H, W) float32 depth [m] seen by `camera`
+    (pixels without a reading, NaN, do not count). Of an image of the cloth spread flat, this is its flat area."""
     if mask.shape != depth_m.shape:
         raise ValueError(f"mask shape {mask.shape} differs from depth shape {depth_m.shape}")
-    if flat_area_m2 <= 0:
-        raise ValueError(f"flat cloth area must be positive, got {flat_area_m2} m^2")
     depth = depth_m[mask]
     depth = depth[np.isfinite(depth)]
-    return float(camera.pixel_footprint_m2(depth).sum() / flat_area_m2)
+    return float(camera.pixel_footprint_m2(depth).sum())
+
+
+def coverage_from_mask(mask: np.ndarray, depth_m: np.ndarray, camera: Camera, flat_area_m2: float) -> float:
+    """Coverage from a (H, W) bool cloth mask and (H, W) float32 depth [m] seen by `camera`."""
+    if not flat_area_m2 > 0:
+        raise ValueError(f"flat cloth area must be positive, got {flat_area_m2} m^2")
+    return covered_area_m2(mask, depth_m, camera) / flat_area_m2
 
 
 def coverage_from_vertices(vertices_m: np.ndarray, faces: np.ndarray, flat_area_m2: float,

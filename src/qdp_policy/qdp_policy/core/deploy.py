@@ -34,7 +34,11 @@ class PolicyNodeConfig:
     max_interactions: int = bounded(10, 1, 1000)
     """The episode ends after this many primitives (rejected ones count: the robot had its turn)."""
     target_coverage: float = bounded(0.95, 0.0, 1.01)
-    """The episode ends early once the ground-truth coverage reaches this."""
+    """The episode ends early once the camera's coverage (qdp_policy.core.camera_coverage) reaches this."""
+    cloth_flat_area_m2: float = bounded(0.0, 0.0, 4.0)
+    """The flat cloth's area C_max that the camera's coverage is a fraction of [m^2]: the cloth's width x length, or
+    qdp_common.core.coverage.covered_area_m2 of an image of it spread flat; 0 = the `episode` topic's cloth size
+    (the sim's)."""
     stop_on_value: bool = True
     """End the episode when no move is expected to help: before a move whose Q3 (the greedy move's value under
     the coverage-change reward) is below `stop_q_threshold` (qdp_policy.core.stop). Needs a policy trained on

@@ -20,7 +20,7 @@ from qdp_common.workspace import Workspace
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state, save_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet
-from qdp_policy.core.observation import centre_square_slices, mask_robot, policy_view
+from qdp_policy.core.observation import Observation, centre_square_slices, mask_robot, policy_view
 from qdp_policy.core.policy import GoalCheck, QdpPolicy
 from qdp_policy.core.sdqn import choose_device
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, goal_problem
@@ -101,13 +101,12 @@ class PolicyRunner:
     def spec(self) -> ActionSpec:
         return self.policy.spec
 
-    def decide(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
-               ) -> Decision:
-        """The greedy action (13-rotation search, depth-corrected pick) for one camera image. `arm_q_rad`: the
-        arm's (7,) joint positions when the image was taken [rad]; its pixels are then shown as bare table
-        (RobotSelfFilter, mask_robot), as the policy saw its training images. None: the image is used as is."""
-        side = self.policy.net.cfg.image_side_px
-        obs = policy_view(rgb, depth_m, camera, side, self.workspace)
+    def observe(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
+                ) -> Observation:
+        """The policy's view of one camera image. `arm_q_rad`: the arm's (7,) joint positions when the image was
+        taken [rad]; its pixels are then shown as bare table (RobotSelfFilter, mask_robot), as the policy saw its
+        training images. None: the image is used as is."""
+        obs = policy_view(rgb, depth_m, camera, self.policy.net.cfg.image_side_px, self.workspace)
         if arm_q_rad is not None:
             if self.self_filter is None:
                 # deferred: the robot's meshes (Pinocchio), needed only for images with the arm in them
@@ -115,6 +114,14 @@ class PolicyRunner:
 
                 self.self_filter = RobotSelfFilter()
             obs = mask_robot(obs, self.self_filter.mask(arm_q_rad, obs.camera))
+        return obs
+
+    def decide(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
+               ) -> Decision:
+        """The greedy action (13-rotation search, depth-corrected pick) for one camera image, seen as `observe`
+        sees it."""
+        side = self.policy.net.cfg.image_side_px
+        obs = self.observe(rgb, depth_m, camera, arm_q_rad)
         action = self.policy.act(obs, np.random.default_rng(0), epsilon=0.0, rotations=EVAL_ROTATIONS, correct=True,
                                  check=self.check)
         rows, cols = centre_square_slices(camera.intrinsics.height_px, camera.intrinsics.width_px)

@@ -11,14 +11,20 @@ pixels are shown as bare table before deciding (`self_filter`, from the newest `
 was trained on images without the arm; qdp_perception.core.self_filter). The episode
 ends after `max_interactions` goals, at `target_coverage`, or, with `stop_on_value`, when the decided move's Q3
 is below `stop_q_threshold` (no move is expected to help; the move is not sent): qdp_policy.core.stop.StopRule,
-the evaluator's rule. The end is logged with its reason and published once on `policy/episode_end`
-(PolicyEpisodeEnd, transient local); with `exit_when_done` the node exits 0.
-The episode ends once an image taken after the last goal has arrived (so a recording holds the final state).
+the evaluator's rule, applied by qdp_policy.core.episode_tracker. The coverage is the camera's, measured on the first
+image after each goal (the policy's view with the arm shown as bare table, over `cloth_flat_area_m2`:
+qdp_policy.core.camera_coverage); the sim's ground truth (`episode`) is only logged beside it. The end is logged
+with its reason and published once on `policy/episode_end` (PolicyEpisodeEnd, transient local); with
+`exit_when_done` the node exits 0. The episode ends once an image taken after the last goal has been measured (so a
+recording holds the final state).
 A restarted node resumes the episode from the status history (see qdp_policy.core.deploy).
+`max_interactions`, `target_coverage` and `stop_q_threshold` are live parameters (`ros2 param set`): a set takes
+effect between goals, before the next decision; the other parameters are read-only.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import deque
@@ -31,16 +37,18 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
-from qdp_common import cli
-from qdp_common.core.camera import Camera, load_camera_calibration
+from qdp_common.core.camera import Camera
 from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
 from qdp_common.ros.joints import joint_positions
-from qdp_common.ros.params import declare_config, parameters_checked, reject_unknown_parameters
+from qdp_common.ros.params import declare_live_config, parameters_checked, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
 from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import ImageError, depth_array, float_image_msg, lens_from_info, rgb_array
-from qdp_policy.core.deploy import EpisodeProgress, PolicyNodeConfig, nearest_pair
+from qdp_policy.core.camera_coverage import cloth_flat_area_m2, observation_coverage
+from qdp_policy.core.deploy import PolicyNodeConfig, nearest_pair
+from qdp_policy.core.deployment import base_camera_pose, load_runner, rule_summary
+from qdp_policy.core.episode_tracker import EpisodeTracker
 from qdp_policy.core.stop import NO_GAIN_EXPECTED
 from qdp_primitives.ros.convert import STATE_NAMES, goal_msg, point_msg
 
@@ -48,35 +56,35 @@ END_LINGER_S = 0.5
 """Wall time between publishing the episode's end and exiting [s]."""
 IMAGES_KEPT = 4
 """Colour and depth images kept for pairing, each (the newest)."""
+LIVE = ("max_interactions", "target_coverage", "stop_q_threshold")
+"""The stop rule's parameters that `ros2 param set` changes while the node runs (between goals)."""
 
 
 class PolicyNode(Node):
-    """Thin wrapper around qdp_policy.core.inference.PolicyRunner."""
+    """Thin wrapper around qdp_policy.core.inference.PolicyRunner and qdp_policy.core.episode_tracker.EpisodeTracker."""
 
     def __init__(self) -> None:
         super().__init__("policy_node", parameter_overrides=[Parameter("use_sim_time", value=True)])
-        self.cfg = declare_config(self, PolicyNodeConfig)
+        self.live = declare_live_config(self, PolicyNodeConfig, LIVE, "between goals, before the next decision")
+        self.cfg = self.live.value
         reject_unknown_parameters(self)
-        with cli.refused_as("camera_calibration", self.cfg.camera_calibration or "config/camera_calibration.yaml",
-                            "a camera calibration file (config/camera_calibration.yaml's form)"):
-            self.T_base_camera = load_camera_calibration(self.cfg.camera_calibration or None).T_base_camera.matrix()
+        self.T_base_camera = base_camera_pose(self.cfg)
         self.rule = self.cfg.stop_rule()
-        self.runner = self._load()
+        self.runner = load_runner(self.cfg)
+        self.get_logger().info(f"loaded {self.cfg.checkpoint_path()} ({self.runner.spec.primitive}); "
+                               f"{rule_summary(self.rule)}")
         parameters_checked(self)  # the calibration and the checkpoint named load: QDP_CHECK_ONLY stops here
         self.exit_code = 0
-        self.progress: EpisodeProgress | None = None
+        self.tracker: EpisodeTracker | None = None
         self.episode: EpisodeState | None = None
         self.colour: deque[Image] = deque(maxlen=IMAGES_KEPT)
         self.depth: deque[Image] = deque(maxlen=IMAGES_KEPT)
         self.info: CameraInfo | None = None
         self.lens = None  # LensDistortion of `info`, made again when it changes
         self._image_problem = ""
-        self.coverage_after: float = math.nan
+        self._area_problem = ""
         self.history_since: float | None = None
         self.decisions: list[float] = []
-        self.value_stop_q: float | None = None
-        """The Q3 of the decided move that the value rule did not send (the episode ends on it)."""
-        self._announced = False
         self._resumed_logged = False
         self.goal_pub = self.create_publisher(PrimitiveGoal, "primitive_goal", qos.GOALS)
         self.q_pick_pub = self.create_publisher(Image, "policy/q_pick", qos.EVENTS)
@@ -93,59 +101,40 @@ class PolicyNode(Node):
                                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._pending_statuses: list[PrimitiveStatus] = []
 
-    def _load(self):  # -> PolicyRunner
-        # deferred: torch and pinocchio load with the checkpoint, after the node's parameters are checked
-        from qdp_policy.core.inference import CheckpointError, PolicyRunner
-        from qdp_primitives.core.load import load_primitives_config
-
-        path = self.cfg.checkpoint_path()
-        allowed = "a policy checkpoint qdp_train wrote"
-        if not path.is_file():
-            raise cli.UsageError("checkpoint", str(path), allowed,
-                                 "it does not exist: train one (`qdp_train --run-dir runs/NAME`, then copy "
-                                 "runs/NAME/checkpoint.pt there) or pass `-p checkpoint:=PATH`")
-        with cli.refused_as("checkpoint", str(path), allowed, (CheckpointError,)):
-            runner = PolicyRunner.from_checkpoint(path, self.cfg.device or None, min_move_m=self.cfg.min_move_m,
-                                                  place_margin_m=self.cfg.place_margin_m)
-        runner.check_with(load_primitives_config().primitives)  # the primitives' rules: config/primitives.yaml
-        if self.rule.q_threshold is not None:
-            from qdp_policy.core.stop import checkpoint_value_stop_problem
-
-            problem = checkpoint_value_stop_problem(path)
-            if problem:
-                raise cli.UsageError("stop_on_value", "true", "false for this checkpoint (`-p stop_on_value:=false`)",
-                                     problem)
-        self.get_logger().info(f"loaded {path} ({runner.spec.primitive}); the episode ends after "
-                               f"{self.rule.max_interactions} interactions, at coverage {self.rule.target_coverage:g}"
-                               + (f" or before a move whose Q3 < {self.rule.q_threshold:g}"
-                                  if self.rule.q_threshold is not None else ""))
-        return runner
-
     # --- inputs ---------------------------------------------------------------------------------------
     def _on_info(self, msg: CameraInfo) -> None:
         self.info = msg
 
     def _on_episode(self, msg: EpisodeState) -> None:
         self.episode = msg
-        if self.progress is None or self.progress.episode_id != msg.episode_id:
-            self.progress = EpisodeProgress(msg.episode_id)
-            self.coverage_after = math.nan
-            self.value_stop_q = None
-            for status in self._pending_statuses:
-                self._on_status(status)
-            self.get_logger().info(f"episode {msg.episode_id}: coverage {msg.coverage:.3f}")
+        if self.tracker is None or self.tracker.episode_id != msg.episode_id:
+            self._start_episode(msg)
         self._maybe_stop()
+
+    def _start_episode(self, msg: EpisodeState) -> None:
+        try:
+            area = cloth_flat_area_m2(self.cfg.cloth_flat_area_m2, msg.cloth_width_m, msg.cloth_length_m)
+        except ValueError as exc:
+            if self._area_problem != msg.episode_id:  # once per episode: nothing is decided without it
+                self._area_problem = msg.episode_id
+                self.get_logger().error(f"episode {msg.episode_id} not started: {exc}")
+            return
+        self.tracker = EpisodeTracker(msg.episode_id, area)
+        for status in self._pending_statuses:
+            self._on_status(status)
+        self._pending_statuses.clear()
+        self.get_logger().info(f"episode {msg.episode_id}: the sim's coverage {msg.coverage:.3f}; the camera's is "
+                               f"measured over a flat cloth of {area:.4f} m^2")
 
     def _on_status(self, msg: PrimitiveStatus) -> None:
         if self.history_since is None:
             self.history_since = time.monotonic()
-        if self.progress is None:
+        if self.tracker is None:
             self._pending_statuses.append(msg)
             return
-        if self.progress.on_status(msg.goal_id, msg.state, ns_from_time(msg.header.stamp)):
-            self.coverage_after = msg.coverage_after
+        if self.tracker.on_status(msg.goal_id, msg.state, ns_from_time(msg.header.stamp)):
             self.get_logger().info(
-                f"step {self.progress.done}: {msg.goal_id} {STATE_NAMES[msg.state]}, coverage "
+                f"step {self.tracker.progress.done}: {msg.goal_id} {STATE_NAMES[msg.state]}, the status's coverage "
                 f"{msg.coverage_before:.3f} -> {msg.coverage_after:.3f}{' (' + msg.reason + ')' if msg.reason else ''}")
             self._maybe_stop()
 
@@ -161,15 +150,25 @@ class PolicyNode(Node):
         self._maybe_stop()
 
     # --- deciding -------------------------------------------------------------------------------------------
+    def _primitives_up(self) -> bool:
+        return self.status_sub.get_publisher_count() > 0 and self.goal_pub.get_subscription_count() > 0
+
+    def _idle(self) -> bool:
+        """An episode is on, no goal of it in flight, the lens known, the status history waited for."""
+        t = self.tracker
+        if t is None or self.info is None or t.progress.in_flight:
+            return False
+        if self.history_since is None:
+            if not self._primitives_up():
+                return False  # primitives_node is not up: its history would be lost
+            self.history_since = time.monotonic()
+        return time.monotonic() - self.history_since >= self.cfg.history_wait_s
+
     def _ready(self) -> bool:
-        p = self.progress
-        if p is None or self.info is None or p.in_flight or self._finished():
+        """Idle, the episode goes on and primitives_node is up to take the goal."""
+        if not self._idle() or self._end_reason() is not None or not self._primitives_up():
             return False
-        if self.status_sub.get_publisher_count() == 0 or self.goal_pub.get_subscription_count() == 0:
-            return False  # primitives_node is not up: its history and its answer would be lost
-        self.history_since = self.history_since or time.monotonic()
-        if time.monotonic() - self.history_since < self.cfg.history_wait_s:
-            return False
+        p = self.tracker.progress
         if not self._resumed_logged:
             self._resumed_logged = True
             self.get_logger().info(f"episode {p.episode_id}: resuming after {p.done} interactions, next goal "
@@ -177,33 +176,47 @@ class PolicyNode(Node):
         return True
 
     def _maybe_decide(self) -> None:
+        """On the newest image after the last goal, with the robot idle: measure the state's coverage (once per
+        state), end the episode or decide the next goal."""
         pair = self._image_pair()
-        if not self._ready() or pair is None:
+        if pair is None or not self._idle():
             return
         rgb, depth = self.colour[pair[0]], self.depth[pair[1]]
         stamp = ns_from_time(rgb.header.stamp)
-        if stamp <= self.progress.last_final_ns:
-            return
-        arm_q = None
-        if self.cfg.self_filter:
-            if self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
-                return  # the arm's posture is on its way: without it the arm would be taken for cloth
-            arm_q = self.q_arm
+        t = self.tracker
+        if stamp <= t.progress.last_final_ns or (not t.wants_image and not self._ready()):
+            return  # an image of the state before the last goal, or nothing to measure nor decide
+        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
+            return  # the arm's posture is on its way: without it the arm would be taken for cloth
+        arm_q = self.q_arm if self.cfg.self_filter else None
         images = self._pinhole_images(rgb, depth)
         if images is None:
-            return  # nothing is decided on an image that cannot be read (the error is logged)
+            return  # nothing is measured or decided on an image that cannot be read (the error is logged)
+        if t.wants_image:
+            self._measure(images, arm_q, stamp)
+            self._maybe_stop()
+        if self._ready():
+            self._decide(images, arm_q, stamp)
+
+    def _measure(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int) -> None:
+        t = self.tracker
+        t.observe(observation_coverage(self.runner.observe(*images, arm_q), t.flat_area_m2), stamp)
+        sim = (f" (the sim's {self.episode.coverage:.3f})"
+               if self.episode is not None and self.episode.episode_id == t.episode_id else "")
+        self.get_logger().info(f"episode {t.episode_id} after {t.progress.done} interactions: the camera's coverage "
+                               f"{t.coverage:.3f}{sim} on the image of t = {stamp / 1e9:.2f} s")
+
+    def _decide(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int) -> None:
         t0 = time.perf_counter()
         decision = self.runner.decide(*images, arm_q)
         self.decisions.append(time.perf_counter() - t0)
         q_greedy = (float(decision.q_theta[decision.theta_index]) if decision.q_theta is not None else math.nan)
-        if self.rule.before_moving(q_greedy) is not None:
-            self.value_stop_q = q_greedy
+        if self.tracker.stop_before_moving(self.rule, q_greedy) is not None:
             why = self.rule.describe(NO_GAIN_EXPECTED, q_greedy)
-            self.get_logger().info(f"{self.progress.next_goal_id()} not sent: {why}")
+            self.get_logger().info(f"{self.tracker.progress.next_goal_id()} not sent: {why}")
             self._maybe_stop()
             return
-        goal_id = self.progress.next_goal_id()
-        self.progress.in_flight = goal_id
+        goal_id = self.tracker.start_goal()
         now = self.get_clock().now().nanoseconds
         self.goal_pub.publish(goal_msg(decision.goal(), goal_id, now, stamp, decision.pick_uv, decision.place_uv))
         self._publish_views(decision, stamp)
@@ -257,43 +270,26 @@ class PolicyNode(Node):
         self.decision_pub.publish(poses)
 
     # --- ending -----------------------------------------------------------------------------------------------
-    def _coverage_now(self) -> float:
-        p = self.progress
-        return (self.coverage_after if not math.isnan(self.coverage_after)
-                else (self.episode.coverage if p.done and self.episode is not None else 0.0))
-
     def _end_reason(self) -> str | None:
-        """Why the episode is over (qdp_policy.core.stop), or None while it goes on."""
-        p = self.progress
-        if p is None:
+        """Why the episode is over (qdp_policy.core.episode_tracker), or None while it goes on."""
+        t = self.tracker
+        if t is None:
             return None
-        if self.value_stop_q is not None:
-            return NO_GAIN_EXPECTED
-        return self.rule.before_deciding(p.done, self._coverage_now())
-
-    def _finished(self) -> bool:
-        return self._end_reason() is not None
+        p = t.progress
+        if not p.in_flight and (new := self.live.take()) is not None:  # between goals: the live parameters' point
+            self.cfg, self.rule = new, new.stop_rule()
+        return t.end_reason(self.rule)
 
     def _maybe_stop(self) -> None:
-        reason = self._end_reason()
-        if self._announced or reason is None or self.progress.in_flight:
-            return
-        p = self.progress
-        rgb = self.colour[-1] if self.colour else None
-        if rgb is None or ns_from_time(rgb.header.stamp) <= p.last_final_ns:
-            return  # the end is after an image of the final state (for the record: the run's last picture)
-        self._announced = True
-        q = self.value_stop_q if self.value_stop_q is not None else math.nan
-        final = self._coverage_now() if p.done else (self.episode.coverage if self.episode else math.nan)
-        start = self.episode.initial_coverage if self.episode is not None else math.nan
-        detail = self.rule.describe(reason, q, final)
-        end = PolicyEpisodeEnd(episode_id=p.episode_id, reason=reason, detail=detail, interactions=p.done,
-                               coverage_start=start, coverage_final=final, q_greedy=q,
-                               q_threshold=math.nan if self.rule.q_threshold is None else self.rule.q_threshold)
-        end.header.stamp = self.get_clock().now().to_msg()
-        self.end_pub.publish(end)
-        self.get_logger().info(f"episode {p.episode_id} done after {p.done} interactions: {detail}; coverage "
-                               f"{start:.3f} -> {final:.3f}")
+        if self._end_reason() is None or (end := self.tracker.end(self.rule)) is None:
+            return  # goes on, or its final state is not measured yet (for the record: the run's last picture)
+        msg = PolicyEpisodeEnd(**dataclasses.asdict(end))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.end_pub.publish(msg)
+        sim = (f" (the sim's {self.episode.initial_coverage:.3f} -> {self.episode.coverage:.3f})"
+               if self.episode is not None and self.episode.episode_id == end.episode_id else "")
+        self.get_logger().info(f"episode {end.episode_id} done after {end.interactions} interactions: {end.detail}; "
+                               f"coverage {end.coverage_start:.3f} -> {end.coverage_final:.3f}{sim}")
         if self.cfg.exit_when_done:  # after a moment of wall time: the reliable end message reaches the recorder
             self._exit_timer = self.create_timer(END_LINGER_S, self.context.try_shutdown,
                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
