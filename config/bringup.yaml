@@ -20,6 +20,8 @@ sim_node:
       start_episode: true
 primitives_node:
   ros__parameters:
+    controller: internal        # internal: primitives_node's own law, in arm_container with sim_node; external: it
+                                # streams pose targets to the robot's controller (qdp_bringup --controller external)
     node:
       control_period_s: 0.001
       state_timeout_s: 5.0      # wall time without a joint state before a running goal fails (slack for a loaded CPU)

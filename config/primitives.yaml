@@ -29,3 +29,13 @@ primitives_node:
       joint_tracking_bandwidth_rad_s: 10.0  # joint-space moves (home after each goal, recovery)
     robot:
       joint_prefix: panda              # joint names read: panda (panda_joint1..7) or fr3 (franka_ros2 Jazzy)
+    controller: internal               # internal: this node's law, torques at 1 kHz; external: stream pose targets
+    reference:                         # external mode's stream to the robot's Cartesian controller
+      topic: /cartesian_impedance_example_controller/equilibrium_pose  # franka_ros2's example controller
+      state_topic: joint_states        # the robot's joint states (by name); they pace the stream
+      rate_hz: 100.0                   # targets per second of robot time (at most the joint state rate)
+      stiffness_n_per_m: 1500.0        # the robot controller's K, damping ratio and law: the lead is
+      damping_ratio: 1.0               # K^-1 (D v + Lambda a), its lag
+      mass_scaled_damping: true
+      lead: true
+      max_gap_s: 0.5                   # robot time without a target before the goal fails (stream stalled)

@@ -5,7 +5,9 @@ executable (`<prefix>/lib/<package>/<executable>`, what `ros2 run` runs) with
 `--ros-args --params-file config/<node>.yaml [--params-file config/bringup.yaml] [-p ...]`, its output is
 printed line by line prefixed with the node's name, and
 - sim_node and primitives_node share one process, `arm_container` (their 1 kHz lockstep in memory), unless
-  `--separate-arm` runs them as two with the lockstep over DDS;
+  `--separate-arm` runs them as two with the lockstep over DDS; with `--controller external` arm_container hosts
+  sim_node and the stand-in of the robot's Cartesian controller instead, and primitives_node runs as a process of
+  its own that streams pose targets to it (`controller: external`), as on a real cell;
 - Ctrl-C or SIGTERM stops every node (SIGINT, then SIGTERM, then SIGKILL after a grace period each);
 - the node marked `ends_episode` (the policy) exiting with 0 ends the run: the others are stopped cleanly;
 - any node exiting otherwise stops the run with its exit code and its last output lines, not a hang;
@@ -171,10 +173,13 @@ class Supervisor:
 
 
 def arm_container_spec(params_files: tuple[Path, ...], sim_params: tuple[str, ...] = (),
-                       primitives_params: tuple[str, ...] = ()) -> NodeSpec:
-    """The process hosting sim_node and primitives_node with their lockstep in memory (qdp_bringup.ros.arm_container);
-    its params files are keyed by node name, the overrides go to one node each."""
+                       primitives_params: tuple[str, ...] = (), controller: str = "internal") -> NodeSpec:
+    """The process hosting sim_node and primitives_node with their lockstep in memory (qdp_bringup.ros.arm_container),
+    or with `controller="external"` sim_node and the stand-in of the robot's controller; its params files are keyed
+    by node name, the overrides go to one node each."""
     options = [f"--sim-param={p}" for p in sim_params] + [f"--primitives-param={p}" for p in primitives_params]
+    if controller != "internal":
+        options.append(f"--controller={controller}")
     return NodeSpec("arm_container", "qdp_bringup", "arm_container", params_files, options=tuple(options),
                     rename=False)
 
@@ -184,7 +189,11 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
     cfg = config_dir()
     profile = (Path(args.profile),) if args.profile else ()
     sim_params = (f"seed:={args.seed}", *args.sim_param)
-    if args.separate_arm:
+    if _controller_mode(args) == "external":
+        specs = [arm_container_spec((cfg / "sim.yaml", *profile), sim_params, controller="external"),
+                 NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile),
+                          ("controller:=external",))]
+    elif args.separate_arm:
         specs = [
             NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), sim_params),
             NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile)),
@@ -243,6 +252,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--separate-arm", action="store_true",
                         help="sim_node and primitives_node as two processes, the 1 kHz lockstep over DDS (default: "
                              "both in arm_container, the lockstep in memory; about twice as fast)")
+    parser.add_argument("--controller", type=_controller, default=None, metavar="internal|external",
+                        help="who runs the impedance law: internal (primitives_node, torques at 1 kHz in lockstep "
+                             "with the sim) or external (the robot's Cartesian controller, streamed pose targets; in "
+                             "the sim its stand-in next to sim_node); default: the profile's primitives_node "
+                             "controller, else internal")
     parser.add_argument("--interactions", type=cli.positive_int, default=None,
                         help="override policy_node's max_interactions")
     parser.add_argument("--checkpoint", default=None,
@@ -250,6 +264,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--timeout-s", type=cli.positive_float, default=None,
                         help="stop everything after this long (exit 124)")
     return parser.parse_args(argv)
+
+
+def _controller(text: str) -> str:
+    """argparse type of `--controller`: internal or external."""
+    if text not in ("internal", "external"):
+        raise argparse.ArgumentTypeError(cli.refusal(text, "internal or external"))
+    return text
+
+
+def _controller_mode(args: argparse.Namespace) -> str:
+    """`--controller`, else primitives_node's `controller` in config/primitives.yaml and the profile, else internal."""
+    if args.controller is not None:
+        return args.controller
+    files = [config_dir() / "primitives.yaml", *([Path(args.profile)] if args.profile else [])]
+    return str(_yaml_params(_NodeParams("primitives_node", ()), files).get("controller", "internal"))
 
 
 def _leaves(cls: type, prefix: str = "") -> list[str]:
@@ -365,6 +394,13 @@ def check(args: argparse.Namespace) -> None:
     profile = [Path(args.profile)] if args.profile else []
     sim = [("--seed", "seed", str(args.seed)), *_overrides("--sim-param", args.sim_param)]
     _check_node(_sim_params(), [cfg / "sim.yaml", *profile], sim)
+    mode = _controller_mode(args)
+    if mode not in ("internal", "external"):
+        raise cli.UsageError("--profile", str(args.profile), "primitives_node controller: internal or external",
+                             f"controller {mode!r} is not a controller mode")
+    if mode == "external" and args.separate_arm:
+        raise cli.UsageError("--separate-arm", "", "no --separate-arm with --controller external",
+                             "in external mode primitives_node is a process of its own already")
     if args.no_policy:
         given = [(a, v) for a, v in (("--interactions", args.interactions), ("--checkpoint", args.checkpoint),
                                      ("--policy-param", " ".join(args.policy_param) or None)) if v is not None]

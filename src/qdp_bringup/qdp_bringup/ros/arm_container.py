@@ -11,7 +11,13 @@ passed are the same JointState objects, so stamps, the stale-command resync, the
 as over DDS. Everything else (/clock, joint_states, cloth/points, episode, franka_gripper's grasp, move and homing
 actions, primitive_goal, execute_primitive, primitive_status) stays on DDS for the other nodes.
 
-    arm_container [--sim-param KEY:=VALUE ...] [--primitives-param KEY:=VALUE ...] [--ros-args ...]
+    arm_container [--controller internal|external] [--sim-param KEY:=VALUE ...] [--primitives-param KEY:=VALUE ...]
+                  [--controller-param KEY:=VALUE ...] [--ros-args ...]
+
+`--controller external` hosts the robot instead: sim_node and the stand-in of its Cartesian impedance controller
+(qdp_primitives.ros.standin_controller, node `cartesian_impedance_example_controller`), their 1 kHz lockstep in
+memory; primitives_node then runs as a process of its own and streams pose targets to the stand-in over DDS, as
+it would to a real Franka's controller. `--controller-param` overrides one of the stand-in's parameters.
 
 The `--ros-args` params files are keyed by node name (sim_node, primitives_node), so config/sim.yaml,
 config/primitives.yaml and config/bringup.yaml can all be given; `--sim-param` / `--primitives-param` are
@@ -109,6 +115,40 @@ def _node_args(params: list[str]) -> list[str]:
     return ["--ros-args", *(a for p in params for a in ("-p", p))]
 
 
+def _controller(text: str) -> str:
+    """type= of --controller: internal or external."""
+    if text not in ("internal", "external"):
+        raise cli.Refused(text, "internal or external", f"--controller {text!r} is not a controller mode")
+    return text
+
+
+def _run_robot(argv: list[str], sim_args: list[str], controller_args: list[str]) -> int:
+    """External mode: sim_node and the stand-in of the robot's Cartesian controller, their lockstep in memory."""
+    link: list[LockstepLink] = []
+
+    def robot() -> list:
+        # deferred: sim_node brings pybullet, the stand-in pinocchio: loaded once the arguments are known to be good
+        from qdp_franka_sim.ros.sim_node import SimNode
+        from qdp_primitives.ros.standin_controller import StandInController
+
+        try:
+            controller = StandInController(cli_args=controller_args)
+        except ParametersChecked:
+            SimNode(cli_args=sim_args)
+            raise
+        try:
+            sim = SimNode(cli_args=sim_args)
+        except BaseException:
+            controller.destroy_node()
+            raise
+        link.append(LockstepLink(sim.lockstep_port(), controller.lockstep_port()))
+        controller.get_logger().info("in arm_container with sim_node: the robot's Cartesian impedance controller "
+                                     f"takes its targets on {controller.target_sub.topic_name}")
+        return [sim, controller]
+
+    return run_node(robot, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG, own_arguments=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `arm_container` (`ros2 run qdp_bringup arm_container`); argv as sys.argv (argv[0] the
     program)."""
@@ -121,12 +161,19 @@ def main(argv: list[str] | None = None) -> int:
                             help="a parameter override for sim_node only (repeatable)")
         parser.add_argument("--primitives-param", action="append", default=[], metavar="KEY:=VALUE",
                             type=_override, help="a parameter override for primitives_node only (repeatable)")
+        parser.add_argument("--controller", type=_controller, default="internal", metavar="internal|external",
+                            help="internal: sim_node with primitives_node (its torques); external: sim_node with the "
+                                 "stand-in of the robot's Cartesian controller (default internal)")
+        parser.add_argument("--controller-param", action="append", default=[], metavar="KEY:=VALUE",
+                            type=_override, help="a parameter override for the stand-in only (repeatable)")
         return parser.parse_args(node_arguments(argv))
 
     options = parse(argv)
     if isinstance(options, int):  # refused (2) or --help (0), its line printed
         return options
     sim_args, primitives_args = _node_args(options.sim_param), _node_args(options.primitives_param)
+    if options.controller == "external":
+        return _run_robot(argv, sim_args, _node_args(options.controller_param))
     link: list[LockstepLink] = []
 
     def arm_container() -> list:

@@ -11,7 +11,9 @@ outcomes can be compared (bench/mode_gap.py):
   executes over the lockstep, in this process (`in_process.run_in_world`): the same impedance law at 1 kHz,
   the same handling of a missed grasp, of an abort (tracking error, joint limit), of a start with a joint in
   a limit's zone ("recover"), the same move home in joint space after the retreat and the same settling.
-  An arm result is a result of the deployed code; this module only measures it.
+  An arm result is a result of the deployed code; this module only measures it. With `controller="external"`
+  the run streams pose targets (qdp_primitives.core.reference) to the robot's controller, played by
+  `HeldTargetController`, as primitives_node does in external mode.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import CartesianImpedanceController, ImpedanceConfig
 from qdp_primitives.core.in_process import RunListener, run_in_world
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, plan, retreat_after_miss
+from qdp_primitives.core.reference import Controller, HeldTargetController, ReferenceConfig, ReferenceLaw
 from qdp_primitives.core.stepper import HOME_TCP_M, R_TCP_DOWN, PrimitiveRun
 from qdp_primitives.core.trajectory import CartesianTrajectory, Event, Segment
 
@@ -169,7 +172,12 @@ class ArmExecutor:
     1 kHz, here driven in-process (`run_in_world`)."""
 
     def __init__(self, world: ClothWorld, config: PrimitiveConfig, workspace: Workspace,
-                 impedance: ImpedanceConfig | None = None) -> None:
+                 impedance: ImpedanceConfig | None = None, controller: Controller = "internal",
+                 reference: ReferenceConfig | None = None) -> None:
+        """`controller`: "internal" (this law's torques at 1 kHz) or "external" (pose targets streamed as
+        `reference` says to the robot's controller, whose gains are `impedance`'s)."""
+        if controller not in ("internal", "external"):
+            raise ValueError(f"controller = {controller!r} must be 'internal' or 'external'")
         if world.panda is None:
             raise ValueError("the arm executor needs a world with the arm (SimConfig.with_arm = true)")
         if abs(world.config.physics.time_step_s - ARM_TIME_STEP_S) > 1e-12:
@@ -179,7 +187,12 @@ class ArmExecutor:
         self.config = config
         self.workspace = workspace
         self.gripper = ArmGripper(world)
-        self.controller = CartesianImpedanceController(impedance or ImpedanceConfig(), ARM_TIME_STEP_S)
+        self.robot: HeldTargetController | None = None
+        if controller == "internal":
+            self.controller = CartesianImpedanceController(impedance or ImpedanceConfig(), ARM_TIME_STEP_S)
+        else:
+            self.controller = ReferenceLaw(reference or ReferenceConfig(), impedance)
+            self.robot = HeldTargetController(impedance, ARM_TIME_STEP_S)
         self.controller.reset(world.panda.joint_state().q_rad)
 
     def tcp_position(self) -> np.ndarray:
@@ -196,7 +209,7 @@ class ArmExecutor:
         start_wall, start_sim = time.perf_counter(), self.world.time_s
         before = self.world.coverage()
         measure = _Measurement(run, self, on_state)
-        stats = run_in_world(run, self.world, self.gripper, measure)
+        stats = run_in_world(run, self.world, self.gripper, measure, self.robot)
         measure.finish()
         grasp = measure.grasp
         at_home = stats.failed_phase == "home"

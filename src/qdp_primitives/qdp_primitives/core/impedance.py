@@ -46,6 +46,8 @@ from functools import lru_cache
 import numpy as np
 import pinocchio as pin
 
+from qdp_common.fields import bounded, check_bounds
+
 TCP_FRAME = "panda_hand_tcp"
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -67,23 +69,18 @@ class TrackingError(RuntimeError):
 
 
 class JointLimitError(RuntimeError):
-    """A joint came too close to (or beyond) its position limit, or the joint state is not finite."""
-
-
-def _check(name: str, value: float, low: float, high: float, unit: str = "") -> None:
-    if not (math.isfinite(value) and low <= value <= high):
-        raise ValueError(f"impedance.{name} = {value!r} must be in [{low}, {high}]{unit}")
+    """A joint is too close to (or beyond) its position limit, or the joint state is not finite."""
 
 
 @dataclass(frozen=True)
 class ImpedanceConfig:
     """Gains and safety limits of the Cartesian impedance controller."""
 
-    translational_stiffness_n_per_m: float = 1500.0
+    translational_stiffness_n_per_m: float = bounded(1500.0, 10.0, 5000.0)
     """Stiffness K of the TCP position, the same along x, y and z [N/m]."""
-    rotational_stiffness_nm_per_rad: float = 100.0
+    rotational_stiffness_nm_per_rad: float = bounded(100.0, 1.0, 300.0)
     """Stiffness of the TCP orientation, the same about x, y and z [N m/rad]."""
-    damping_ratio: float = 1.0
+    damping_ratio: float = bounded(1.0, 0.1, 3.0)
     """zeta, for translation and rotation alike (1.0: critically damped) [-]. See `mass_scaled_damping`."""
     mass_scaled_damping: bool = True
     """True: D_i = 2 zeta sqrt(K_i Lambda_ii), critically damped for the TCP's actual apparent mass at each
@@ -91,7 +88,7 @@ class ImpedanceConfig:
     rotational gains (D = 20 N m s/rad) about the flange axis, where the light wrist (joint 7: 0.007 kg m^2
     in the URDF, no rotor inertia in PyBullet) gives D dt / I = 3 > 2 at 1 kHz, make the discrete loop
     unstable: joint 7 chatters in a limit cycle held only by the torque rate limit."""
-    nullspace_stiffness: float = 10.0
+    nullspace_stiffness: float = bounded(10.0, 0.0, 100.0)
     """Stiffness K_n pulling the joints towards the posture captured by reset() [N m/rad]; damped with
     D_n = 2 sqrt(K_n) and projected into the nullspace of the TCP task."""
     acceleration_feedforward: bool = True
@@ -99,33 +96,32 @@ class ImpedanceConfig:
     bias_acceleration_compensation: bool = True
     """Subtract Lambda dJ/dt dq, the wrench of the TCP acceleration that the joint velocities alone cause
     (centripetal, Coriolis); without it the TCP lags on curved or fast paths."""
-    torque_limits_nm: tuple[float, float, float, float, float, float, float] = RATED_TORQUE_NM
+    torque_limits_nm: tuple[float, float, float, float, float, float, float] = bounded(
+        RATED_TORQUE_NM, 0.0, max(RATED_TORQUE_NM), rule=f"7 values, each above 0 and at most its joint's rating "
+                                                          f"{list(RATED_TORQUE_NM)}")
     """Largest |torque| commanded to each of the 7 joints [N m], at most the Panda's rating."""
-    torque_rate_limit_nm_per_s: float = 1000.0
+    torque_rate_limit_nm_per_s: float = bounded(1000.0, 1.0, 10000.0)
     """Largest change of a joint's commanded torque per second [N m/s] (1 N m per step at 1 kHz, as on
     the real Panda)."""
-    max_tracking_error_m: float = 0.05
+    max_tracking_error_m: float = bounded(0.05, 0.001, 0.5)
     """compute() raises TrackingError when the TCP is farther than this from its target [m]."""
-    joint_limit_margin_rad: float = 0.05
+    joint_limit_margin_rad: float = bounded(0.05, 0.0, 0.5)
     """Closer than this to its URDF limit, a joint that would still move towards the limit after the step
     makes compute() and joint_torque() raise JointLimitError [rad]."""
-    joint_limit_zone_rad: float = 0.15
+    joint_limit_zone_rad: float = bounded(0.15, 0.0, 0.5, rule="at least joint_limit_margin_rad")
     """Closer than this to its URDF limit, a spring-damper pushes the joint back; at least
     joint_limit_margin_rad [rad]. The executors move the arm home in joint space before a primitive that
     would start with a joint in this zone."""
-    joint_limit_stiffness_nm_per_rad: float = 300.0
+    joint_limit_stiffness_nm_per_rad: float = bounded(300.0, 0.0, 2000.0)
     """K_l of that spring [N m/rad] (damped with 2 sqrt(K_l I_i)); 0 turns it off. The default gives 30 N m
-    at the margin (a wrist joint saturates at its 12 N m). Lowering the TCP onto a place beyond reach at the
-    workspace's far corner, it kept the elbow 0.15 rad from its limit, where it came to 0.10 rad without."""
-    joint_tracking_bandwidth_rad_s: float = 10.0
+    at the margin (a wrist joint saturates at its 12 N m) and keeps the elbow 0.15 rad from its limit while the
+    TCP is lowered onto a place beyond reach at the workspace's far corner (0.10 rad with K_l = 0)."""
+    joint_tracking_bandwidth_rad_s: float = bounded(10.0, 1.0, 50.0)
     """w of joint_torque()'s critically damped joint-space feedback (per unit of the mass matrix:
     stiffness w^2, damping 2 w) [rad/s]."""
 
     def __post_init__(self) -> None:
-        _check("translational_stiffness_n_per_m", self.translational_stiffness_n_per_m, 10.0, 5000.0, " N/m")
-        _check("rotational_stiffness_nm_per_rad", self.rotational_stiffness_nm_per_rad, 1.0, 300.0, " N m/rad")
-        _check("damping_ratio", self.damping_ratio, 0.1, 3.0)
-        _check("nullspace_stiffness", self.nullspace_stiffness, 0.0, 100.0, " N m/rad")
+        check_bounds(self, "impedance.")
         for name in ("mass_scaled_damping", "acceleration_feedforward", "bias_acceleration_compensation"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"impedance.{name} = {getattr(self, name)!r} must be a bool (true or false)")
@@ -136,13 +132,9 @@ class ImpedanceConfig:
             if not (math.isfinite(value) and 0.0 < value <= rated):
                 raise ValueError(f"impedance.torque_limits_nm[{i}] = {value!r} must be in (0, {rated}] N m "
                                  f"(joint {i + 1}'s rating)")
-        _check("torque_rate_limit_nm_per_s", self.torque_rate_limit_nm_per_s, 1.0, 10000.0, " N m/s")
-        _check("max_tracking_error_m", self.max_tracking_error_m, 0.001, 0.5, " m")
-        _check("joint_limit_margin_rad", self.joint_limit_margin_rad, 0.0, 0.5, " rad")
-        _check("joint_limit_zone_rad", self.joint_limit_zone_rad, self.joint_limit_margin_rad, 0.5,
-               " rad (at least joint_limit_margin_rad)")
-        _check("joint_limit_stiffness_nm_per_rad", self.joint_limit_stiffness_nm_per_rad, 0.0, 2000.0, " N m/rad")
-        _check("joint_tracking_bandwidth_rad_s", self.joint_tracking_bandwidth_rad_s, 1.0, 50.0, " rad/s")
+        if self.joint_limit_zone_rad < self.joint_limit_margin_rad:
+            raise ValueError(f"impedance.joint_limit_zone_rad = {self.joint_limit_zone_rad!r} must be at least "
+                             f"joint_limit_margin_rad = {self.joint_limit_margin_rad!r}")
 
     @property
     def translational_damping_unit_mass_n_s_per_m(self) -> float:

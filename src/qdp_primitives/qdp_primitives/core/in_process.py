@@ -13,6 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from qdp_common.core.robot import GraspResult
+from qdp_primitives.core.reference import HeldTargetController, PoseTarget
 from qdp_primitives.core.stepper import PrimitiveRun, RunStats, Torque
 
 
@@ -67,10 +68,12 @@ class RunListener:
         """The gripper is about to open (at the release, or after an abort: `run.stats.failure` then says why)."""
 
 
-def run_in_world(run: PrimitiveRun, world: ArmWorld, gripper: ArmGripper,
-                 listener: RunListener | None = None) -> RunStats:
+def run_in_world(run: PrimitiveRun, world: ArmWorld, gripper: ArmGripper, listener: RunListener | None = None,
+                 robot: HeldTargetController | None = None) -> RunStats:
     """Execute `run` in-process on a world with the arm and its gripper: one physics step per Torque,
-    as sim_node steps once per torque command over the lockstep."""
+    as sim_node steps once per torque command over the lockstep. External mode (the run's controller a
+    ReferenceLaw): each PoseTarget goes to `robot`, the robot's controller, which drives the arm for the
+    stream period (its 1 kHz law, one physics step each), then the joint state goes back to the run."""
     listen = listener or RunListener()
     panda = world.panda
     if panda is None:
@@ -82,6 +85,17 @@ def run_in_world(run: PrimitiveRun, world: ArmWorld, gripper: ArmGripper,
         if isinstance(request, Torque):
             panda.apply_torques(request.torque_nm)
             world.step(1)
+            js = panda.joint_state()
+            listen.on_state(js.q_rad, js.dq_rad_s)
+            request = run.send_state(js.q_rad, js.dq_rad_s)
+        elif isinstance(request, PoseTarget):
+            if robot is None:
+                raise ValueError("the run streams pose targets (external mode): pass the robot's controller")
+            robot.set_target(request)
+            for _ in range(max(1, round(run.dt_s / robot.law.dt_s))):
+                js = panda.joint_state()
+                panda.apply_torques(robot.robot_torque(js.q_rad, js.dq_rad_s))
+                world.step(1)
             js = panda.joint_state()
             listen.on_state(js.q_rad, js.dq_rad_s)
             request = run.send_state(js.q_rad, js.dq_rad_s)

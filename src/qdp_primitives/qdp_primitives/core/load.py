@@ -10,6 +10,7 @@ from qdp_common.core.robot import JointNaming
 from qdp_common.paths import config_dir
 from qdp_primitives.core.impedance import ImpedanceConfig
 from qdp_primitives.core.primitives import PrimitiveConfig
+from qdp_primitives.core.reference import Controller, ReferenceConfig
 
 NODE_NAME = "primitives_node"
 
@@ -22,6 +23,11 @@ class PrimitivesNodeConfig:
     impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     robot: JointNaming = field(default_factory=JointNaming)
     """The joint names of the robot's joint states (`panda` or `fr3`)."""
+    controller: Controller = "internal"
+    """Who runs the impedance law: `internal` (this node, torques at 1 kHz in lockstep with the sim) or `external`
+    (the robot's own Cartesian controller, which this node streams pose targets to: `reference.*`)."""
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    """The stream of pose targets in external mode."""
 
 
 def load_primitives_config(path: Path | None = None) -> PrimitivesNodeConfig:

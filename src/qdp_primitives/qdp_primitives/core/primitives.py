@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
 from qdp_primitives.core.trajectory import CartesianTrajectory, Event, RestToRestProfile, Segment, line_segment
 
 PRIMITIVES = ("pick_and_place", "drag", "dynamic")
+INCREASING = "a non-empty, strictly increasing list"
 
 
 class GoalError(ValueError):
@@ -32,41 +34,29 @@ class GoalError(ValueError):
 class PrimitiveConfig:
     """Discrete parameter sets of the primitives (the theta-net's action space) and the fixed motions around them."""
 
-    lift_heights_m: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5)
+    lift_heights_m: tuple[float, ...] = bounded((0.1, 0.2, 0.3, 0.4, 0.5), 0.02, 0.8, rule=INCREASING)
     """Pick-and-place lift heights above the table [m]."""
-    durations_s: tuple[float, ...] = (10.0, 11.0, 12.0, 13.0, 14.0, 15.0)
+    durations_s: tuple[float, ...] = bounded((10.0, 11.0, 12.0, 13.0, 14.0, 15.0), 0.5, 60.0, rule=INCREASING)
     """Pick-and-place and drag transfer times, pick to place [s]."""
-    mid_speeds_mps: tuple[float, ...] = (0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
+    mid_speeds_mps: tuple[float, ...] = bounded((0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5), 0.01, 2.0, rule=INCREASING)
     """Dynamic primitive TCP speeds at the semicircle's mid-point [m/s]."""
-    grasp_height_m: float = 0.005
+    grasp_height_m: float = bounded(0.005, 0.0, 0.05)
     """TCP height above the table at which the cloth is grasped and released (for drag, the sliding height) [m]."""
-    approach_height_m: float = 0.10
+    approach_height_m: float = bounded(0.10, 0.02, 0.3)
     """Height above the pick point from which the TCP descends to grasp, and of the retreat above the place [m]."""
-    approach_speed_mps: float = 0.25
+    approach_speed_mps: float = bounded(0.25, 0.02, 1.0)
     """Average speed of approach, descent and retreat (these moves take at least 1 s) [m/s]."""
-    min_dynamic_distance_m: float = 0.04
+    min_dynamic_distance_m: float = bounded(0.04, 0.005, 0.5)
     """Shortest pick-place distance of a dynamic semicircle [m]."""
-    settle_s: float = 1.0
+    settle_s: float = bounded(1.0, 0.0, 10.0)
     """Time the cloth is given after the retreat before the outcome is measured [s]."""
 
     def __post_init__(self) -> None:
-        _check_set("lift_heights_m", self.lift_heights_m, 0.02, 0.8)
-        _check_set("durations_s", self.durations_s, 0.5, 60.0)
-        _check_set("mid_speeds_mps", self.mid_speeds_mps, 0.01, 2.0)
-        for name, low, high in (("grasp_height_m", 0.0, 0.05), ("approach_height_m", 0.02, 0.3),
-                                ("approach_speed_mps", 0.02, 1.0), ("min_dynamic_distance_m", 0.005, 0.5),
-                                ("settle_s", 0.0, 10.0)):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and low <= value <= high):
-                raise ValueError(f"primitives.{name} = {value!r} must be within [{low}, {high}]")
-
-
-def _check_set(name: str, values: tuple[float, ...], low: float, high: float) -> None:
-    if len(values) == 0 or not all(math.isfinite(v) and low <= v <= high for v in values):
-        raise ValueError(f"primitives.{name} = {list(values)} must be a non-empty list of values within "
-                         f"[{low}, {high}]")
-    if list(values) != sorted(set(values)):
-        raise ValueError(f"primitives.{name} = {list(values)} must be strictly increasing")
+        check_bounds(self, "primitives.")
+        for name in ("lift_heights_m", "durations_s", "mid_speeds_mps"):
+            values = list(getattr(self, name))
+            if not values or values != sorted(set(values)):
+                raise ValueError(f"primitives.{name} = {values} must be {INCREASING}")
 
 
 def _check_kind(primitive: str) -> str:

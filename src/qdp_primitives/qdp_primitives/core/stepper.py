@@ -11,7 +11,8 @@ limit's zone (after such an abort) first moves there in joint space too ("recove
 pose.
 
 Driving protocol: `req = run.start(q, dq)`; then while `req` is not None: a `Torque` is applied for one control
-period and the next joint state goes back with `run.send_state(q, dq)`; a `Gripper` command is executed (nothing
+period (a `PoseTarget`, with a ReferenceLaw as the controller: streamed to the robot's controller for one
+period) and the next joint state goes back with `run.send_state(q, dq)`; a `Gripper` command is executed (nothing
 moves meanwhile) and its outcome goes back with `run.send_gripper(success)`. Nothing here knows what drives it: no
 simulator is imported (primitives_node runs it on a real cell's joint states).
 """
@@ -29,6 +30,7 @@ from qdp_common.fields import bounded, check_bounds
 from qdp_common.workspace import Workspace
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan, retreat_after_miss
+from qdp_primitives.core.reference import PoseTarget, ReferenceLaw
 from qdp_primitives.core.trajectory import Event, RestToRestProfile, Segment
 
 ABORT_HOLD_S = 1.0
@@ -140,7 +142,9 @@ class GripperConfig:
         check_bounds(self, "gripper.")
 
 
-Request = Torque | Gripper
+Request = Torque | PoseTarget | Gripper
+"""A PoseTarget comes instead of a Torque in external mode (the run's controller a ReferenceLaw): stream it to the
+robot's Cartesian controller and send back the joint state one period later."""
 
 
 @dataclass
@@ -177,7 +181,7 @@ class PrimitiveRun:
     """A validated, planned primitive executed by feeding it the arm's joint states every `dt_s`."""
 
     def __init__(self, goal: PrimitiveGoal, config: PrimitiveConfig, workspace: Workspace,
-                 controller: CartesianImpedanceController, q_rad: np.ndarray) -> None:
+                 controller: CartesianImpedanceController | ReferenceLaw, q_rad: np.ndarray) -> None:
         """Plan `goal` from the TCP pose at joint posture `q_rad` (7,), or from the ready pose if a joint is
         in a limit's zone there (the run then starts with the move home); GoalError if it must not run."""
         self.controller = controller
@@ -284,7 +288,7 @@ class PrimitiveRun:
             self.stats.errors_m.append(self.controller.last_position_error_m)
             self.stats.steps_done += 1
             self.stats.steps_per_phase[segment.name] = self.stats.steps_per_phase.get(segment.name, 0) + 1
-            q, dq = yield Torque(tau)
+            q, dq = yield _request(tau)
         return q, dq
 
     def _play_joint(self, move: JointMove, q: np.ndarray,
@@ -300,9 +304,9 @@ class PrimitiveRun:
                 tau = self.controller.joint_torque(q, dq, *reference)
                 self.stats.steps_done += 1
                 self.stats.steps_per_phase[move.name] = self.stats.steps_per_phase.get(move.name, 0) + 1
-                q, dq = yield Torque(tau)
+                q, dq = yield _request(tau)
             self.controller.check_clear_of_margin(q)
-        except (JointLimitError, _Aborted) as exc:
+        except (JointLimitError, TrackingError, _Aborted) as exc:  # TrackingError: external mode's monitoring
             self.stats.failure, self.stats.failed_phase = f"{move.name}: {exc}", move.name
             yield from self._hold_after_abort(q, dq)
             return None
@@ -319,7 +323,12 @@ class PrimitiveRun:
         self.controller.start_hold()
         for _ in range(steps):
             self.stats.steps_done += 1
-            q, dq = yield Torque(self.controller.hold_torque(q, dq))
+            q, dq = yield _request(self.controller.hold_torque(q, dq))
+
+
+def _request(command: np.ndarray | PoseTarget) -> Torque | PoseTarget:
+    """The controller's answer as a request: torques (internal mode) or the pose target (external mode)."""
+    return command if isinstance(command, PoseTarget) else Torque(command)
 
 
 class _Aborted(RuntimeError):

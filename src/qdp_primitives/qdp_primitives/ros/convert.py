@@ -1,14 +1,16 @@
-"""qdp_interfaces PrimitiveGoal / PrimitiveStatus <-> the core's PrimitiveGoal and run statistics."""
+"""qdp_interfaces PrimitiveGoal / PrimitiveStatus <-> the core's PrimitiveGoal and run statistics; PoseStamped <->
+the core's PoseTarget (external mode)."""
 
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, PoseStamped
 
 from qdp_common.ros.convert import WORLD_FRAME, time_from_ns
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
 from qdp_interfaces.msg import PrimitiveStatus
 from qdp_primitives.core.primitives import GoalError, PrimitiveGoal
+from qdp_primitives.core.reference import PoseTarget
 
 
 def point_array(p: Point) -> np.ndarray:
@@ -63,3 +65,21 @@ FINAL_STATES = (PrimitiveStatus.REJECTED, PrimitiveStatus.SUCCEEDED, PrimitiveSt
 STATE_NAMES = {PrimitiveStatus.ACCEPTED: "ACCEPTED", PrimitiveStatus.REJECTED: "REJECTED",
                PrimitiveStatus.RUNNING: "RUNNING", PrimitiveStatus.SUCCEEDED: "SUCCEEDED",
                PrimitiveStatus.FAILED: "FAILED"}
+
+
+def pose_target_msg(target: PoseTarget, stamp_ns: int, frame_id: str) -> PoseStamped:
+    """geometry_msgs/PoseStamped of a pose target, stamped `stamp_ns`, in `frame_id` (the robot's base frame)."""
+    msg = PoseStamped()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.pose.position = point_msg(target.position_m)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in target.quaternion_xyzw)
+    return msg
+
+
+def pose_target_from_msg(msg: PoseStamped, prefix: str) -> PoseTarget:
+    """The pose target of a PoseStamped; ValueError if it is not in the base frame of `prefix` or not a pose."""
+    o = msg.pose.orientation
+    return PoseTarget.from_pose(point_array(msg.pose.position), np.array([o.x, o.y, o.z, o.w]),
+                                msg.header.frame_id, prefix)

@@ -13,12 +13,25 @@ Joint states are read by name with `robot.joint_prefix` (panda or fr3): one that
 next goal, or FAILS the running one, with the reason naming the joint, and no torque answers it.
 Statuses go on `primitive_status` (transient local: a late joiner gets the recent history).
 
+External mode (`controller: external`): the robot's own Cartesian controller runs the impedance law (on a real
+Franka: franka_ros2's cartesian_impedance_example_controller; in the sim its stand-in in arm_container). The node
+reads the robot's joint states by name on `reference.state_topic` and, once per `1 / reference.rate_hz` of their
+stamps' time, answers with the next geometry_msgs/PoseStamped target in the base frame (`<prefix>_link0`) on
+`reference.topic`, led by the controller's lag (qdp_primitives.core.reference). The run, the gripper actions, the
+tracking-error abort (from the joint states by forward kinematics) and the statuses are internal mode's. A stream
+that stalls for more than `reference.max_gap_s` of robot time (this node stopped or starved) fails the goal: the
+gripper opens and the arm holds where it is.
+
 The goal topic's contract (docs/robustness.md): every goal taken from `primitive_goal` gets exactly one final
 status (REJECTED, or ACCEPTED then SUCCEEDED / FAILED). Its reader keeps qos.GOALS' 4096 goals, more than one
 publisher can send while the executor is busy, and each goal is answered in its callback (validation takes
 microseconds, a valid goal's plan milliseconds). A goal DDS dropped before it was taken (a hole in its writer's
 sequence numbers, or a `message_lost` event: ledger.py) is counted and logged; the counters are on `/diagnostics`
 (diagnostic_msgs/DiagnosticArray, once a second, status name `primitives_node`).
+
+The impedance gains (LIVE_GAINS) are live parameters (`ros2 param set`) where this node runs the law (internal
+mode): a set takes effect at the next goal, whose run gets a controller with the new gains; the other parameters
+are read-only.
 """
 
 from __future__ import annotations
@@ -30,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
@@ -44,7 +58,7 @@ from qdp_common.ros import qos
 from qdp_common.ros.convert import MessageError, ns_from_time
 from qdp_common.ros.joints import joint_state_arrays, torque_command_msg
 from qdp_common.ros.lockstep import LockstepPort, LockstepPublisher
-from qdp_common.ros.params import declare_config, parameters_checked
+from qdp_common.ros.params import declare_config, declare_live_config, parameters_checked
 from qdp_common.ros.runner import run_node
 from qdp_common.workspace import Workspace
 from qdp_interfaces.action import ExecutePrimitive
@@ -54,12 +68,22 @@ from qdp_primitives.core.impedance import CartesianImpedanceController
 from qdp_primitives.core.ledger import GoalLedger
 from qdp_primitives.core.load import PrimitivesNodeConfig
 from qdp_primitives.core.primitives import GoalError
+from qdp_primitives.core.reference import PoseTarget, ReferenceLaw, base_frame
 from qdp_primitives.core.stepper import ExecutionConfig, Gripper, GripperConfig, PrimitiveRun, Request, Torque
-from qdp_primitives.ros.convert import FINAL_STATES, goal_from_msg, status_msg
+from qdp_primitives.ros.convert import FINAL_STATES, goal_from_msg, pose_target_msg, status_msg
 
 S = PrimitiveStatus
 GRASP_ACTION, MOVE_ACTION = "franka_gripper/grasp", "franka_gripper/move"
 """franka_gripper's actions (relative names: a remap or namespace moves them to the real gripper node's)."""
+LIVE_GAINS = tuple(f"impedance.{name}" for name in (
+    "translational_stiffness_n_per_m", "rotational_stiffness_nm_per_rad", "damping_ratio", "nullspace_stiffness"))
+"""The gains of qdp's own impedance law that `ros2 param set` changes while the node runs (at the next goal)."""
+
+
+def _gains_elsewhere(config: PrimitivesNodeConfig) -> str:
+    """Why the live gains cannot be set: under `controller: external` the robot's controller runs the law."""
+    return ("the robot's own controller runs the impedance law (controller: external): set its gains there"
+            if config.controller == "external" else "")
 
 
 @dataclass
@@ -82,6 +106,9 @@ class Active:
     start_ns: int = 0
     start_wall: float = 0.0
     end_wall: float = 0.0
+    last_target_ns: int | None = None
+    targets: int = 0
+    late_targets: int = 0
 
 
 class PrimitivesNode(Node):
@@ -89,7 +116,9 @@ class PrimitivesNode(Node):
 
     def __init__(self, **node_kwargs: object) -> None:
         super().__init__("primitives_node", parameter_overrides=[Parameter("use_sim_time", value=True)], **node_kwargs)
-        self.config = declare_config(self, PrimitivesNodeConfig)
+        self.live = declare_live_config(self, PrimitivesNodeConfig, LIVE_GAINS, "at the next goal",
+                                        refusal=_gains_elsewhere)
+        self.config = self.live.value
         self.workspace = declare_config(self, Workspace, "workspace.")
         self.exec = declare_config(self, ExecutionConfig, "node.")
         self.gripper = declare_config(self, GripperConfig, "gripper.")
@@ -104,10 +133,17 @@ class PrimitivesNode(Node):
         self.episode: EpisodeState | None = None
         self._ids = itertools.count(1)
         self.ledger = GoalLedger()
-        self.torque_pub = self.create_publisher(JointState, "control/torque_command", qos.CONTROL)
+        self.external = self.config.controller == "external"
+        ref = self.config.reference
+        self.target_period_ns = round(ref.period_s * 1e9)
+        if self.external:
+            self.reference_pub = self.create_publisher(PoseStamped, ref.topic, qos.SENSOR)
+        else:
+            self.torque_pub = self.create_publisher(JointState, "control/torque_command", qos.CONTROL)
         self.status_pub = self.create_publisher(PrimitiveStatus, "primitive_status", qos.STATUS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.EVENTS)
-        self.state_sub = self.create_subscription(JointState, "control/joint_state", self._on_joint_state, qos.CONTROL)
+        state = (ref.state_topic, qos.SENSOR) if self.external else ("control/joint_state", qos.CONTROL)
+        self.state_sub = self.create_subscription(JointState, state[0], self._on_joint_state, state[1])
         self.goal_sub = self.create_subscription(
             GoalMsg, "primitive_goal", self._on_goal_topic, qos.GOALS,
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_goals_lost))
@@ -122,6 +158,8 @@ class PrimitivesNode(Node):
 
     def lockstep_port(self) -> LockstepPort:
         """The torque end of the lockstep, for a container that passes it in memory (arm_container)."""
+        if self.external:
+            raise RuntimeError("controller: external streams pose targets; it has no torque lockstep to pass")
         return LockstepPort(self.torque_pub.topic_name, self.state_sub.topic_name, self._on_joint_state,
                             self._lockstep_go_local, lambda: None)
 
@@ -173,11 +211,13 @@ class PrimitivesNode(Node):
                 raise GoalError(f"the robot's joint state is unusable: {self.state_error}")
             if self.state is None:
                 raise GoalError("no joint state from the robot yet (is sim_node running?)")
-            if self.episode is not None and abs(self.episode.physics_time_step_s - self.exec.control_period_s) > 1e-12:
+            if not self.external and self.episode is not None and \
+                    abs(self.episode.physics_time_step_s - self.exec.control_period_s) > 1e-12:
                 raise GoalError(f"the sim steps {self.episode.physics_time_step_s * 1e3:g} ms per command but "
                                 f"node.control_period_s is {self.exec.control_period_s * 1e3:g} ms: run the sim at "
                                 "physics.time_step_s = node.control_period_s")
-            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller,
+            self._take_live_gains()
+            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self._law(),
                                self.state[1])
         except GoalError as exc:
             done.set_result(self._publish(goal_id, S.REJECTED, str(exc)))
@@ -190,6 +230,13 @@ class PrimitivesNode(Node):
         self.get_logger().info(f"goal {goal_id} ACCEPTED: {msg.primitive} ({run.stats.steps_planned} control steps"
                                f"{recover})")
         return done
+
+    def _take_live_gains(self) -> None:
+        """Between goals: the gains set since the last goal go into a new controller (each run resets it anyway)."""
+        new = self.live.take()
+        if new is not None:
+            self.config = new
+            self.controller = CartesianImpedanceController(new.impedance, self.exec.control_period_s)
 
     # --- the control loop ---------------------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
@@ -213,6 +260,9 @@ class PrimitivesNode(Node):
             self._publish(a.goal_id, S.RUNNING)
             self._handle(a.run.start(q, dq), stamp)
             return
+        if self.external:
+            self._stream(a, stamp, q, dq)
+            return
         if stamp < a.expected_ns:
             return  # an old state, sent before our last command was applied
         if stamp > a.expected_ns:
@@ -226,9 +276,12 @@ class PrimitivesNode(Node):
         if request is None:
             a.end_ns, a.end_wall = stamp, time.monotonic()
             self._finish_when_measured()
-        elif isinstance(request, Torque):
-            a.expected_ns = stamp + self.dt_ns
-            self.torque_pub.publish(torque_command_msg(stamp, request.torque_nm, self.prefix))
+        elif isinstance(request, (Torque, PoseTarget)):
+            if isinstance(request, Torque):
+                a.expected_ns = stamp + self.dt_ns
+                self.torque_pub.publish(torque_command_msg(stamp, request.torque_nm, self.prefix))
+            else:
+                self._publish_target(a, request, stamp)
             if stamp >= a.next_status_ns:
                 a.next_status_ns = stamp + round(self.exec.status_period_s * 1e9)
                 self._publish_progress(a)
@@ -277,6 +330,40 @@ class PrimitivesNode(Node):
     def _cancel_requested(self, a: Active) -> bool:
         return a.goal_handle is not None and a.goal_handle.is_cancel_requested
 
+    # --- external mode: the reference stream -----------------------------------------------------------------
+    def _law(self) -> CartesianImpedanceController | ReferenceLaw:
+        """What the next run computes its commands with: the impedance law, or in external mode the pose targets."""
+        if self.external:
+            return ReferenceLaw(self.config.reference, self.config.impedance)
+        return self.controller
+
+    def _stream(self, a: Active, stamp: int, q: np.ndarray, dq: np.ndarray) -> None:
+        """External mode: the next target once a stream period has passed since the last; a stall fails the goal."""
+        if stamp < a.expected_ns:
+            return
+        if a.last_target_ns is not None:
+            gap_ns = stamp - a.last_target_ns
+            a.late_targets += gap_ns > 1.5 * self.target_period_ns
+            if gap_ns > self.config.reference.max_gap_s * 1e9:
+                a.run.abort(f"the reference stream stalled: {gap_ns / 1e9:.3f} s of robot time without a target "
+                            f"(reference.max_gap_s = {self.config.reference.max_gap_s} s); the robot's controller "
+                            "held the last one")
+        if self._cancel_requested(a):
+            a.run.abort("cancelled by the action client")
+        self._handle(a.run.send_state(q, dq), stamp)
+
+    def _publish_target(self, a: Active, target: PoseTarget, stamp: int) -> None:
+        # A twentieth of a period early: the joint state stamped one stream period later is due, rounding aside.
+        a.expected_ns = stamp + self.target_period_ns - self.target_period_ns // 20
+        a.last_target_ns = max(stamp, self.state[0]) if self.state else stamp  # after a gripper wait: its latest
+        a.targets += 1
+        self.reference_pub.publish(pose_target_msg(target, stamp, base_frame(self.prefix)))
+
+    def _stream_summary(self, a: Active) -> str:
+        sim_s = ((a.end_ns or a.start_ns) - a.start_ns) / 1e9
+        rate = a.targets / sim_s if sim_s > 0 else 0.0
+        return f"; {a.targets} pose targets at {rate:.1f} Hz of robot time, {a.late_targets} late"
+
     # --- ending -----------------------------------------------------------------------------------------
     def _on_episode(self, msg: EpisodeState) -> None:
         self.coverage = (ns_from_time(msg.header.stamp), msg.coverage)
@@ -309,7 +396,8 @@ class PrimitivesNode(Node):
                 f"grasp {'held' if stats.grasp_success else 'missed'}, "
                 f"tracking rms {stats.tracking_rms_m * 1e3:.2f} mm{', ' + reason if reason else ''}; "
                 f"{stats.steps_done} control steps over {((a.end_ns or a.start_ns) - a.start_ns) / 1e9:.3f} s of sim "
-                f"time in {max(0.0, a.end_wall - a.start_wall):.2f} s of wall time, {a.resyncs} resyncs")
+                f"time in {max(0.0, a.end_wall - a.start_wall):.2f} s of wall time, {a.resyncs} resyncs"
+                + (self._stream_summary(a) if self.external else ""))
         if state == S.SUCCEEDED:  # rclpy: one severity per logging call site
             self.get_logger().info(text)
         else:
