@@ -24,7 +24,6 @@ import dataclasses
 import os
 import random
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -33,10 +32,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/*_util.py, shared with the tests
 from qdp_bringup.core.launch import NodeSpec
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 
+from graph_util import GoalClient, Proc
 from report import table
 
 ensure_localhost_dds()
@@ -106,15 +107,16 @@ def make_goal(runner, quick: bool):
 
 def in_process(goal, cfg) -> dict[str, float]:
     from qdp_franka_sim.core.runner import SimRunner
-    from qdp_primitives.core.impedance import CartesianImpedanceController
     from qdp_primitives.core.in_process import run_in_world
     from qdp_primitives.core.load import load_primitives_config
     from qdp_primitives.core.stepper import PrimitiveRun
 
+    from arm_util import impedance_controller
+
     pcfg = load_primitives_config()
     runner = SimRunner(cfg)
     runner.start_episode(SEED)
-    controller = CartesianImpedanceController(pcfg.impedance, 0.001)
+    controller = impedance_controller(config=pcfg.impedance)
     t0 = time.perf_counter()
     run = PrimitiveRun(goal, pcfg.primitives, cfg.workspace, controller, runner.joint_state()[0])
     plan_s = time.perf_counter() - t0
@@ -133,10 +135,6 @@ def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = Fa
     """The goal through the graph: sim_node + primitives_node as two processes (lockstep over DDS) or, composed,
     in one arm_container (lockstep in memory); with_observers adds camera_node and recorder_node."""
     from qdp_bringup.core.launch import arm_container_spec
-    from qdp_common.ros import qos
-    from qdp_common.ros.client import private_node
-    from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
-    from qdp_primitives.ros.convert import goal_msg
 
     cfg = config_dir()
     profile = cfg / "bringup.yaml"
@@ -151,40 +149,20 @@ def over_dds(goal, sim_cfg, with_observers: bool, tmp: Path, composed: bool = Fa
         specs += [NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml",)),
                   NodeSpec("recorder_node", "qdp_bringup", "recorder_node", (cfg / "recorder.yaml",),
                            (f"bag_path:={tmp / f'bag_{time.time_ns()}'}",))]
-    tag = f"{'composed' if composed else 'dds'}_{with_observers}"
-    logs = [(tmp / f"{s.name}_{tag}.log").open("w") for s in specs]
-    procs = [subprocess.Popen(s.command(), stdout=fh, stderr=subprocess.STDOUT) for s, fh in zip(specs, logs)]
-    statuses: list[PrimitiveStatus] = []
-    episode: list[EpisodeState] = []
+    logs = tmp / f"{'composed' if composed else 'dds'}_{with_observers}"
+    logs.mkdir()
+    procs = [Proc(s, logs, dict(os.environ)) for s in specs]
     try:
-        with private_node("bench_graph_client") as (node, executor):
-            node.create_subscription(PrimitiveStatus, "primitive_status", statuses.append, qos.EVENTS)
-            node.create_subscription(EpisodeState, "episode", episode.append, qos.LATCHED)
-            pub = node.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)
-            deadline = time.monotonic() + 120
-            while (not episode or pub.get_subscription_count() == 0) and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.1)
-            pub.publish(goal_msg(goal, "bench", 0))
-            times: dict[int, tuple[float, int]] = {}
-            deadline = time.monotonic() + 900
-            while time.monotonic() < deadline and not any(s.state in (1, 3, 4) for s in statuses):
-                executor.spin_once(timeout_sec=0.1)
-                for s in statuses:
-                    times.setdefault(s.state, (time.monotonic(), s.header.stamp.sec * 10**9 + s.header.stamp.nanosec))
-            final = next(s for s in statuses if s.state in (1, 3, 4))
+        with GoalClient("bench_graph_client") as client:
+            client.wait(lambda: client.episodes, "the episode", 120.0)
+            client.send(goal, "bench")
+            final = client.result("bench", 900.0)
             result = {"state": final.state, "reason": final.reason, "coverage": final.coverage_after}
     finally:
         for p in procs:
-            p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        for fh in logs:
-            fh.close()
+            p.stop()
     # primitives_node logs the run's own span: control steps, sim time and wall time from start to end.
-    text = (tmp / f"{specs[0 if composed else 1].name}_{tag}.log").read_text()
+    text = procs[0 if composed else 1].output()
     match = re.search(r"(\d+) control steps over ([\d.]+) s of sim time in ([\d.]+) s of wall time, (\d+) resyncs",
                       text)
     if match is None:

@@ -18,16 +18,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/arm_util.py, shared with the tests
 from qdp_franka_sim.core.config import SimConfig
 from qdp_franka_sim.core.scripted import scripted_corner_action
 from qdp_franka_sim.core.tasks import crumple_fresh
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor, FastExecutor
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal
+
+from arm_util import arm_sim_config
 
 TARGET_PP = 5.0
 ACTIONS = {
@@ -45,8 +50,7 @@ def main() -> None:
     count = args.cloths or (2 if args.quick else 8)
     primitives = ["pick_and_place"] if args.quick else list(ACTIONS)
     fast_cfg = SimConfig()
-    arm_cfg = dataclasses.replace(fast_cfg, with_arm=True,
-                                  physics=dataclasses.replace(fast_cfg.physics, time_step_s=ARM_TIME_STEP_S))
+    arm_cfg = arm_sim_config(fast_cfg.physics.grid_per_edge, fast_cfg)
     prim = PrimitiveConfig()
     start = time.perf_counter()
     ranges = dataclasses.replace(fast_cfg.cloth, size_preset="normal")

@@ -42,10 +42,12 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/graph_util.py, shared with the tests
 from qdp_bringup.core.launch import NodeSpec, arm_container_spec
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 
+from graph_util import GoalClient
 from report import table
 
 ensure_localhost_dds()
@@ -165,28 +167,21 @@ class Graph:
     tmp: Path
     grid: int
     procs: dict[str, Proc] = field(default_factory=dict)
-    statuses: list = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
-    episode: list = field(default_factory=list)
     joints: list = field(default_factory=list)
     """(monotonic time, max |joint velocity| [rad/s]) of each joint_states message."""
 
     def __post_init__(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-
-        from qdp_common.ros import qos
-        from qdp_common.ros.client import private_node
-        from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
-
-        self._client = private_node(f"robustness_client_{os.getpid()}")
-        self.node, self.executor = self._client.__enter__()
-        self.node.create_subscription(PrimitiveStatus, "primitive_status", self.statuses.append, qos.STATUS)
-        self.node.create_subscription(EpisodeState, "episode", self.episode.append, qos.LATCHED)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos.EVENTS)
         from sensor_msgs.msg import JointState
 
+        from qdp_common.ros import qos
+
+        self.client = GoalClient(f"robustness_client_{os.getpid()}")
+        self.node, self.pub = self.client.node, self.client.pub
+        self.statuses, self.episode = self.client.statuses, self.client.episodes
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos.EVENTS)
         self.node.create_subscription(JointState, "joint_states", self._on_joints, qos.SENSOR)
-        self.pub = self.node.create_publisher(PrimitiveGoal, "primitive_goal", qos.GOALS)
 
     def _on_joints(self, msg: Any) -> None:
         self.joints.append((time.monotonic(), float(np.max(np.abs(msg.velocity))) if len(msg.velocity) else 0.0))
@@ -217,7 +212,7 @@ class Graph:
                         ("image_scale:=0.25", "rate_hz:=2.0"))
 
     def spin(self, timeout_s: float = 0.02) -> None:
-        self.executor.spin_once(timeout_sec=timeout_s)
+        self.client.spin(timeout_s)
 
     def wait(self, cond: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
         deadline = time.monotonic() + timeout_s
@@ -233,7 +228,7 @@ class Graph:
                   f"the episode and {readers} readers of primitive_goal")
 
     def final(self, goal_id: str) -> Any:
-        return next((s for s in reversed(self.statuses) if s.goal_id == goal_id and s.state in FINAL), None)
+        return self.client.status(goal_id)
 
     def send(self, msgs: list, rate_hz: float | None) -> float:
         """Publish `msgs` at `rate_hz` (None: as fast as the publisher goes), spinning between; the rate reached."""
@@ -273,7 +268,7 @@ class Graph:
     def close(self) -> None:
         for name in list(self.procs):
             self.stop(name)
-        self._client.__exit__(None, None, None)
+        self.client.close()
 
 
 def bag_goal_ids(bag: Path) -> list[str]:

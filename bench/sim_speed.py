@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/arm_util.py, shared with the tests
 from qdp_common.core.coverage import coverage_from_mask, coverage_from_vertices
 from qdp_franka_sim.core.config import ClothParams, ClothRanges, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.crumple import crumple
@@ -26,6 +28,7 @@ from qdp_franka_sim.core.gripper import ArmGripper, FastGripper
 from qdp_franka_sim.core.mesh import ClothGrid
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 
+from arm_util import arm_world
 from report import table  # bench/report.py (the script directory is on sys.path)
 
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=100.0, bend_stiffness=0.15,
@@ -142,15 +145,14 @@ def bench_arm(grids: list[int], duration_s: float) -> list[list[str]]:
     model, data = robot.model, robot.data
     rows = []
     for n in [4, *grids]:  # 4x4: a token cloth lying untouched, i.e. the arm alone
-        cfg = SimConfig(with_arm=True, cloth=CLOTH_RANGES, physics=PhysicsConfig(grid_per_edge=n, time_step_s=0.001))
-        with ClothWorld(cfg) as world:
-            world.reset(CLOTH)
+        with arm_world(n, CLOTH, SimConfig(cloth=CLOTH_RANGES)) as world:
             panda = world.panda
             assert panda is not None
             q0 = panda.joint_state().q_rad
             if n > 4:
                 ArmGripper(world).attach(0)
-            steps = round(duration_s / cfg.physics.time_step_s)
+            dt_s = world.config.physics.time_step_s
+            steps = round(duration_s / dt_s)
             ctrl_s = 0.0
 
             def command(_i: int) -> None:
@@ -166,7 +168,7 @@ def bench_arm(grids: list[int], duration_s: float) -> list[list[str]]:
             step_s = (time.perf_counter() - t0) / steps
             drift = float(np.abs(panda.joint_state().q_rad - q0).max())
         rows.append(["none (4x4 token)" if n == 4 else f"{n}x{n} held", f"{step_s * 1e3:.2f}",
-                     f"{ctrl_s / steps * 1e3:.3f}", f"{cfg.physics.time_step_s / step_s:.2f}", f"{drift * 1e3:.2f}"])
+                     f"{ctrl_s / steps * 1e3:.3f}", f"{dt_s / step_s:.2f}", f"{drift * 1e3:.2f}"])
     return rows
 
 

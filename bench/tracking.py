@@ -20,14 +20,17 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/arm_util.py, shared with the tests
+from qdp_franka_sim.core.config import ClothParams
 from qdp_franka_sim.core.gripper import ArmGripper
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
 from qdp_primitives.core.impedance import (
@@ -39,9 +42,10 @@ from qdp_primitives.core.impedance import (
 )
 from qdp_primitives.core.trajectory import Segment, line_segment
 
+from arm_util import ARM_TIME_STEP_S, arm_world, impedance_controller
 from report import table  # bench/report.py (the script directory is on sys.path)
 
-DT_S = 0.001
+DT_S = ARM_TIME_STEP_S
 CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffness=30.0, bend_stiffness=5.0,
                     damping=0.03, friction=0.8)
 START_M = np.array([0.3, -0.2, 0.15])
@@ -141,9 +145,8 @@ def run(world: ClothWorld, cfg: ImpedanceConfig, path: str, with_cloth: bool) ->
     world.reset(CLOTH)
     panda = world.panda
     assert panda is not None
-    c = CartesianImpedanceController(cfg, DT_S)
     q0 = panda.joint_state().q_rad
-    c.reset(q0)
+    c = impedance_controller(q0, config=cfg)
     home, R_des = c.tcp_pose(q0)
     runner = Runner(world, c, R_des)
     wall0 = time.perf_counter()
@@ -201,8 +204,7 @@ def step_costs(states: np.ndarray, repeats: int) -> list[list[str]]:
     calls: dict[str, Callable[[int, np.ndarray], object]] = {}
     v, a = np.array([0.1, 0.0, 0.0]), np.array([0.5, 0.0, 0.0])
     for name, cfg in (("impedance, full law (this)", ImpedanceConfig()), *BASELINES.items()):
-        c = CartesianImpedanceController(cfg, DT_S)
-        c.reset(q0)
+        c = impedance_controller(q0, config=cfg)
         # Targets 1 mm off the TCP of each recorded state: realistic work for the law, no tracking abort.
         targets = [(pose[0] + 0.001, pose[1]) for pose in (c.tcp_pose(s[:7]) for s in states)]
         calls[name] = (lambda i, s, c=c, targets=targets:
@@ -245,8 +247,7 @@ def main() -> None:
     print(f"tracking: {'quick' if args.quick else 'full'} run, physics dt {DT_S * 1e3:.0f} ms, "
           f"rotational stiffness {ImpedanceConfig().rotational_stiffness_nm_per_rad} N m/rad, damping ratio 1 "
           "(mass-scaled), feed-forward Lambda (a_des - dJ/dt dq)")
-    free_world = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=4, time_step_s=DT_S)))
-    cloth_world = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=16, time_step_s=DT_S)))
+    free_world, cloth_world = arm_world(4), arm_world(16)
     header = ["path", "K [N/m]", "RMS [mm]", "max [mm]", "max rot [deg]", "step mean [ms]", "step p99 [ms]",
               "wall [s]", "status"]
     results: dict[tuple[str, float, str], RunResult] = {}

@@ -12,53 +12,35 @@ from typing import Any
 
 import pytest
 
-from graph_util import Proc, graph_env, spec, wait_for
+from graph_util import FINAL, GoalClient, Proc, graph_env, raise_if_dead, spec, wait_for
 
 pytestmark = pytest.mark.ros
 
 FLOOD = 500
-FINAL = (1, 3, 4)
 
 
-class Client:
-    """A client node with a deep status reader (never where a status is lost) and primitives_node's diagnostics."""
+class Client(GoalClient):
+    """The goal client with primitives_node's diagnostics; `writer_depth` replaces the goal writer's QoS history."""
 
     def __init__(self, proc: Proc, writer_depth: int | None = None) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         from qdp_common.ros import qos
-        from qdp_common.ros.client import private_node
-        from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 
-        self.proc = proc
-        self._ctx = private_node("goal_contract_client")
-        self.node, self.executor = self._ctx.__enter__()
-        self.statuses: list = []
+        profile = None if writer_depth is None else QoSProfile(depth=writer_depth,
+                                                                 reliability=ReliabilityPolicy.RELIABLE)
+        super().__init__("goal_contract_client", lambda: raise_if_dead(proc), goal_qos=profile)
         self.diag: dict[str, str] = {}
-        self.episode: list = []
-        self.node.create_subscription(EpisodeState, "episode", self.episode.append, qos.LATCHED)
-        self.node.create_subscription(PrimitiveStatus, "primitive_status", self.statuses.append, qos.STATUS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, qos.EVENTS)
-        profile = qos.GOALS if writer_depth is None else QoSProfile(depth=writer_depth,
-                                                                     reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = self.node.create_publisher(PrimitiveGoal, "primitive_goal", profile)
 
     def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
             if status.name == "primitives_node":
                 self.diag = {kv.key: kv.value for kv in status.values}
 
-    def spin(self) -> None:
-        self.executor.spin_once(timeout_sec=0.05)
-        if not self.proc.alive():
-            raise AssertionError(f"{self.proc.spec.name} died:\n{self.proc.output()[-3000:]}")
-
     def count(self, key: str) -> int:
         return int(self.diag.get(key, -1))
-
-    def close(self) -> None:
-        self._ctx.__exit__(None, None, None)
 
 
 def malformed(n: int, prefix: str) -> list:
@@ -148,7 +130,7 @@ def test_a_burst_while_a_goal_runs_is_answered_busy_every_goal(tmp_path: Path) -
                                    ("physics.grid_per_edge:=8", "seed:=3")), tmp_path, env)
     client = Client(proc)
     try:
-        wait_for(client.spin, lambda: client.pub.get_subscription_count() >= 1 and client.episode, 120.0,
+        wait_for(client.spin, lambda: client.pub.get_subscription_count() >= 1 and client.episodes, 120.0,
                  "arm_container's goal reader and the episode")
         client.pub.publish(valid_goal("valid"))
         wait_for(client.spin, lambda: any(s.goal_id == "valid" and s.state == 2 for s in client.statuses), 120.0,
@@ -164,9 +146,7 @@ def test_a_burst_while_a_goal_runs_is_answered_busy_every_goal(tmp_path: Path) -
         assert not any(s.goal_id in ids and s.state == 0 for s in client.statuses)  # none ACCEPTED
         busy = [s for s in client.statuses if s.goal_id in ids and s.reason.startswith("busy")]
         assert len(busy) == len(ids)  # the goals are well-formed: busy is the only answer they can get
-        done = wait_for(client.spin, lambda: next((s for s in client.statuses
-                                                   if s.goal_id == "valid" and s.state in FINAL), None),
-                        600.0, "the valid goal to end")
+        done = client.result("valid", 600.0)
         assert done.state == 3, done.reason
     finally:
         client.close()

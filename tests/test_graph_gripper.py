@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from graph_util import arm_container, graph_env, wait_for
+from graph_util import GoalClient, arm_container, graph_env, raise_if_dead, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -29,32 +29,22 @@ def cell(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     from sensor_msgs.msg import JointState, PointCloud2
 
     from qdp_common.ros import qos
-    from qdp_common.ros.client import private_node
-    from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 
     tmp = tmp_path_factory.mktemp("gripper")
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     proc = arm_container(tmp, env, ("physics.grid_per_edge:=8", "seed:=3", "robot.joint_prefix:=fr3"),
                          ("robot.joint_prefix:=fr3",))
-    client = private_node("gripper_test_client")
-    node, executor = client.__enter__()
-    got: dict = {"statuses": [], "joint_states": []}
-    node.create_subscription(PrimitiveStatus, "primitive_status", got["statuses"].append, qos.EVENTS)
-    node.create_subscription(EpisodeState, "episode", lambda m: got.__setitem__("episode", m), qos.LATCHED)
-    node.create_subscription(PointCloud2, "cloth/points", lambda m: got.__setitem__("cloth", m), qos.SENSOR)
-    node.create_subscription(JointState, "joint_states", lambda m: got.__setitem__("joint_state", m), qos.SENSOR)
-
-    def spin() -> None:
-        executor.spin_once(timeout_sec=0.05)
-        if not proc.alive():
-            raise AssertionError(f"arm_container died:\n{proc.output()[-3000:]}")
-
     try:
-        yield {"proc": proc, "node": node, "executor": executor, "spin": spin, "got": got,
-               "goal_pub": node.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)}
+        with GoalClient("gripper_test_client", lambda: raise_if_dead(proc)) as client:
+            node = client.node
+            got: dict = {}
+            node.create_subscription(PointCloud2, "cloth/points", lambda m: got.__setitem__("cloth", m), qos.SENSOR)
+            node.create_subscription(JointState, "joint_states", lambda m: got.__setitem__("joint_state", m),
+                                     qos.SENSOR)
+            yield {"proc": proc, "node": node, "executor": client.executor, "spin": client.spin, "got": got,
+                   "client": client}
     finally:
-        client.__exit__(None, None, None)
         proc.stop()
 
 
@@ -113,7 +103,7 @@ def test_grasp_move_and_homing_by_hand_answer_as_franka_gripper(cell: dict) -> N
     from franka_msgs.action import Grasp, Homing, Move
     from franka_msgs.msg import GraspEpsilon
 
-    wait_for(cell["spin"], lambda: cell["got"].get("episode"), 120.0, "the episode")
+    wait_for(cell["spin"], lambda: cell["client"].episodes, 120.0, "the episode")
     status, result, feedback = _call(cell, Homing, "franka_gripper/homing", Homing.Goal())
     assert (status, result.success, result.error) == (GoalStatus.STATUS_SUCCEEDED, True, "")
     assert feedback[-1].feedback.current_width == pytest.approx(0.02)
@@ -134,20 +124,16 @@ def test_a_pick_and_place_goal_grasps_and_releases_through_the_actions(cell: dic
     from qdp_franka_sim.ros.convert import cloth_cloud_arrays
     from qdp_interfaces.msg import PrimitiveStatus as S
     from qdp_primitives.core.primitives import PrimitiveGoal
-    from qdp_primitives.ros.convert import goal_msg
 
-    got = cell["got"]
-    wait_for(cell["spin"], lambda: got.get("cloth") and cell["goal_pub"].get_subscription_count() > 0, 120.0,
-             "the cloth and primitives_node's goal subscription")
+    got, client = cell["got"], cell["client"]
+    client.wait(lambda: got.get("cloth"), "the cloth", 120.0)
     vertices = cloth_cloud_arrays(got["cloth"])[1]
     pick = vertices[np.argmin(np.linalg.norm(vertices[:, :2] - np.array([0.5, 0.0]), axis=1))].copy()
     pick[2] = float(np.clip(pick[2], 0.0, 0.05))
     goal = PrimitiveGoal("pick_and_place", pick, pick + np.array([0.1, 0.0, 0.0]), lift_height_m=0.1,
                          duration_s=10.0)
-    cell["goal_pub"].publish(goal_msg(goal, "pnp-actions", 0))
-    done = wait_for(cell["spin"], lambda: next((s for s in got["statuses"] if s.goal_id == "pnp-actions"
-                                                and s.state in (S.REJECTED, S.SUCCEEDED, S.FAILED)), None),
-                    GOAL_TIMEOUT_S, "the P-n-P goal to end")
+    client.send(goal, "pnp-actions")
+    done = client.result("pnp-actions", GOAL_TIMEOUT_S)
     assert done.state == S.SUCCEEDED, done.reason
     assert done.grasp_success, "the grasp action closed on the cloth vertex under the pick"
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from graph_util import Proc, graph_env, spec, wait_for
+from graph_util import GoalClient, Proc, graph_env, raise_if_dead, spec
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -45,41 +45,30 @@ class Graph:
         from sensor_msgs.msg import CameraInfo, Image, JointState
 
         from qdp_common.ros import qos
-        from qdp_common.ros.client import private_node
-        from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
+        from qdp_interfaces.msg import EpisodeState
 
-        self._client = private_node("graph_test_client")
-        self.node, self.executor = self._client.__enter__()
+        # sim_node is killed on purpose by a test: primitives_node must outlive it
+        self.client = GoalClient("graph_test_client", lambda: raise_if_dead(
+            *(proc for name, proc in self.procs.items() if name != "sim_node")))
+        self.node = self.client.node
         self.joint_states: list[JointState] = []
-        self.statuses: list[PrimitiveStatus] = []
         self.latest: dict[str, Any] = {}
         self.node.create_subscription(JointState, "joint_states", self._on_js, qos.SENSOR)
-        self.node.create_subscription(PrimitiveStatus, "primitive_status", self.statuses.append, qos.EVENTS)
         self.node.create_subscription(EpisodeState, "episode", lambda m: self.latest.__setitem__("episode", m),
                                       qos.LATCHED)
         for topic, cls in (("rgb/image_raw", Image), ("depth_to_rgb/image_raw", Image),
                            ("rgb/camera_info", CameraInfo)):
             self.node.create_subscription(cls, topic, lambda m, t=topic: self.latest.__setitem__(t, m), qos.SENSOR)
-        self.goal_pub = self.node.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)
 
     def _on_js(self, msg: Any) -> None:
         self.joint_states.append(msg)
         del self.joint_states[:-200]
 
-    def spin(self) -> None:
-        self.executor.spin_once(timeout_sec=0.05)
-        for name, proc in self.procs.items():
-            if name != "sim_node" and not proc.stopped and not proc.alive():
-                raise AssertionError(f"{name} died:\n{proc.output()[-3000:]}")
-
     def wait(self, cond: Any, what: str, timeout_s: float = 60.0) -> Any:
-        return wait_for(self.spin, cond, timeout_s, what)
+        return self.client.wait(cond, what, timeout_s)
 
     def status_of(self, goal_id: str, states: tuple[int, ...]) -> Any:
-        for status in reversed(self.statuses):
-            if status.goal_id == goal_id and status.state in states:
-                return status
-        return None
+        return self.client.status(goal_id, states)
 
     def send(self, goal_id: str, primitive: str, pick: np.ndarray, place: np.ndarray, **params: float) -> None:
         """Publish a goal once its readers are matched: primitives_node, and the recorder while it runs.
@@ -88,16 +77,13 @@ class Graph:
         while a killed recorder's subscription outlived it (until its DDS lease ran out), which fails on slow
         machines."""
         from qdp_primitives.core.primitives import PrimitiveGoal
-        from qdp_primitives.ros.convert import goal_msg
 
         goal = PrimitiveGoal(primitive, np.asarray(pick, float), np.asarray(place, float), **params)
         readers = [name for name in ("primitives_node", "recorder_node") if not self.procs[name].stopped]
-        self.wait(lambda: self.goal_pub.get_subscription_count() >= len(readers),
-                  f"{len(readers)} subscribers ({', '.join(readers)}) to the goal topic")
-        self.goal_pub.publish(goal_msg(goal, goal_id, 0))
+        self.client.send(goal, goal_id, len(readers))
 
     def close(self) -> None:
-        self._client.__exit__(None, None, None)
+        self.client.close()
         for proc in self.procs.values():
             proc.stop()
 

@@ -19,10 +19,11 @@ from qdp_franka_sim.core.world import ClothWorld, render_tiny
 from qdp_perception.core.self_filter import RobotSelfFilter, fill_triangles
 from qdp_policy.core.observation import mask_robot, policy_view
 
+from arm_util import arm_sim_config
 from bench_util import load_bench
 
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.0025))
-ARM = dataclasses.replace(FAST, with_arm=True, physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.001))
+ARM = arm_sim_config(6, FAST)
 BENT = (0.4, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785)
 MIN_IOU = 0.99
 """Least IoU with the simulator's rendered arm, margin 0, policy view: bench/self_filter.py measured 0.9953 at

@@ -140,7 +140,8 @@ def test_table_one_cloths_are_evaluation_sets_with_their_own_seeds() -> None:
 
 def test_an_unknown_set_names_the_allowed_ones(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"--sets: tablecloth is not allowed \(unknown evaluation set 'tablecloth'\); "
-                                         r"expected one of chequered_rag, folded, large, mixed, napkin, normal, towel, train, train_mixed"):
+                                         r"expected one of chequered_rag, folded, large, mixed, napkin, normal, "
+                                         r"towel, train, train_mixed"):
         evaluate(["random"], ["tablecloth"], count=1, interactions=1, out=tmp_path / "e")
     assert not (tmp_path / "e").exists()
 
@@ -260,15 +261,16 @@ def test_the_arm_evaluation_starts_from_the_fast_evaluations_cloth(tmp_path: Pat
 def test_the_arm_goes_home_after_each_move_out_of_the_next_image() -> None:
     """In arm mode ClothEnv.step ends as primitives_node's goals do, with the arm at its ready posture: left at
     the place it stood over the cloth in the next image, where the policy would pick on it."""
-    import dataclasses
 
     from qdp_franka_sim.core.config import PhysicsConfig, SimConfig
     from qdp_policy.core.env import ClothEnv
-    from qdp_primitives.core.executor import ARM_TIME_STEP_S, HOME_TCP_M
+    from qdp_primitives.core.executor import HOME_TCP_M
     from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 
+    from arm_util import arm_sim_config
+
     fast = SimConfig(physics=PhysicsConfig(grid_per_edge=6, time_step_s=0.0025))
-    arm = dataclasses.replace(fast, with_arm=True, physics=PhysicsConfig(grid_per_edge=6, time_step_s=ARM_TIME_STEP_S))
+    arm = arm_sim_config(6, fast)
     with ClothEnv(arm, PrimitiveConfig(), 64, 1, crumple_time_step_s=fast.physics.time_step_s) as env:
         env.reset(np.random.default_rng(3))
         v = env.world.vertices()

@@ -10,12 +10,14 @@ import pytest
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.world import ClothWorld
-from qdp_primitives.core.executor import ARM_TIME_STEP_S, HOME_TCP_M, ArmExecutor, FastExecutor
+from qdp_primitives.core.executor import HOME_TCP_M, ArmExecutor, FastExecutor
 from qdp_primitives.core.impedance import ImpedanceConfig
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 
+from arm_util import arm_sim_config, arm_world
+
 CLOTH = ClothParams(0.4, 0.4, 0.2, 100.0, 0.15, 0.03, 0.8)
-ARM = SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=10, time_step_s=ARM_TIME_STEP_S))
+ARM = arm_sim_config(10)
 SHORT = dataclasses.replace(PrimitiveConfig(), durations_s=(3.0,), settle_s=0.3)
 
 
@@ -35,9 +37,7 @@ def test_executors_refuse_the_wrong_world() -> None:
 @pytest.mark.slow
 def test_arm_folds_the_cloth_corner_and_tracks_the_plan() -> None:
     # 16^2: on coarser grids the bending springs open a fold again (see ClothRanges.bend_stiffness).
-    fine = dataclasses.replace(ARM, physics=PhysicsConfig(grid_per_edge=16, time_step_s=ARM_TIME_STEP_S))
-    with ClothWorld(fine) as world:
-        world.reset(CLOTH)
+    with arm_world(16, CLOTH) as world:
         # The far corner (x = 0.71 m): near the base (x = 0.31 m) the forearm itself brushes the cloth.
         far = world.vertices().shape[0] - 1
         corner = world.vertices()[far].copy()

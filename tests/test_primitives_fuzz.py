@@ -18,6 +18,8 @@ from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import PRIMITIVES, GoalError, validate
 from qdp_primitives.core.stepper import PrimitiveRun, Torque
 
+from arm_util import impedance_controller
+
 CONFIG = load_primitives_config()
 WORKSPACE = Workspace()
 OUTCOMES = {"refused": 0, "planned": 0}
@@ -64,7 +66,7 @@ def goal_messages(draw: st.DrawFn) -> object:
 
 @pytest.fixture(scope="module")
 def controller() -> CartesianImpedanceController:
-    return CartesianImpedanceController(CONFIG.impedance, 0.001)
+    return impedance_controller(config=CONFIG.impedance)
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)

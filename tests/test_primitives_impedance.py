@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
+from qdp_franka_sim.core.config import ClothParams
 from qdp_franka_sim.core.panda import FINGER_OPEN_M, HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.impedance import (
@@ -22,6 +22,8 @@ from qdp_primitives.core.impedance import (
 )
 from qdp_primitives.core.trajectory import Segment, line_segment
 
+from arm_util import ARM_TIME_STEP_S, arm_world, impedance_controller
+
 Q_HOME = np.array(HOME_Q)
 # A second posture, away from home and from every limit: the tests must not depend on a special pose.
 Q_OTHER = np.array([0.3, -0.4, -0.2, -2.0, 0.25, 1.9, 0.4])
@@ -32,9 +34,7 @@ TOKEN_CLOTH = ClothParams(width_m=0.5, length_m=0.5, mass_kg=0.2, stretch_stiffn
 def controller(q: np.ndarray = Q_HOME, dt_s: float = 0.1, **overrides: object) -> CartesianImpedanceController:
     """A controller reset at q. dt_s 0.1 lets the rate limit pass 100 N m per call, so single calls show
     the unlimited law (tests of the limits use 1 ms)."""
-    c = CartesianImpedanceController(ImpedanceConfig(**overrides), dt_s)  # type: ignore[arg-type]
-    c.reset(q)
-    return c
+    return impedance_controller(q, dt_s, **overrides)
 
 
 def rot(axis: str, angle_rad: float) -> np.ndarray:
@@ -321,7 +321,7 @@ def test_non_finite_or_malformed_targets_are_rejected_naming_the_argument() -> N
 
 
 def test_compute_before_reset_says_to_reset() -> None:
-    c = CartesianImpedanceController(ImpedanceConfig(), 0.001)
+    c = impedance_controller()
     with pytest.raises(RuntimeError, match=r"reset\(q\)"):
         c.compute(Q_HOME, np.zeros(7), np.zeros(3), None, None, np.eye(3))
 
@@ -347,14 +347,13 @@ def test_hold_keeps_the_pose_captured_after_start_hold_even_near_a_limit() -> No
 
 
 # --- closed loop in the simulator -------------------------------------------------------------------------
-SIM_DT_S = 0.001
+SIM_DT_S = ARM_TIME_STEP_S
 
 
 @pytest.fixture(scope="module")
 def world() -> Iterator[ClothWorld]:
-    w = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=4, time_step_s=SIM_DT_S)))
-    yield w
-    w.close()
+    with arm_world(4) as w:
+        yield w
 
 
 def follow(world: ClothWorld, c: CartesianImpedanceController, segment: Segment, R: np.ndarray,
@@ -376,8 +375,7 @@ def follow(world: ClothWorld, c: CartesianImpedanceController, segment: Segment,
 def test_tracks_a_line_in_the_simulator_within_2_mm_rms(world: ClothWorld) -> None:
     world.reset(TOKEN_CLOTH)  # the cloth lies flat on the table, far below the path
     assert world.panda is not None
-    c = CartesianImpedanceController(ImpedanceConfig(), SIM_DT_S)
-    c.reset(world.panda.joint_state().q_rad)
+    c = impedance_controller(world.panda.joint_state().q_rad)
     home, R = c.tcp_pose(world.panda.joint_state().q_rad)
     np.testing.assert_allclose(home, world.panda.tcp_pose()[0], atol=1e-6)  # Pinocchio and PyBullet agree
     start, end = np.array([0.4, -0.15, 0.3]), np.array([0.4, 0.15, 0.3])
@@ -396,8 +394,7 @@ def step_response(world: ClothWorld, config: ImpedanceConfig, axis: int, step_m:
     world.reset(TOKEN_CLOTH)
     panda = world.panda
     assert panda is not None
-    c = CartesianImpedanceController(config, SIM_DT_S)
-    c.reset(panda.joint_state().q_rad)
+    c = impedance_controller(panda.joint_state().q_rad, config=config)
     p0, R = c.tcp_pose(panda.joint_state().q_rad)
     target = p0.copy()
     target[axis] += step_m
@@ -437,8 +434,7 @@ def test_after_a_tracking_abort_the_hold_keeps_the_arm_still(world: ClothWorld) 
     world.reset(TOKEN_CLOTH)
     panda = world.panda
     assert panda is not None
-    c = CartesianImpedanceController(ImpedanceConfig(), SIM_DT_S)
-    c.reset(panda.joint_state().q_rad)
+    c = impedance_controller(panda.joint_state().q_rad)
     home, R = c.tcp_pose(panda.joint_state().q_rad)
     direction = np.array([1.0, 0.0, -1.0]) / np.sqrt(2.0)
     speed_mps = 1.5  # from rest at once: the arm falls behind and compute() aborts

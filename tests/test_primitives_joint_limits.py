@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from qdp_common.workspace import Workspace
-from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
+from qdp_franka_sim.core.config import ClothParams
 from qdp_franka_sim.core.panda import HOME_Q
 from qdp_franka_sim.core.world import ClothWorld
 from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor
@@ -20,6 +20,8 @@ from qdp_primitives.core.impedance import CartesianImpedanceController, Impedanc
 from qdp_primitives.core.in_process import RunListener, run_in_world
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 from qdp_primitives.core.stepper import PrimitiveRun, Torque, joint_move_home
+
+from arm_util import arm_world, impedance_controller
 
 Q_HOME = np.array(HOME_Q)
 # Where goal 9 of the main job's bag left the arm (stretched over the far corner), elbow at -0.119 rad.
@@ -29,12 +31,6 @@ TOKEN_CLOTH = ClothParams(width_m=0.2, length_m=0.2, mass_kg=0.2, stretch_stiffn
                           damping=0.03, friction=0.8)
 # Nothing to grasp near the pick: the grasp misses, the run goes up and home (a short primitive).
 MISSED_GRASP = PrimitiveGoal("dynamic", np.array([0.32, -0.33, 0.0]), np.array([0.45, -0.33, 0.0]), mid_speed_mps=0.5)
-
-
-def controller(q: np.ndarray, dt_s: float = 0.001, **overrides: object) -> CartesianImpedanceController:
-    c = CartesianImpedanceController(ImpedanceConfig(**overrides), dt_s)  # type: ignore[arg-type]
-    c.reset(q)
-    return c
 
 
 def with_elbow(value_rad: float, q: np.ndarray = Q_HOME) -> np.ndarray:
@@ -62,7 +58,7 @@ def test_limit_config_rejects_out_of_range_values(field: str, value: float, allo
 # --- repulsion ----------------------------------------------------------------------------------------
 def test_in_the_zone_a_spring_pushes_the_joint_away_from_its_limit() -> None:
     # At rest on target with the posture captured there, tau = g + K_l (zone - distance), only on that joint.
-    c = CartesianImpedanceController(ImpedanceConfig(), dt_s=0.1)  # 100 N m per step: no rate limiting
+    c = impedance_controller(dt_s=0.1)  # 100 N m per step: no rate limiting
     q = with_elbow(upper(c, ELBOW) - 0.07)  # 0.07 rad from the limit: in the 0.15 rad zone, outside the margin
     c.reset(q)
     p, R = c.tcp_pose(q)
@@ -77,7 +73,7 @@ def test_in_the_zone_a_spring_pushes_the_joint_away_from_its_limit() -> None:
 
 
 def test_the_repulsion_stays_within_the_torque_and_rate_limits() -> None:
-    c = controller(Q_HOME, joint_limit_stiffness_nm_per_rad=2000.0)
+    c = impedance_controller(Q_HOME, joint_limit_stiffness_nm_per_rad=2000.0)
     q = Q_HOME.copy()
     q[5] = c.model.lowerPositionLimit[5] + 0.06  # wrist (12 N m) and elbow (87 N m) deep in their zones
     q[ELBOW] = upper(c, ELBOW) - 0.06
@@ -95,7 +91,7 @@ def test_the_repulsion_stays_within_the_torque_and_rate_limits() -> None:
 # --- the directional check ------------------------------------------------------------------------------
 def test_inside_the_margin_only_motion_towards_the_limit_is_refused() -> None:
     q = with_elbow(-0.119)  # inside the margin of the elbow's upper limit (-0.0698 rad)
-    c = controller(q)
+    c = impedance_controller(q)
     p, R = c.tcp_pose(q)
     tau = c.compute(q, np.zeros(7), p, None, None, R)  # at rest: accepted, pushed out of the margin
     assert tau[ELBOW] < c.gravity_torque(q)[ELBOW]
@@ -114,7 +110,7 @@ def test_the_check_still_catches_a_joint_driven_into_its_limit_in_the_simulator(
         world.reset(TOKEN_CLOTH)
         panda = world.panda
         assert panda is not None
-        c = controller(Q_HOME, joint_limit_stiffness_nm_per_rad=stiffness)
+        c = impedance_controller(Q_HOME, joint_limit_stiffness_nm_per_rad=stiffness)
         speed = np.zeros(7)
         speed[ELBOW] = 1.5
 
@@ -134,7 +130,7 @@ def test_joint_torque_on_its_reference_is_inverse_dynamics() -> None:
     q = np.array([0.3, -0.4, -0.2, -2.0, 0.25, 1.9, 0.4])
     dq = np.array([0.2, -0.1, 0.3, 0.2, -0.4, 0.1, 0.5])
     ddq = np.array([0.5, -1.0, 0.2, 1.0, 0.3, -0.5, 1.0])
-    c = controller(q, dt_s=0.1)
+    c = impedance_controller(q, dt_s=0.1)
     tau = c.joint_torque(q, dq, q, dq, ddq)
     np.testing.assert_allclose(tau, pin.rnea(c.model, c.model.createData(), q, dq, ddq), atol=1e-9)
     behind = c.joint_torque(q, np.zeros(7), q + 0.01, np.zeros(7), np.zeros(7))  # pulled towards the reference
@@ -155,9 +151,8 @@ def test_joint_move_home_is_rest_to_rest_within_its_speed() -> None:
 # --- the move out of the margin before a primitive ----------------------------------------------------------
 @pytest.fixture(scope="module")
 def world() -> Iterator[ClothWorld]:
-    w = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=4, time_step_s=ARM_TIME_STEP_S)))
-    yield w
-    w.close()
+    with arm_world(4) as w:
+        yield w
 
 
 def stuck_world(world: ClothWorld) -> ClothWorld:
@@ -169,7 +164,7 @@ def stuck_world(world: ClothWorld) -> ClothWorld:
 
 def test_a_goal_starting_inside_the_margin_first_moves_the_arm_home(world: ClothWorld) -> None:
     panda = stuck_world(world).panda
-    c = CartesianImpedanceController(ImpedanceConfig(), ARM_TIME_STEP_S)
+    c = impedance_controller()
     run = PrimitiveRun(MISSED_GRASP, PrimitiveConfig(), Workspace(), c, panda.joint_state().q_rad)
     assert run.recovery is not None  # planned from the ready pose, not from the stretched arm
     np.testing.assert_allclose(run.trajectory.segments[0].sample(0.0)[0], c.tcp_pose(Q_HOME)[0], atol=1e-9)
@@ -191,7 +186,7 @@ def test_a_goal_starting_inside_the_margin_first_moves_the_arm_home(world: Cloth
 @pytest.mark.slow
 def test_from_inside_the_margin_the_primitive_runs_and_ends_at_home(world: ClothWorld) -> None:
     panda = stuck_world(world).panda
-    c = CartesianImpedanceController(ImpedanceConfig(), ARM_TIME_STEP_S)
+    c = impedance_controller()
     run = PrimitiveRun(MISSED_GRASP, PrimitiveConfig(), Workspace(), c, panda.joint_state().q_rad)
     missing = SimpleNamespace(grasp=lambda: SimpleNamespace(success=False), release=lambda: None)  # no cloth there
     stats = run_in_world(run, world, missing)
@@ -209,7 +204,7 @@ def test_a_place_beyond_reach_at_the_far_corner_still_ends_at_home(world: ClothW
     world.reset(TOKEN_CLOTH)
     panda = world.panda
     assert panda is not None
-    c = CartesianImpedanceController(ImpedanceConfig(), ARM_TIME_STEP_S)
+    c = impedance_controller()
     goal = PrimitiveGoal("pick_and_place", np.array([0.69, 0.315, 0.0]), np.array([0.72, 0.35, 0.0]), 0.2, 10.0)
     run = PrimitiveRun(goal, PrimitiveConfig(), Workspace(max_reach_m=0.85), c, panda.joint_state().q_rad)
 

@@ -3,37 +3,31 @@ straight up and home; an abort opens the gripper and the arm holds still."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from qdp_franka_sim.core.config import ClothParams
 from qdp_franka_sim.core.gripper import ArmGripper
 from qdp_franka_sim.core.load import load_sim_config
-from qdp_franka_sim.core.world import ClothWorld
-from qdp_primitives.core.impedance import CartesianImpedanceController
 from qdp_primitives.core.in_process import run_in_world
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import GoalError, PrimitiveGoal
 from qdp_primitives.core.stepper import HOME_TCP_M, ExecutionConfig, Gripper, PrimitiveRun, Torque
+
+import arm_util
+from arm_util import impedance_controller
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
 def arm_world():
-    cfg = load_sim_config()
-    cfg = dataclasses.replace(cfg, with_arm=True,
-                              physics=dataclasses.replace(cfg.physics, time_step_s=0.001, grid_per_edge=8))
-    world = ClothWorld(cfg)
-    world.reset(ClothParams(0.4, 0.4, 0.2, 80.0, 0.1, 0.02, 0.8))
-    yield world, ArmGripper(world), load_primitives_config()
-    world.close()
+    with arm_util.arm_world(8, ClothParams(0.4, 0.4, 0.2, 80.0, 0.1, 0.02, 0.8), load_sim_config()) as world:
+        yield world, ArmGripper(world), load_primitives_config()
 
 
 def _run(world, gripper, pcfg, goal) -> tuple:
-    controller = CartesianImpedanceController(pcfg.impedance, 0.001)
+    controller = impedance_controller(config=pcfg.impedance)
     run = PrimitiveRun(goal, pcfg.primitives, world.config.workspace, controller, world.panda.joint_state().q_rad)
     return run, run_in_world(run, world, gripper)
 
@@ -61,7 +55,7 @@ def test_missed_grasp_goes_up_and_home_without_failing(arm_world) -> None:
 
 def test_abort_opens_the_gripper_and_holds(arm_world) -> None:
     world, gripper, pcfg = arm_world
-    controller = CartesianImpedanceController(pcfg.impedance, 0.001)
+    controller = impedance_controller(config=pcfg.impedance)
     goal = PrimitiveGoal("dynamic", np.array([0.5, 0.0, 0.0]), np.array([0.6, 0.0, 0.0]), mid_speed_mps=0.5)
     run = PrimitiveRun(goal, pcfg.primitives, world.config.workspace, controller, world.panda.joint_state().q_rad)
     js = world.panda.joint_state()
@@ -91,7 +85,7 @@ def test_abort_opens_the_gripper_and_holds(arm_world) -> None:
 
 def test_bad_goal_is_refused_before_anything_runs(arm_world) -> None:
     world, _gripper, pcfg = arm_world
-    controller = CartesianImpedanceController(pcfg.impedance, 0.001)
+    controller = impedance_controller(config=pcfg.impedance)
     with pytest.raises(GoalError, match="outside"):
         PrimitiveRun(PrimitiveGoal("drag", np.array([0.1, 0.0, 0.0]), np.array([0.5, 0.0, 0.0]), duration_s=10.0),
                      pcfg.primitives, world.config.workspace, controller, world.panda.joint_state().q_rad)

@@ -9,9 +9,11 @@ import pinocchio as pin
 import pybullet as pb
 import pytest
 
-from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
+from qdp_franka_sim.core.config import ClothParams, PhysicsConfig
 from qdp_franka_sim.core.panda import FINGER_OPEN_M, HOME_Q, PandaBody
 from qdp_franka_sim.core.world import ClothWorld
+
+import arm_util
 
 DT_S = 0.001
 FINGERS = np.array([FINGER_OPEN_M, FINGER_OPEN_M])
@@ -152,10 +154,9 @@ def test_apply_torques_and_reset_reject_bad_input(at_home: PandaBody) -> None:
 # --- the arm inside the cloth world ------------------------------------------------------------------------
 @pytest.fixture
 def arm_world() -> Iterator[ClothWorld]:
-    world = ClothWorld(SimConfig(with_arm=True, physics=PhysicsConfig(grid_per_edge=8)))
-    world.reset(ClothParams(0.5, 0.5, 0.2, 30.0, 5.0, 0.03, 0.8))
-    yield world
-    world.close()
+    cloth = ClothParams(0.5, 0.5, 0.2, 30.0, 5.0, 0.03, 0.8)
+    with arm_util.arm_world(8, cloth, time_step_s=PhysicsConfig().time_step_s) as world:
+        yield world
 
 
 def test_arm_is_at_rest_after_world_reset(arm_world: ClothWorld) -> None:

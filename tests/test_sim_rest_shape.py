@@ -20,8 +20,10 @@ from qdp_franka_sim.core.runner import SimRunner
 from qdp_franka_sim.core.tasks import CrumpleFailed, crumple_fresh
 from qdp_franka_sim.core.world import ClothWorld, max_edge_stretch
 
+from arm_util import arm_sim_config
+
 FAST = SimConfig(physics=PhysicsConfig(grid_per_edge=8, time_step_s=0.0025))
-ARM = dataclasses.replace(FAST, with_arm=True, physics=PhysicsConfig(grid_per_edge=8, time_step_s=0.001))
+ARM = arm_sim_config(8, FAST)
 
 
 def test_positions_laid_in_become_the_rest_shape() -> None:

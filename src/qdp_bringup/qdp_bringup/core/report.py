@@ -143,10 +143,18 @@ def _goal_pixels(step: Step, run: Run, frame_width: int) -> list[tuple[int, int]
             (round((g.place_u + 0.5) * px), round((g.place_v + 0.5) * px))]
 
 
+def _label(img: np.ndarray, text: str) -> None:
+    """`text` in the top-left corner of `img`, white on a black box (legible on any frame)."""
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.6
+    (w, h), baseline = cv2.getTextSize(text, font, scale, 1)
+    cv2.rectangle(img, (0, 0), (w + 12, h + baseline + 10), (0, 0, 0), -1)
+    cv2.putText(img, text, (6, h + 5), font, scale, (255, 255, 255), 1)
+
+
 def _tile(frame: tuple[int, np.ndarray] | None, step: Step, run: Run, label: str) -> np.ndarray:
     if frame is None:
         tile = np.full((TILE_W * 9 // 16, TILE_W, 3), 40, np.uint8)
-        cv2.putText(tile, f"{label}: no frame recorded", (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
+        _label(tile, f"{label}: no frame recorded")
         return tile
     img = cv2.cvtColor(frame[1], cv2.COLOR_RGB2BGR)
     scale = TILE_W / img.shape[1]
@@ -157,9 +165,7 @@ def _tile(frame: tuple[int, np.ndarray] | None, step: Step, run: Run, label: str
         cv2.arrowedLine(img, pick, place, (255, 255, 255), 2, tipLength=0.08)
         cv2.circle(img, pick, 9, (0, 0, 255), 2)
         cv2.drawMarker(img, place, (0, 255, 0), cv2.MARKER_CROSS, 18, 2)
-    text = f"{label} t={frame[0] / 1e9:.1f}s"
-    cv2.putText(img, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 4)
-    cv2.putText(img, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
+    _label(img, f"{label} t={frame[0] / 1e9:.1f}s")
     return img
 
 
