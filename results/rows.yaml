@@ -140,7 +140,64 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_policy_deploy.pt --sets normal --count 10 --out results/pnp_retrained
+  theta_search_mixed:
+    title: "The best fixed lift height for mixed sizes, searched on 4 train_mixed cloths with qdp_theta's pick and place"
+    about: |
+      `qdp_theta` is QDP trained where the lift height matters (config/train_theta.yaml: 3 000 environment steps
+      on the 8 x 8 training physics, starts of all five size presets, one in five folded, theta explored on its
+      own, a theta-net that sees the place; models/README.md). Every value of the height set with its pick and
+      place (`fixed(V)`), and the policy itself, on cloths of its training distribution that no evaluation uses
+      (`train_mixed`: cloth i of size preset i % 5), so the fixed value compared with it below is chosen on other
+      cloths than those it is judged on. Each method ran as its own `qdp_evaluate` (an episode depends only on its
+      method, set and cloth index, tested), and this folder joins the six. The best, 0.2 m (+34.7 pp), is level with
+      0.1 m (+34.7 pp).
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods fixed=models/qdp_theta.pt:0.1 fixed=models/qdp_theta.pt:0.2 fixed=models/qdp_theta.pt:0.3 fixed=models/qdp_theta.pt:0.4 fixed=models/qdp_theta.pt:0.5 qdp=models/qdp_theta.pt --sets train_mixed --count 4 --out results/theta_search_mixed
+  theta_mixed:
+    title: "Mixed sizes, 40 cloths: qdp_theta choosing h per state against its own pick and place at the best fixed h (0.2 m)"
+    about: |
+      The size mixture, where the headroom bench found the largest headroom for h (+5.9 pp, 95 % interval
+      +1.4..+7.1, over the best fixed value on the scripted rule's moves). `mixed` cloth i is of size preset i % 5,
+      crumpled from its own seed. `fixed(0.2)` is qdp_theta's pick and place with h forced to the value searched on
+      `train_mixed` above. The paired difference of the improvement spreads by 16 pp per cloth (sd), so resolving 3 pp at two standard errors with 80 % power needs about 220 cloths
+      ((2.8 x 16 / 3)^2); 40 is what this machine ran. Each method ran as its own
+      `qdp_evaluate` on cloths 0-19 and 20-39, and this folder joins the four.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta.pt fixed=models/qdp_theta.pt:0.2 --sets mixed --count 40 --out results/theta_mixed
+  theta_normal:
+    title: "qdp_theta on the 10 normal cloths of the pick-and-place evaluation"
+    about: |
+      The policy trained on mixed sizes, on the normal cloths and physics the shipped policy is evaluated on above,
+      paired with the shipped policy's episodes there. Cloths 0-4 and 5-9 ran as two `qdp_evaluate`, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta.pt --sets normal --count 10 --out results/theta_normal
+  deploy_theta:
+    title: "Deployed: qdp_theta on the graph's physics, executed by the arm, every move made"
+    about: |
+      The policy trained on mixed sizes (models/qdp_theta.pt) deployed as the shipped policy is above: the same 10
+      normal cloths, the graph's physics (12 x 12, dt 1 ms, 3 cm grasp radius), the Panda under impedance control
+      through `ArmExecutor`, the arm filtered out of its images (the kinematic self-filter), every move made. No
+      stop threshold was chosen for it. Cloths 0-4 and 5-9 ran as two `qdp_evaluate`, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --out results/deploy_theta
 claims:
+  - claim: "QDP beats the best fixed θ: choosing h per state against the best fixed h searched on train_mixed cloths (0.2 m), mixed sizes"
+    budget: "equal (one checkpoint)"
+    evaluation: theta_mixed
+    a: qdp(qdp_theta)
+    b: fixed(0.2)
+    target_pp: 3
+  - claim: "The policy trained on mixed sizes is not worse than the shipped policy on normal cloths"
+    budget: "3 000 vs 4 000 steps"
+    evaluation: theta_normal
+    a: qdp(qdp_theta)
+    evaluation_b: pnp_normal
+    b: qdp(qdp_policy)
+    target_pp: 0
   - claim: "P-n-P: choosing h beats a fixed sub-optimal h (0.5 m)"
     budget: "equal (one checkpoint)"
     evaluation: pnp_normal
@@ -248,7 +305,7 @@ deployment:
     the maximum and the moves that lost coverage, with and without policy_node's stop rule. A person running the
     robot keeps the cloth as the episode ends it, so the final coverage is what counts here; the paper's tables
     report the maximum.
-  evaluations: [deploy_shipped, deploy_shipped_stop, deploy_retrained, deploy_retrained_stop]
+  evaluations: [deploy_shipped, deploy_shipped_stop, deploy_retrained, deploy_retrained_stop, deploy_theta]
   final_gap_target_pp: 5
 not_here: |
   Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the

@@ -196,9 +196,9 @@ def test_a_worker_whose_cloth_explodes_reports_it_and_carries_on_with_a_new_clot
         worker.env.step = real_step
         raise EpisodeFailed("cloth exploded (test)")
 
-    def counted_reset(rng):
+    def counted_reset(rng, **kwargs):
         resets.append(1)
-        return real_reset(rng)
+        return real_reset(rng, **kwargs)
 
     worker.env.step, worker.env.reset = exploding_step, counted_reset
     weights = [{k: v for k, v in worker.net.state_dict().items()}]
