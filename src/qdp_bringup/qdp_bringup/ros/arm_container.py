@@ -122,29 +122,40 @@ def _controller(text: str) -> str:
     return text
 
 
+def _paired_with_sim(make_partner, sim_args: list[str], link: list[LockstepLink], note: str) -> list:
+    """The partner node (`make_partner()`) made first, then sim_node, their 1 kHz lockstep linked in memory: the
+    partner's subscriptions (goals, episode) then match while sim_node crumples the cloth, as they do when the two
+    start as separate processes, so a goal sent once the episode is out is not lost to a subscription still being
+    matched. Under QDP_CHECK_ONLY=1 sim_node's parameters are checked too (it stops in turn)."""
+    # deferred: sim_node brings pybullet: loaded only once the arguments are known to be good
+    from qdp_franka_sim.ros.sim_node import SimNode
+
+    try:
+        partner = make_partner()
+    except ParametersChecked:
+        SimNode(cli_args=sim_args)
+        raise
+    try:
+        sim = SimNode(cli_args=sim_args)
+    except BaseException:
+        partner.destroy_node()
+        raise
+    link.append(LockstepLink(sim.lockstep_port(), partner.lockstep_port()))
+    partner.get_logger().info(note.format(partner=partner))
+    return [sim, partner]
+
+
 def _run_robot(argv: list[str], sim_args: list[str], controller_args: list[str]) -> int:
     """External mode: sim_node and the stand-in of the robot's Cartesian controller, their lockstep in memory."""
     link: list[LockstepLink] = []
 
     def robot() -> list:
-        # deferred: sim_node brings pybullet, the stand-in pinocchio: loaded once the arguments are known to be good
-        from qdp_franka_sim.ros.sim_node import SimNode
+        # deferred: the stand-in brings pinocchio: loaded once the arguments are known to be good
         from qdp_primitives.ros.standin_controller import StandInController
 
-        try:
-            controller = StandInController(cli_args=controller_args)
-        except ParametersChecked:
-            SimNode(cli_args=sim_args)
-            raise
-        try:
-            sim = SimNode(cli_args=sim_args)
-        except BaseException:
-            controller.destroy_node()
-            raise
-        link.append(LockstepLink(sim.lockstep_port(), controller.lockstep_port()))
-        controller.get_logger().info("in arm_container with sim_node: the robot's Cartesian impedance controller "
-                                     f"takes its targets on {controller.target_sub.topic_name}")
-        return [sim, controller]
+        return _paired_with_sim(lambda: StandInController(cli_args=controller_args), sim_args, link,
+                                "in arm_container with sim_node: the robot's Cartesian impedance controller "
+                                "takes its targets on {partner.target_sub.topic_name}")
 
     return run_node(robot, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG, own_arguments=True)
 
@@ -177,26 +188,11 @@ def main(argv: list[str] | None = None) -> int:
     link: list[LockstepLink] = []
 
     def arm_container() -> list:
-        # deferred: sim_node brings pybullet, both bring pinocchio: loaded only once the arguments are known to be good
-        from qdp_franka_sim.ros.sim_node import SimNode
+        # deferred: primitives_node brings pinocchio: loaded only once the arguments are known to be good
         from qdp_primitives.ros.primitives_node import PrimitivesNode
 
-        # primitives_node first: its subscriptions (goals, episode) then match while sim_node crumples the
-        # cloth, as they do when the two start as separate processes; a goal sent once the episode is out
-        # is not lost to a subscription still being matched.
-        try:
-            primitives = PrimitivesNode(cli_args=primitives_args)
-        except ParametersChecked:  # QDP_CHECK_ONLY=1: sim_node's parameters are checked too (it stops in turn)
-            SimNode(cli_args=sim_args)
-            raise
-        try:
-            sim = SimNode(cli_args=sim_args)
-        except BaseException:
-            primitives.destroy_node()
-            raise
-        link.append(LockstepLink(sim.lockstep_port(), primitives.lockstep_port()))
-        primitives.get_logger().info("in arm_container with sim_node: the 1 kHz lockstep runs in memory")
-        return [sim, primitives]
+        return _paired_with_sim(lambda: PrimitivesNode(cli_args=primitives_args), sim_args, link,
+                                "in arm_container with sim_node: the 1 kHz lockstep runs in memory")
 
     return run_node(arm_container, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG,
                     own_arguments=True)
