@@ -51,12 +51,13 @@ class HeadroomResult:
     cloths: int
 
 
-def _cloth_sums(first: np.ndarray, replicate: np.ndarray, cloth_of_state: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per cloth (C rows): summed first (C, V), summed replicate (C, V), summed oracle replicate (C,), states (C,)."""
+def _cloth_sums(first: np.ndarray, replicate: np.ndarray, cloth_of_state: np.ndarray,
+                chosen: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per cloth (C rows): summed first (C, V), summed replicate (C, V), summed replicate at the chosen values (C,;
+    `chosen` (S,) value indices, default the oracle's: each state's first-run best), states (C,)."""
     _, cloth_index = np.unique(cloth_of_state, return_inverse=True)
     cloths = int(cloth_index.max()) + 1
-    best = np.argmax(first, axis=1)
+    best = np.argmax(first, axis=1) if chosen is None else chosen
     oracle = replicate[np.arange(len(first)), best]
     first_sum = np.zeros((cloths, first.shape[1]))
     replicate_sum = np.zeros_like(first_sum)
@@ -153,13 +154,11 @@ def choice(first: np.ndarray, replicate: np.ndarray, cloth_of_state: np.ndarray 
     base = headroom(first, replicate, cloth_of_state, np.random.default_rng(0), resamples=1)
     chosen = np.argmax(scores, axis=1)
     # scored as the oracle is, with the chooser's values in place of the first runs' best
-    _, cloth_index = np.unique(np.asarray(cloth_of_state), return_inverse=True)
-    cloths = int(cloth_index.max()) + 1
-    first_sum, replicate_sum, _, count = _cloth_sums(first, replicate, cloth_of_state)
-    chosen_sum = np.bincount(cloth_index, weights=replicate[np.arange(len(first)), chosen], minlength=cloths)
-    estimate = float(_headroom_of_weights(np.ones((1, cloths)), first_sum, replicate_sum, chosen_sum, count)[0])
+    sums = _cloth_sums(first, replicate, np.asarray(cloth_of_state), chosen)
+    cloths = len(sums[3])
+    estimate = float(_headroom_of_weights(np.ones((1, cloths)), *sums)[0])
     weights = rng.multinomial(cloths, np.full(cloths, 1.0 / cloths), size=resamples).astype(float)
-    draws = _headroom_of_weights(weights, first_sum, replicate_sum, chosen_sum, count)
+    draws = _headroom_of_weights(weights, *sums)
     tail = 100.0 * (1.0 - confidence) / 2.0
     mean_gain = (first + replicate) / 2.0
     corr = [_spearman(scores[i], mean_gain[i]) for i in range(len(first))]

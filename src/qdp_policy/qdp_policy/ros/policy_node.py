@@ -270,18 +270,23 @@ class PolicyNode(Node):
         self.decision_pub.publish(poses)
 
     # --- ending -----------------------------------------------------------------------------------------------
+    def _take_live(self) -> None:
+        """Between goals, the live parameters' safe point: a stop rule set since the last call goes into force."""
+        if not self.tracker.progress.in_flight and (new := self.live.take()) is not None:
+            self.cfg, self.rule = new, new.stop_rule()
+
     def _end_reason(self) -> str | None:
         """Why the episode is over (qdp_policy.core.episode_tracker), or None while it goes on."""
-        t = self.tracker
-        if t is None:
+        if self.tracker is None:
             return None
-        p = t.progress
-        if not p.in_flight and (new := self.live.take()) is not None:  # between goals: the live parameters' point
-            self.cfg, self.rule = new, new.stop_rule()
-        return t.end_reason(self.rule)
+        self._take_live()
+        return self.tracker.end_reason(self.rule)
 
     def _maybe_stop(self) -> None:
-        if self._end_reason() is None or (end := self.tracker.end(self.rule)) is None:
+        if self.tracker is None:
+            return
+        self._take_live()
+        if (end := self.tracker.end(self.rule)) is None:
             return  # goes on, or its final state is not measured yet (for the record: the run's last picture)
         msg = PolicyEpisodeEnd(**dataclasses.asdict(end))
         msg.header.stamp = self.get_clock().now().to_msg()

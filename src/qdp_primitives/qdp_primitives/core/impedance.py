@@ -248,6 +248,13 @@ class CartesianImpedanceController:
         placement = self._data.oMf[self._tcp]
         return placement.translation.copy(), placement.rotation.copy()
 
+    def task_inertia(self, q_rad: np.ndarray) -> np.ndarray:
+        """(6, 6) the TCP's operational-space inertia Lambda(q) = (J M^-1 J^T + eps I)^-1 at `q_rad` (7,), as the law
+        computes it."""
+        q = np.asarray(q_rad, dtype=float)
+        jac = pin.computeFrameJacobian(self.model, self._data, q, self._tcp, pin.LOCAL_WORLD_ALIGNED)
+        return np.linalg.inv(jac @ pin.computeMinverse(self.model, self._data, q) @ jac.T + self._eps_eye)
+
     def gravity_torque(self, q_rad: np.ndarray) -> np.ndarray:
         """(7,) joint torques [N m] that hold the arm against gravity at `q_rad`."""
         q = self._checked_state(q_rad, np.zeros(7))[0]

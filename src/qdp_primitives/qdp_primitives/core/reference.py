@@ -91,7 +91,6 @@ class ReferenceConfig:
         return 1.0 / self.rate_hz
 
 
-
 @dataclass(frozen=True)
 class PoseTarget:
     """One reference for the robot's Cartesian controller: the TCP pose in the base frame."""
@@ -175,11 +174,8 @@ class ReferenceLaw:
             return np.zeros(3)
         v = np.zeros(3) if v_mps is None else np.asarray(v_mps, dtype=float)
         a = np.zeros(3) if a_mps2 is None else np.asarray(a_mps2, dtype=float)
-        k = self.kinematics
-        q = np.asarray(q_rad, dtype=float)
-        jac = pin.computeFrameJacobian(k.model, k._data, q, k._tcp, pin.LOCAL_WORLD_ALIGNED)
         # The translational block of the 6 x 6 Lambda, as the law's damping and acceleration terms use it.
-        lam = np.linalg.inv(jac @ pin.computeMinverse(k.model, k._data, q) @ jac.T + 1e-6 * np.eye(6))[:3, :3]
+        lam = self.kinematics.task_inertia(q_rad)[:3, :3]
         unit = 2.0 * cfg.damping_ratio * np.sqrt(cfg.stiffness_n_per_m)
         damping = unit * np.sqrt(lam.diagonal()) if cfg.mass_scaled_damping else np.full(3, unit)
         return (damping * v + lam @ a) / cfg.stiffness_n_per_m

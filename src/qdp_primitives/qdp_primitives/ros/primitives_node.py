@@ -125,7 +125,12 @@ class PrimitivesNode(Node):
         parameters_checked(self)
         self.prefix = self.config.robot.joint_prefix
         self.state_error: str | None = None
-        self.controller = CartesianImpedanceController(self.config.impedance, self.exec.control_period_s)
+        self.external = self.config.controller == "external"
+        # what every run computes its commands with (each run resets it): the impedance law, or in external mode
+        # the pose targets for the robot's own controller
+        self.controller: CartesianImpedanceController | ReferenceLaw = (
+            ReferenceLaw(self.config.reference, self.config.impedance) if self.external
+            else CartesianImpedanceController(self.config.impedance, self.exec.control_period_s))
         self.dt_ns = round(self.exec.control_period_s * 1e9)
         self.active: Active | None = None
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None
@@ -133,7 +138,6 @@ class PrimitivesNode(Node):
         self.episode: EpisodeState | None = None
         self._ids = itertools.count(1)
         self.ledger = GoalLedger()
-        self.external = self.config.controller == "external"
         ref = self.config.reference
         self.target_period_ns = round(ref.period_s * 1e9)
         if self.external:
@@ -217,7 +221,7 @@ class PrimitivesNode(Node):
                                 f"node.control_period_s is {self.exec.control_period_s * 1e3:g} ms: run the sim at "
                                 "physics.time_step_s = node.control_period_s")
             self._take_live_gains()
-            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self._law(),
+            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller,
                                self.state[1])
         except GoalError as exc:
             done.set_result(self._publish(goal_id, S.REJECTED, str(exc)))
@@ -331,12 +335,6 @@ class PrimitivesNode(Node):
         return a.goal_handle is not None and a.goal_handle.is_cancel_requested
 
     # --- external mode: the reference stream -----------------------------------------------------------------
-    def _law(self) -> CartesianImpedanceController | ReferenceLaw:
-        """What the next run computes its commands with: the impedance law, or in external mode the pose targets."""
-        if self.external:
-            return ReferenceLaw(self.config.reference, self.config.impedance)
-        return self.controller
-
     def _stream(self, a: Active, stamp: int, q: np.ndarray, dq: np.ndarray) -> None:
         """External mode: the next target once a stream period has passed since the last; a stall fails the goal."""
         if stamp < a.expected_ns:
