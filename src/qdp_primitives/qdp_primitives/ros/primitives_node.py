@@ -64,6 +64,7 @@ from qdp_common.workspace import Workspace
 from qdp_interfaces.action import ExecutePrimitive
 from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
+from qdp_primitives.core.goal_tracker import GoalTracker, admission_error
 from qdp_primitives.core.impedance import CartesianImpedanceController
 from qdp_primitives.core.ledger import GoalLedger
 from qdp_primitives.core.load import PrimitivesNodeConfig
@@ -86,33 +87,18 @@ def _gains_elsewhere(config: PrimitivesNodeConfig) -> str:
             if config.controller == "external" else "")
 
 
-@dataclass
-class Active:
-    """The goal being executed."""
+@dataclass(frozen=True)
+class Handles:
+    """The ROS side of the goal being executed: the future its final status completes and, for a goal sent through
+    the action, the action's goal handle."""
 
-    goal_id: str
-    run: PrimitiveRun
     done: Future
-    coverage_before: float
-    started: bool = False
-    expected_ns: int = -1
-    last_state_wall: float = 0.0
-    gripper_since: float | None = None
-    gripper_action: str = ""
-    next_status_ns: int = 0
-    end_ns: int | None = None
-    goal_handle: object | None = None
-    resyncs: int = 0
-    start_ns: int = 0
-    start_wall: float = 0.0
-    end_wall: float = 0.0
-    last_target_ns: int | None = None
-    targets: int = 0
-    late_targets: int = 0
+    goal_handle: object | None
 
 
 class PrimitivesNode(Node):
-    """Thin wrapper: parameters, topics, action; the motion is qdp_primitives.core.stepper.PrimitiveRun."""
+    """Thin wrapper: parameters, topics, action; the motion is qdp_primitives.core.stepper.PrimitiveRun, the goal's
+    bookkeeping qdp_primitives.core.goal_tracker.GoalTracker."""
 
     def __init__(self, **node_kwargs: object) -> None:
         super().__init__("primitives_node", parameter_overrides=[Parameter("use_sim_time", value=True)], **node_kwargs)
@@ -132,7 +118,7 @@ class PrimitivesNode(Node):
             ReferenceLaw(self.config.reference, self.config.impedance) if self.external
             else CartesianImpedanceController(self.config.impedance, self.exec.control_period_s))
         self.dt_ns = round(self.exec.control_period_s * 1e9)
-        self.active: Active | None = None
+        self.active: GoalTracker | None = None
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None
         self.coverage: tuple[int, float] | None = None
         self.episode: EpisodeState | None = None
@@ -207,19 +193,11 @@ class PrimitivesNode(Node):
         self.ledger.received += 1
         done = Future()
         try:
-            if self.active is not None:
-                stats = self.active.run.stats
-                raise GoalError(f"busy: executing goal {self.active.goal_id} ({stats.phase}, "
-                                f"{100 * stats.progress:.0f} % done); send it again when that one has finished")
-            if self.state_error is not None:
-                raise GoalError(f"the robot's joint state is unusable: {self.state_error}")
-            if self.state is None:
-                raise GoalError("no joint state from the robot yet (is sim_node running?)")
-            if not self.external and self.episode is not None and \
-                    abs(self.episode.physics_time_step_s - self.exec.control_period_s) > 1e-12:
-                raise GoalError(f"the sim steps {self.episode.physics_time_step_s * 1e3:g} ms per command but "
-                                f"node.control_period_s is {self.exec.control_period_s * 1e3:g} ms: run the sim at "
-                                "physics.time_step_s = node.control_period_s")
+            physics_dt = self.episode.physics_time_step_s if self.episode is not None else None
+            error = admission_error(self.active, self.state_error, self.state is not None, self.external, physics_dt,
+                                    self.exec.control_period_s)
+            if error is not None:
+                raise GoalError(error)
             self._take_live_gains()
             run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller,
                                self.state[1])
@@ -228,7 +206,7 @@ class PrimitivesNode(Node):
             self.get_logger().warning(f"goal {goal_id} REJECTED: {exc}")
             return done
         cov = self.coverage[1] if self.coverage else math.nan
-        self.active = Active(goal_id, run, done, cov, last_state_wall=time.monotonic(), goal_handle=goal_handle)
+        self.active = GoalTracker(goal_id, run, cov, time.monotonic(), Handles(done, goal_handle))
         self._publish(goal_id, S.ACCEPTED)
         recover = ", first moving home in joint space: a joint is near its limit" if run.recovery else ""
         self.get_logger().info(f"goal {goal_id} ACCEPTED: {msg.primitive} ({run.stats.steps_planned} control steps"
@@ -251,26 +229,16 @@ class PrimitivesNode(Node):
             return
         self.state, self.state_error = (stamp, q, dq), None
         a = self.active
-        if a is None or a.end_ns is not None:
-            return
-        a.last_state_wall = time.monotonic()
-        if a.gripper_since is not None:
-            return  # waiting for the gripper; the sim is paused on our next command
+        if a is None or not a.take_state(stamp, time.monotonic()):
+            return  # no goal, or waiting for the gripper (the sim is paused on our next command)
         if not a.started:
-            a.started = True
-            if math.isnan(a.coverage_before) and self.coverage is not None:
-                a.coverage_before = self.coverage[1]
-            a.start_ns, a.start_wall = stamp, time.monotonic()
+            a.begin(stamp, time.monotonic(), self.coverage[1] if self.coverage else None)
             self._publish(a.goal_id, S.RUNNING)
             self._handle(a.run.start(q, dq), stamp)
             return
-        if self.external:
-            self._stream(a, stamp, q, dq)
+        due = a.stream_due(stamp, self.config.reference) if self.external else a.lockstep_due(stamp)
+        if not due:
             return
-        if stamp < a.expected_ns:
-            return  # an old state, sent before our last command was applied
-        if stamp > a.expected_ns:
-            a.resyncs += 1  # the sim braked and ran on without us (we were late): carry on from here
         if self._cancel_requested(a):
             a.run.abort("cancelled by the action client")
         self._handle(a.run.send_state(q, dq), stamp)
@@ -278,16 +246,16 @@ class PrimitivesNode(Node):
     def _handle(self, request: Request | None, stamp: int) -> None:
         a = self.active
         if request is None:
-            a.end_ns, a.end_wall = stamp, time.monotonic()
+            a.ended(stamp, time.monotonic())
             self._finish_when_measured()
         elif isinstance(request, (Torque, PoseTarget)):
             if isinstance(request, Torque):
-                a.expected_ns = stamp + self.dt_ns
+                a.sent_torque(stamp, self.dt_ns)
                 self.torque_pub.publish(torque_command_msg(stamp, request.torque_nm, self.prefix))
             else:
-                self._publish_target(a, request, stamp)
-            if stamp >= a.next_status_ns:
-                a.next_status_ns = stamp + round(self.exec.status_period_s * 1e9)
+                a.sent_target(stamp, self.target_period_ns, self.state[0] if self.state else None)
+                self.reference_pub.publish(pose_target_msg(request, stamp, base_frame(self.prefix)))
+            if a.progress_due(stamp, self.exec.status_period_s):
                 self._publish_progress(a)
         else:
             self._command_gripper(request, stamp)
@@ -302,13 +270,12 @@ class PrimitivesNode(Node):
 
     def _command_gripper(self, request: Gripper, stamp: int) -> None:
         a = self.active
-        since = a.gripper_since = time.monotonic()
-        a.gripper_action, client = self.hand[request.close]
+        action, client = self.hand[request.close]
+        token = a.gripper_sent(action, time.monotonic())
 
         def answered(success: bool, error: str) -> None:
-            if self.active is not a or a.gripper_since != since:
+            if self.active is not a or not a.gripper_answered(token):
                 return  # the goal ended meanwhile (the gripper timed out, the robot went away)
-            a.gripper_since = None
             if not success:
                 self.get_logger().warning(f"goal {a.goal_id}: {a.gripper_action}: {error}")
             self._handle(a.run.send_gripper(success), stamp)
@@ -331,90 +298,46 @@ class PrimitivesNode(Node):
                               epsilon=GraspEpsilon(inner=g.grasp_epsilon_inner_m, outer=g.grasp_epsilon_outer_m))
         return Move.Goal(width=g.open_width_m, speed=g.open_speed_mps)
 
-    def _cancel_requested(self, a: Active) -> bool:
-        return a.goal_handle is not None and a.goal_handle.is_cancel_requested
-
-    # --- external mode: the reference stream -----------------------------------------------------------------
-    def _stream(self, a: Active, stamp: int, q: np.ndarray, dq: np.ndarray) -> None:
-        """External mode: the next target once a stream period has passed since the last; a stall fails the goal."""
-        if stamp < a.expected_ns:
-            return
-        if a.last_target_ns is not None:
-            gap_ns = stamp - a.last_target_ns
-            a.late_targets += gap_ns > 1.5 * self.target_period_ns
-            if gap_ns > self.config.reference.max_gap_s * 1e9:
-                a.run.abort(f"the reference stream stalled: {gap_ns / 1e9:.3f} s of robot time without a target "
-                            f"(reference.max_gap_s = {self.config.reference.max_gap_s} s); the robot's controller "
-                            "held the last one")
-        if self._cancel_requested(a):
-            a.run.abort("cancelled by the action client")
-        self._handle(a.run.send_state(q, dq), stamp)
-
-    def _publish_target(self, a: Active, target: PoseTarget, stamp: int) -> None:
-        # A twentieth of a period early: the joint state stamped one stream period later is due, rounding aside.
-        a.expected_ns = stamp + self.target_period_ns - self.target_period_ns // 20
-        a.last_target_ns = max(stamp, self.state[0]) if self.state else stamp  # after a gripper wait: its latest
-        a.targets += 1
-        self.reference_pub.publish(pose_target_msg(target, stamp, base_frame(self.prefix)))
-
-    def _stream_summary(self, a: Active) -> str:
-        sim_s = ((a.end_ns or a.start_ns) - a.start_ns) / 1e9
-        rate = a.targets / sim_s if sim_s > 0 else 0.0
-        return f"; {a.targets} pose targets at {rate:.1f} Hz of robot time, {a.late_targets} late"
+    def _cancel_requested(self, a: GoalTracker) -> bool:
+        return a.handle.goal_handle is not None and a.handle.goal_handle.is_cancel_requested
 
     # --- ending -----------------------------------------------------------------------------------------
     def _on_episode(self, msg: EpisodeState) -> None:
         self.coverage = (ns_from_time(msg.header.stamp), msg.coverage)
         self.episode = msg
         a = self.active
-        if a is not None and a.started and math.isnan(a.coverage_before) and self.coverage[0] <= a.start_ns:
-            # A measurement from before the motion that arrived after it began (in arm_container the goal and
-            # the first state can be handled before the episode message waiting in the executor).
-            a.coverage_before = self.coverage[1]
-        if a is not None and a.end_ns is not None:
+        if a is not None:
+            a.late_coverage(self.coverage[0], self.coverage[1])
             self._finish_when_measured()
 
     def _finish_when_measured(self) -> None:
         a = self.active
-        measured = self.coverage is not None and self.coverage[0] >= a.end_ns
-        if measured or time.monotonic() - a.last_state_wall > self.exec.coverage_wait_s:
-            stats = a.run.stats
-            after = self.coverage[1] if measured else math.nan
-            state = S.FAILED if stats.failure else S.SUCCEEDED
-            reason = stats.failure or ("" if measured else "no coverage measured after the primitive")
-            self._end(state, reason, after)
+        outcome = a.outcome(self.coverage, time.monotonic(), self.exec.coverage_wait_s)
+        if outcome is not None:
+            self._end(S.FAILED if outcome.failed else S.SUCCEEDED, outcome.reason, outcome.coverage_after)
 
     def _end(self, state: int, reason: str, coverage_after: float = math.nan) -> None:
         a, self.active = self.active, None
         stats = a.run.stats
         status = self._publish(a.goal_id, state, reason, stats.progress, (a.coverage_before, coverage_after),
                                (stats.tracking_rms_m, stats.tracking_max_m), stats.grasp_success)
-        text = (f"goal {a.goal_id} {'SUCCEEDED' if state == S.SUCCEEDED else 'FAILED'}: coverage "
-                f"{a.coverage_before:.3f} -> {coverage_after:.3f}, "
-                f"grasp {'held' if stats.grasp_success else 'missed'}, "
-                f"tracking rms {stats.tracking_rms_m * 1e3:.2f} mm{', ' + reason if reason else ''}; "
-                f"{stats.steps_done} control steps over {((a.end_ns or a.start_ns) - a.start_ns) / 1e9:.3f} s of sim "
-                f"time in {max(0.0, a.end_wall - a.start_wall):.2f} s of wall time, {a.resyncs} resyncs"
-                + (self._stream_summary(a) if self.external else ""))
+        text = a.summary(state == S.SUCCEEDED, reason, coverage_after, self.external)
         if state == S.SUCCEEDED:  # rclpy: one severity per logging call site
             self.get_logger().info(text)
         else:
             self.get_logger().error(text)
-        a.done.set_result(status)
+        a.handle.done.set_result(status)
 
     def _watchdog(self) -> None:
         a = self.active
         if a is None:
             return
-        now = time.monotonic()
         if a.end_ns is not None:
             self._finish_when_measured()
-        elif a.gripper_since is not None and now - a.gripper_since > self.exec.gripper_timeout_s:
-            self._end(S.FAILED, f"{a.run.stats.phase}: {a.gripper_action} did not answer within "
-                                f"{self.exec.gripper_timeout_s} s (sim_node or the gripper node gone?)")
-        elif now - a.last_state_wall > self.exec.state_timeout_s:
-            self._end(S.FAILED, f"{a.run.stats.phase}: no joint state from the robot for {self.exec.state_timeout_s} s "
-                                "(sim_node stopped or died mid-primitive); the motion was abandoned")
+            return
+        overdue = a.overdue(time.monotonic(), self.exec)
+        if overdue is not None:
+            self._end(S.FAILED, overdue)
 
     # --- statuses ------------------------------------------------------------------------------------------
     def _publish(self, goal_id: str, state: int, reason: str = "", progress: float = 0.0,
@@ -442,12 +365,12 @@ class PrimitivesNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_pub.publish(array)
 
-    def _publish_progress(self, a: Active) -> None:
+    def _publish_progress(self, a: GoalTracker) -> None:
         stats = a.run.stats
         self._publish(a.goal_id, S.RUNNING, "", stats.progress, (a.coverage_before, math.nan),
                       (stats.tracking_rms_m, stats.tracking_max_m), stats.grasp_success)
-        if a.goal_handle is not None:
-            a.goal_handle.publish_feedback(ExecutePrimitive.Feedback(progress=stats.progress, phase=stats.phase))
+        if a.handle.goal_handle is not None:
+            a.handle.goal_handle.publish_feedback(ExecutePrimitive.Feedback(progress=stats.progress, phase=stats.phase))
 
 
 def main(argv: list[str] | None = None) -> int:
