@@ -36,8 +36,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/
 from qdp_bringup.core.launch import NodeSpec
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
+from qdp_primitives.ros.goal_client import GoalClient
 
-from graph_util import GoalClient, Proc
+from graph_util import Proc
 from report import table
 
 ensure_localhost_dds()

@@ -95,10 +95,7 @@ def over_dds(quick: bool, tmp: Path) -> dict[str, float]:
     from qdp_common.dds import ensure_localhost_dds
     from qdp_common.paths import config_dir
     from qdp_common.ros import qos
-    from qdp_common.ros.client import private_node
-    from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
-    from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
-    from qdp_primitives.ros.convert import goal_msg
+    from qdp_primitives.ros.goal_client import GoalClient
 
     env = dict(os.environ)
     ensure_localhost_dds(env)
@@ -113,23 +110,16 @@ def over_dds(quick: bool, tmp: Path) -> dict[str, float]:
     sent = [PrimitiveGoal("dynamic", np.array([0.5, 0.0, 0.0]), np.array([0.65, 0.0, 0.0]), mid_speed_mps=0.3)]
     if not quick:
         sent.append(PrimitiveGoal("drag", np.array([0.45, 0.1, 0.0]), np.array([0.6, 0.1, 0.0]), duration_s=10.0))
-    statuses, episode, arrivals = [], [], []
+    arrivals = []
     try:
-        with private_node("bench_reference_client") as (node, executor):
-            node.create_subscription(PrimitiveStatus, "primitive_status", statuses.append, qos.EVENTS)
-            node.create_subscription(EpisodeState, "episode", episode.append, qos.LATCHED)
-            node.create_subscription(PoseStamped, EQUILIBRIUM_POSE_TOPIC, lambda m: arrivals.append(
+        with GoalClient("bench_reference_client") as client:
+            client.node.create_subscription(PoseStamped, EQUILIBRIUM_POSE_TOPIC, lambda m: arrivals.append(
                 (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), qos.SENSOR)
-            pub = node.create_publisher(GoalMsg, "primitive_goal", qos.CONTROL)
-            deadline = time.monotonic() + 180
-            while (not episode or pub.get_subscription_count() == 0) and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.1)
+            client.wait(lambda: client.episodes, "the sim's first episode state", 180.0)
+            finals = []
             for i, goal in enumerate(sent):
-                pub.publish(goal_msg(goal, f"bench-{i}", 0))
-                deadline = time.monotonic() + 900
-                while time.monotonic() < deadline and not any(s.goal_id == f"bench-{i}" and s.state in (1, 3, 4)
-                                                              for s in statuses):
-                    executor.spin_once(timeout_sec=0.05)
+                client.send(goal, f"bench-{i}")
+                finals.append(client.result(f"bench-{i}", 900.0))
     finally:
         for p in procs:
             p.send_signal(signal.SIGINT)
@@ -149,7 +139,6 @@ def over_dds(quick: bool, tmp: Path) -> dict[str, float]:
     gaps = np.diff(stamps) / 1e6
     gaps = gaps[gaps < 100.0]  # between goals the stream pauses
     wall_gaps = np.diff(wall)[np.diff(stamps) / 1e6 < 100.0] * 1e3
-    finals = [next(s for s in statuses if s.goal_id == f"bench-{i}" and s.state in (1, 3, 4)) for i in range(len(sent))]
     return {"rate_hz": float(np.mean([c[1] for c in counts])), "late": sum(c[2] for c in counts),
             "targets": sum(c[0] for c in counts), "gap_mean_ms": float(gaps.mean()),
             "gap_p99_ms": float(np.percentile(gaps, 99)), "gap_max_ms": float(gaps.max()),

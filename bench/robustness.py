@@ -42,12 +42,11 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/graph_util.py, shared with the tests
 from qdp_bringup.core.launch import NodeSpec, arm_container_spec
 from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
+from qdp_primitives.ros.goal_client import GoalClient
 
-from graph_util import GoalClient
 from report import table
 
 ensure_localhost_dds()

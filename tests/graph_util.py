@@ -1,5 +1,6 @@
-"""Helpers of the graph tests and benches: node processes on a private ROS domain, and a goal client that talks to
-them (bench/graph.py and bench/robustness.py add tests/ to their path for it)."""
+"""Helpers of the graph tests and benches: node processes on a private ROS domain (bench/graph.py and
+bench/robustness.py add tests/ to their path for it). The goal client that talks to them is the product's,
+qdp_primitives.ros.goal_client.GoalClient."""
 
 from __future__ import annotations
 
@@ -126,61 +127,4 @@ def wait_for(spin: Callable[[], None], cond: Callable[[], Any], timeout_s: float
 
 
 FINAL = (1, 3, 4)
-"""PrimitiveStatus states that end a goal: REJECTED, SUCCEEDED, FAILED."""
-
-
-class GoalClient:
-    """A client node of the graph in this process (its own context, localhost DDS) that sends goals on
-    `primitive_goal` as policy_node does (qdp_primitives.ros.convert.goal_msg) and keeps every `primitive_status`
-    and `episode` it receives. `alive()`, called at every spin, raises where a process it talks to has died.
-    Close it, or use it as a context manager."""
-
-    def __init__(self, name: str, alive: Callable[[], None] | None = None, goal_qos: Any = None,
-                 status_qos: Any = None) -> None:
-        from qdp_common.ros import qos
-        from qdp_common.ros.client import private_node
-        from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
-
-        self._context = private_node(name)
-        self.node, self.executor = self._context.__enter__()
-        self.alive = alive
-        self.statuses: list[Any] = []
-        self.episodes: list[Any] = []
-        self.node.create_subscription(PrimitiveStatus, "primitive_status", self.statuses.append,
-                                      qos.STATUS if status_qos is None else status_qos)
-        self.node.create_subscription(EpisodeState, "episode", self.episodes.append, qos.LATCHED)
-        self.pub = self.node.create_publisher(PrimitiveGoal, "primitive_goal",
-                                              qos.GOALS if goal_qos is None else goal_qos)
-
-    def spin(self, timeout_s: float = 0.05) -> None:
-        self.executor.spin_once(timeout_sec=timeout_s)
-        if self.alive is not None:
-            self.alive()
-
-    def wait(self, cond: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
-        return wait_for(self.spin, cond, timeout_s, what)
-
-    def send(self, goal: Any, goal_id: str, readers: int = 1) -> None:
-        """Publish `goal` (qdp_primitives.core.primitives.PrimitiveGoal) as `goal_id` once `readers` subscribers of
-        the goal topic are matched (primitives_node, and the recorder where one runs)."""
-        from qdp_primitives.ros.convert import goal_msg
-
-        self.wait(lambda: self.pub.get_subscription_count() >= readers, f"{readers} reader(s) of primitive_goal")
-        self.pub.publish(goal_msg(goal, goal_id, 0))
-
-    def status(self, goal_id: str, states: tuple[int, ...] = FINAL) -> Any:
-        """The newest status of `goal_id` in one of `states` (default: final), or None."""
-        return next((s for s in reversed(self.statuses) if s.goal_id == goal_id and s.state in states), None)
-
-    def result(self, goal_id: str, timeout_s: float = WAIT_S) -> Any:
-        """`goal_id`'s final status, waiting up to `timeout_s` for it."""
-        return self.wait(lambda: self.status(goal_id), f"goal {goal_id}'s final status", timeout_s)
-
-    def close(self) -> None:
-        self._context.__exit__(None, None, None)
-
-    def __enter__(self) -> GoalClient:
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        self.close()
+"""PrimitiveStatus states that end a goal: REJECTED, SUCCEEDED, FAILED (qdp_primitives.ros.convert.FINAL_STATES)."""

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph_util import GoalClient, Proc, arm_container, graph_env, raise_if_dead
+from qdp_primitives.ros.goal_client import GoalClient
+
+from graph_util import Proc, arm_container, graph_env, raise_if_dead
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

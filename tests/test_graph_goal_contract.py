@@ -12,7 +12,9 @@ from typing import Any
 
 import pytest
 
-from graph_util import FINAL, GoalClient, Proc, graph_env, raise_if_dead, spec, wait_for
+from qdp_primitives.ros.goal_client import GoalClient
+
+from graph_util import FINAL, Proc, graph_env, raise_if_dead, spec, wait_for
 
 pytestmark = pytest.mark.ros
 

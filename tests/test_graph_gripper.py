@@ -12,7 +12,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from graph_util import GoalClient, arm_container, graph_env, raise_if_dead, wait_for
+from qdp_primitives.ros.goal_client import GoalClient
+
+from graph_util import arm_container, graph_env, raise_if_dead, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -13,7 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from graph_util import GoalClient, Proc, graph_env, raise_if_dead, spec
+from qdp_primitives.ros.goal_client import GoalClient
+
+from graph_util import Proc, graph_env, raise_if_dead, spec
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
