@@ -1,7 +1,7 @@
 """The node graph under abuse, against the real processes: goal floods, fuzzed goals, killed nodes, a long run and
 a full disk. Prints markdown tables; the last line is `RESULT key=value ...`.
 
-    .venv/bin/python bench/robustness.py [--quick] [--rows flood,fuzz,faults,soak,disk]
+    .venv/bin/python bench/robustness.py [--quick] [--rows flood,fuzz,faults,soak,disk] [--controller both]
 
 flood: N malformed goals at 100 Hz, 500 Hz and as fast as one publisher can, then a valid goal, then a burst of
 goals at 100 Hz while it runs. Counted per rate: sent, seen by the recorder (its bag), answered (a final status
@@ -10,8 +10,10 @@ answers, the valid goal's outcome, the graph's processes alive, and primitives_n
 `/diagnostics`: goals received, answered, lost by DDS).
 fuzz: a seeded sample of random values in every field of PrimitiveGoal over DDS; each must end REJECTED with a
 reason or run as a valid goal, with no traceback in primitives_node's log and no process gone.
-faults: SIGKILL of one process mid-goal (arm_container, recorder_node, camera_node), then its restart; what the
-graph did and how long recovery took (wall time to the next goal's answer, sim time of the restarted sim).
+faults: SIGKILL of one process mid-goal (arm_container, recorder_node, camera_node, sim_node, primitives_node),
+then its restart; what the graph did and how long recovery took (wall time to the next goal's answer, sim time of
+the restarted sim); in both controller modes (`--controller`; external: arm_container holds sim_node and the
+controller's stand-in, primitives_node streams pose targets from its own process).
 soak: arm_container + camera + recorder + policy_node for several episodes (ResetEpisode between them); resident
 memory of each process at start and end, control rate, resyncs, errors.
 disk: recorder_node on a 2 MiB tmpfs that fills up mid-run (root only; skipped otherwise).
@@ -373,20 +375,37 @@ def _running(graph: Graph, goal_id: str) -> None:
         graph.spin(0.05)
 
 
-def fault(tmp: Path, grid: int, victim: str) -> dict:
+FAULT_VICTIMS = {"internal": ("arm_container", "recorder_node", "camera_node", "sim_node", "primitives_node"),
+                 "external": ("arm_container", "primitives_node", "recorder_node", "camera_node")}
+"""The processes killed per controller mode. internal: arm_container holds sim_node and primitives_node (the lockstep
+in memory); to kill one of the two they run as separate processes. external: arm_container holds sim_node and the
+robot controller's stand-in, primitives_node runs in its own process (as on a real cell)."""
+
+
+def fault(tmp: Path, grid: int, victim: str, controller: str = "internal") -> dict:
     """SIGKILL `victim` mid-goal, restart it; what the graph did and how long it took to answer again."""
     from qdp_bringup.core.bag import repair
 
-    separate = victim in ("sim_node", "primitives_node")
+    if victim not in FAULT_VICTIMS[controller]:
+        raise ValueError(f"victim {victim!r} is not a process of the {controller} graph: {FAULT_VICTIMS[controller]}")
+    external = controller == "external"
+    separate = victim in ("sim_node", "primitives_node") and not external
     graph = Graph(tmp, grid)
-    bag = tmp / f"bag_fault_{victim}"
+    bag = tmp / f"bag_fault_{controller}_{victim}"
     cfg = config_dir()
-    specs = ([NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", cfg / "bringup.yaml"),
-                       (f"physics.grid_per_edge:={grid}", f"seed:={SEED}")),
-              NodeSpec("primitives_node", "qdp_primitives", "primitives_node",
-                       (cfg / "primitives.yaml", cfg / "bringup.yaml"))]
-             if separate else [graph.arm_spec()]) + [graph.camera_spec(), graph.recorder_spec(bag)]
-    row: dict[str, Any] = {"victim": victim}
+    sim_params = (f"physics.grid_per_edge:={grid}", f"seed:={SEED}")
+    if external:
+        arm = [arm_container_spec((cfg / "sim.yaml", cfg / "bringup.yaml"), sim_params, controller="external"),
+               NodeSpec("primitives_node", "qdp_primitives", "primitives_node",
+                        (cfg / "primitives.yaml", cfg / "bringup.yaml"), ("controller:=external",))]
+    elif separate:
+        arm = [NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", cfg / "bringup.yaml"), sim_params),
+               NodeSpec("primitives_node", "qdp_primitives", "primitives_node",
+                        (cfg / "primitives.yaml", cfg / "bringup.yaml"))]
+    else:
+        arm = [graph.arm_spec()]
+    specs = arm + [graph.camera_spec(), graph.recorder_spec(bag)]
+    row: dict[str, Any] = {"victim": victim, "controller": controller}
     try:
         for spec in specs:
             graph.start(spec)
@@ -399,7 +418,8 @@ def fault(tmp: Path, grid: int, victim: str) -> dict:
         graph.procs[victim].popen.send_signal(signal.SIGKILL)
         graph.procs[victim].popen.wait(timeout=30)
         t_kill = time.monotonic()
-        lease = {"arm_container": lambda: node.count_publishers("/primitive_status") < writers0,
+        lease = {"arm_container": (lambda: node.count_publishers("/clock") == 0) if external else
+                 (lambda: node.count_publishers("/primitive_status") < writers0),
                  "primitives_node": lambda: node.count_publishers("/primitive_status") < writers0,
                  "recorder_node": lambda: node.count_subscribers("/primitive_goal") < readers0,
                  "camera_node": lambda: node.count_publishers("/rgb/image_raw") < images0,
@@ -410,7 +430,7 @@ def fault(tmp: Path, grid: int, victim: str) -> dict:
         held = [v for t, v in graph.joints if t_kill + 1.0 <= t <= t_kill + 3.0]
         row["arm"] = (f"max joint speed {max(held):.3f} rad/s 1-3 s after the kill" if held
                       else "gone with the sim (no joint states)")
-        owner_died = victim in ("arm_container", "primitives_node")  # no one is left to answer the goal
+        owner_died = victim == "primitives_node" or victim == "arm_container" and not external  # none to answer
         final = graph.wait(lambda: graph.final("before") or (owner_died and time.monotonic() - t_kill > 5 and "none"),
                            "the running goal's end", GOAL_TIMEOUT_S)
         if final != "none" and final.state == 3:
@@ -552,6 +572,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="8 x 8 cloth, fewer goals (a few minutes)")
     parser.add_argument("--rows", default="flood,fuzz,faults,soak,disk", help="comma-separated rows to run")
+    parser.add_argument("--controller", choices=("internal", "external", "both"), default="both",
+                        help="the faults row's controller mode(s): primitives_node's own law in lockstep, or the "
+                             "robot's controller streamed pose targets (default: both)")
     args = parser.parse_args()
     rows = set(args.rows.split(","))
     tmp = Path("/tmp") / f"bench_robustness_{os.getpid()}"
@@ -581,18 +604,24 @@ def main() -> None:
                                      "executed_ok", "tracebacks", "alive")]])
         result.update(fuzz_sent=fz["sent"], fuzz_answered=fz["answered"], fuzz_tracebacks=fz["tracebacks"])
     if "faults" in rows:
-        victims = ["arm_container", "recorder_node", "camera_node", "sim_node", "primitives_node"]
-        fs = [fault(tmp, grid, v) for v in victims]
-        table(f"Faults: SIGKILL mid-goal, then a restart (grid {grid}; sim_node and primitives_node as separate "
-              "processes, the others with arm_container)",
-              ["killed", "endpoints gone after [s wall]", "the arm", "the running goal",
-               "restart to next answer [s wall]",
-               "restarted sim's clock then [s]", "next goal", "bag", "alive at the end"],
-              [[r["victim"], f"{r['lease_s']:.1f}", r["arm"], r["goal"], f"{r['recovery_wall_s']:.1f}",
-                "-" if math.isnan(r["sim_s"]) else f"{r['sim_s']:.2f}", r["next_goal"], r["bag"], r["alive"]]
-               for r in fs])
-        result["faults_recovered"] = sum(r["next_goal"].endswith("SUCCEEDED") for r in fs)
-        result["faults"] = len(fs)
+        modes = ("internal", "external") if args.controller == "both" else (args.controller,)
+        recovered = total = 0
+        for mode in modes:
+            fs = [fault(tmp, grid, v, mode) for v in FAULT_VICTIMS[mode]]
+            where = ("sim_node and primitives_node as separate processes, the others with arm_container"
+                     if mode == "internal" else
+                     "arm_container: sim_node and the controller's stand-in; primitives_node in its own process")
+            table(f"Faults, controller: {mode}: SIGKILL mid-goal, then a restart (grid {grid}; {where})",
+                  ["killed", "endpoints gone after [s wall]", "the arm", "the running goal",
+                   "restart to next answer [s wall]",
+                   "restarted sim's clock then [s]", "next goal", "bag", "alive at the end"],
+                  [[r["victim"], f"{r['lease_s']:.1f}", r["arm"], r["goal"], f"{r['recovery_wall_s']:.1f}",
+                    "-" if math.isnan(r["sim_s"]) else f"{r['sim_s']:.2f}", r["next_goal"], r["bag"], r["alive"]]
+                   for r in fs])
+            recovered += sum(r["next_goal"].endswith("SUCCEEDED") for r in fs)
+            total += len(fs)
+        result["faults_recovered"] = recovered
+        result["faults"] = total
     if "soak" in rows:
         episodes, per = (2, 2) if args.quick else (5, 10)
         sk = soak(tmp, grid, episodes, per)

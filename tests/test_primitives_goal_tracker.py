@@ -10,7 +10,7 @@ import pytest
 
 from qdp_common.core.robot import HOME_Q
 from qdp_common.workspace import Workspace
-from qdp_primitives.core.goal_tracker import GoalTracker, Outcome, admission_error
+from qdp_primitives.core.goal_tracker import GoalTracker, Outcome, WaitingGoal, admission_error
 from qdp_primitives.core.load import load_primitives_config
 from qdp_primitives.core.primitives import PrimitiveGoal
 from qdp_primitives.core.reference import ReferenceConfig
@@ -30,17 +30,26 @@ def _tracker(coverage_before: float = math.nan, wall: float = 100.0) -> GoalTrac
     return GoalTracker("g1", run, coverage_before, wall)
 
 
-def test_a_goal_starts_only_when_the_node_is_free_and_has_a_usable_state_at_the_sims_step() -> None:
-    assert admission_error(None, None, True, False, 0.001, 0.001) is None
-    assert admission_error(None, None, True, False, None, 0.001) is None  # no sim heard: nothing to compare
-    busy = admission_error(_tracker(), None, True, False, 0.001, 0.001)
+def test_a_goal_is_taken_only_when_the_node_is_free_and_the_state_usable_at_the_sims_step() -> None:
+    assert admission_error(None, None, None, False, 0.001, 0.001) is None
+    assert admission_error(None, None, None, False, None, 0.001) is None  # no sim heard: nothing to compare
+    busy = admission_error(_tracker(), None, None, False, 0.001, 0.001)
     assert busy.startswith("busy: executing goal g1 (start, 0 % done)")
-    assert admission_error(None, "no panda_joint4", True, False, 0.001, 0.001) == \
+    waiting = admission_error(None, WaitingGoal("g0", 100.0), None, False, 0.001, 0.001)
+    assert waiting.startswith("busy: goal g0 waits for the robot's first joint state")
+    assert admission_error(None, None, "no panda_joint4", False, 0.001, 0.001) == \
         "the robot's joint state is unusable: no panda_joint4"
-    assert admission_error(None, None, False, False, 0.001, 0.001).startswith("no joint state from the robot yet")
-    step = admission_error(None, None, True, False, 0.004, 0.001)
+    step = admission_error(None, None, None, False, 0.004, 0.001)
     assert "the sim steps 4 ms per command but node.control_period_s is 1 ms" in step
-    assert admission_error(None, None, True, True, 0.004, 0.001) is None  # external: the robot's controller steps
+    assert admission_error(None, None, None, True, 0.004, 0.001) is None  # external: the robot's controller steps
+
+
+def test_a_goal_before_the_first_joint_state_waits_for_it_up_to_the_state_timeout() -> None:
+    execution = ExecutionConfig(state_timeout_s=2.0)
+    waiting = WaitingGoal("g0", 100.0)
+    assert waiting.expired(102.0, execution) is None
+    assert waiting.expired(102.1, execution) == ("no joint state from the robot within 2.0 s of the goal (is "
+                                                 "sim_node running?)")
 
 
 def test_lockstep_skips_old_states_and_counts_a_newer_one_as_a_resync() -> None:

@@ -16,22 +16,43 @@ from qdp_primitives.core.reference import ReferenceConfig
 from qdp_primitives.core.stepper import ExecutionConfig, PrimitiveRun
 
 
-def admission_error(running: GoalTracker | None, state_error: str | None, have_state: bool, external: bool,
-                    physics_time_step_s: float | None, control_period_s: float) -> str | None:
-    """Why a new goal cannot start now (the REJECTED status's reason), or None when it can. `physics_time_step_s`:
-    the sim's step as its `episode` reports it (None: not heard, or no sim)."""
+def admission_error(running: GoalTracker | None, waiting: WaitingGoal | None, state_error: str | None,
+                    external: bool, physics_time_step_s: float | None, control_period_s: float) -> str | None:
+    """Why a new goal cannot be taken now (the REJECTED status's reason), or None when it can. `physics_time_step_s`:
+    the sim's step as its `episode` reports it (None: not heard, or no sim). A goal taken before the robot's first
+    joint state waits for it (WaitingGoal)."""
     if running is not None:
         stats = running.run.stats
         return (f"busy: executing goal {running.goal_id} ({stats.phase}, {100 * stats.progress:.0f} % done); "
                 "send it again when that one has finished")
+    if waiting is not None:
+        return (f"busy: goal {waiting.goal_id} waits for the robot's first joint state; send it again when that one "
+                "has finished")
     if state_error is not None:
         return f"the robot's joint state is unusable: {state_error}"
-    if not have_state:
-        return "no joint state from the robot yet (is sim_node running?)"
     if not external and physics_time_step_s is not None and abs(physics_time_step_s - control_period_s) > 1e-12:
         return (f"the sim steps {physics_time_step_s * 1e3:g} ms per command but node.control_period_s is "
                 f"{control_period_s * 1e3:g} ms: run the sim at physics.time_step_s = node.control_period_s")
     return None
+
+
+@dataclass(frozen=True)
+class WaitingGoal:
+    """A goal taken before the node has the robot's joint state (it has just started, or the robot has): it starts
+    on the first joint state, or is REJECTED once `node.state_timeout_s` of wall time has passed without one. A
+    robot streams its state unasked, so a restarted node takes its first goal as soon as the state reaches it."""
+
+    goal_id: str
+    since_wall: float
+    handle: object | None = None
+    """The node's own record of the goal (its message, future and action goal handle); opaque here."""
+
+    def expired(self, wall: float, execution: ExecutionConfig) -> str | None:
+        """The REJECTED reason once the wait is over, else None."""
+        if wall - self.since_wall <= execution.state_timeout_s:
+            return None
+        return (f"no joint state from the robot within {execution.state_timeout_s} s of the goal (is sim_node "
+                "running?)")
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ RUNNING: on every `control/joint_state` message the core `PrimitiveRun` gives th
 command: a goal of franka_gripper's `franka_gripper/grasp` action to close (its result is the grasp's success), of
 `franka_gripper/move` to open (`gripper.*` parameters: GripperConfig); the run waits for the result. SUCCEEDED /
 FAILED end it, with coverage before/after from `episode`. No joint state for node.state_timeout_s (the sim died),
-or no gripper result for node.gripper_timeout_s, fails the goal; the node stays up for the next.
+or no gripper result for node.gripper_timeout_s, fails the goal; the node stays up for the next. A valid goal that
+comes before the robot's first joint state (a restarted node) starts on that state, or is REJECTED when none comes
+within node.state_timeout_s.
 Joint states are read by name with `robot.joint_prefix` (panda or fr3): one that lacks an arm joint REJECTS the
 next goal, or FAILS the running one, with the reason naming the joint, and no torque answers it.
 Statuses go on `primitive_status` (transient local: a late joiner gets the recent history).
@@ -64,11 +66,11 @@ from qdp_common.workspace import Workspace
 from qdp_interfaces.action import ExecutePrimitive
 from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
-from qdp_primitives.core.goal_tracker import GoalTracker, admission_error
+from qdp_primitives.core.goal_tracker import GoalTracker, WaitingGoal, admission_error
 from qdp_primitives.core.impedance import CartesianImpedanceController
 from qdp_primitives.core.ledger import GoalLedger
 from qdp_primitives.core.load import PrimitivesNodeConfig
-from qdp_primitives.core.primitives import GoalError
+from qdp_primitives.core.primitives import GoalError, PrimitiveGoal
 from qdp_primitives.core.reference import PoseTarget, ReferenceLaw, base_frame
 from qdp_primitives.core.stepper import ExecutionConfig, Gripper, GripperConfig, PrimitiveRun, Request, Torque
 from qdp_primitives.ros.convert import FINAL_STATES, goal_from_msg, pose_target_msg, status_msg
@@ -119,6 +121,7 @@ class PrimitivesNode(Node):
             else CartesianImpedanceController(self.config.impedance, self.exec.control_period_s))
         self.dt_ns = round(self.exec.control_period_s * 1e9)
         self.active: GoalTracker | None = None
+        self.waiting: WaitingGoal | None = None
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None
         self.coverage: tuple[int, float] | None = None
         self.episode: EpisodeState | None = None
@@ -188,30 +191,47 @@ class PrimitivesNode(Node):
         return ExecutePrimitive.Result(status=status)
 
     def _submit(self, msg: GoalMsg, goal_handle: object | None) -> Future:
-        """Validate and start a goal; the future completes with its final PrimitiveStatus."""
+        """Validate and start a goal (before the robot's first joint state: hold it for that); the future completes
+        with its final PrimitiveStatus."""
         goal_id = msg.goal_id or f"manual-{next(self._ids)}"
         self.ledger.received += 1
-        done = Future()
+        handles = Handles(Future(), goal_handle)
         try:
             physics_dt = self.episode.physics_time_step_s if self.episode is not None else None
-            error = admission_error(self.active, self.state_error, self.state is not None, self.external, physics_dt,
+            error = admission_error(self.active, self.waiting, self.state_error, self.external, physics_dt,
                                     self.exec.control_period_s)
             if error is not None:
                 raise GoalError(error)
-            self._take_live_gains()
-            run = PrimitiveRun(goal_from_msg(msg), self.config.primitives, self.workspace, self.controller,
-                               self.state[1])
+            goal = goal_from_msg(msg)
         except GoalError as exc:
-            done.set_result(self._publish(goal_id, S.REJECTED, str(exc)))
-            self.get_logger().warning(f"goal {goal_id} REJECTED: {exc}")
-            return done
+            self._reject(goal_id, str(exc), handles)
+            return handles.done
+        if self.state is None:
+            self.waiting = WaitingGoal(goal_id, time.monotonic(), (goal, handles))
+            self.get_logger().info(f"goal {goal_id} waits for the robot's first joint state (up to "
+                                   f"{self.exec.state_timeout_s} s)")
+        else:
+            self._start(goal_id, goal, handles)
+        return handles.done
+
+    def _start(self, goal_id: str, goal: PrimitiveGoal, handles: Handles) -> None:
+        """Plan the goal from the robot's latest joint state and run it (ACCEPTED), or REJECT it."""
+        try:
+            self._take_live_gains()
+            run = PrimitiveRun(goal, self.config.primitives, self.workspace, self.controller, self.state[1])
+        except GoalError as exc:
+            self._reject(goal_id, str(exc), handles)
+            return
         cov = self.coverage[1] if self.coverage else math.nan
-        self.active = GoalTracker(goal_id, run, cov, time.monotonic(), Handles(done, goal_handle))
+        self.active = GoalTracker(goal_id, run, cov, time.monotonic(), handles)
         self._publish(goal_id, S.ACCEPTED)
         recover = ", first moving home in joint space: a joint is near its limit" if run.recovery else ""
-        self.get_logger().info(f"goal {goal_id} ACCEPTED: {msg.primitive} ({run.stats.steps_planned} control steps"
+        self.get_logger().info(f"goal {goal_id} ACCEPTED: {goal.primitive} ({run.stats.steps_planned} control steps"
                                f"{recover})")
-        return done
+
+    def _reject(self, goal_id: str, reason: str, handles: Handles) -> None:
+        handles.done.set_result(self._publish(goal_id, S.REJECTED, reason))
+        self.get_logger().warning(f"goal {goal_id} REJECTED: {reason}")
 
     def _take_live_gains(self) -> None:
         """Between goals: the gains set since the last goal go into a new controller (each run resets it anyway)."""
@@ -228,6 +248,9 @@ class PrimitivesNode(Node):
             self._bad_joint_state(str(exc))
             return
         self.state, self.state_error = (stamp, q, dq), None
+        if self.waiting is not None:
+            waiting, self.waiting = self.waiting, None
+            self._start(waiting.goal_id, *waiting.handle)
         a = self.active
         if a is None or not a.take_state(stamp, time.monotonic()):
             return  # no goal, or waiting for the gripper (the sim is paused on our next command)
@@ -264,6 +287,9 @@ class PrimitivesNode(Node):
         """A joint state without the arm's joints: nothing answers it; the running goal fails, the next is rejected."""
         self.state_error = error
         self.get_logger().error(f"joint state ignored: {error}", throttle_duration_sec=1.0)
+        if self.waiting is not None:
+            waiting, self.waiting = self.waiting, None
+            self._reject(waiting.goal_id, f"the robot's joint state is unusable: {error}", waiting.handle[1])
         a = self.active
         if a is not None and a.end_ns is None:
             self._end(S.FAILED, f"{a.run.stats.phase}: the robot's joint state is unusable: {error}")
@@ -329,6 +355,9 @@ class PrimitivesNode(Node):
         a.handle.done.set_result(status)
 
     def _watchdog(self) -> None:
+        if self.waiting is not None and (expired := self.waiting.expired(time.monotonic(), self.exec)) is not None:
+            waiting, self.waiting = self.waiting, None
+            self._reject(waiting.goal_id, expired, waiting.handle[1])
         a = self.active
         if a is None:
             return
