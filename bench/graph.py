@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import random
 import re
 import subprocess
 import sys
@@ -34,16 +33,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/*_util.py, shared with the tests
 from qdp_bringup.core.launch import NodeSpec
-from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 from qdp_primitives.ros.goal_client import GoalClient
 
-from graph_util import Proc
+from graph_util import Proc, graph_env
 from report import table
 
-ensure_localhost_dds()
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 160)))
-os.environ["PYTHONUNBUFFERED"] = "1"
+os.environ.update(graph_env((100, 160)))  # localhost DDS, a domain of this bench's own, unbuffered node output
 
 SEED = 3
 TARGET_OVERHEAD = 0.25

@@ -29,7 +29,6 @@ import argparse
 import json
 import math
 import os
-import random
 import re
 import shutil
 import signal
@@ -44,16 +43,15 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/graph_util.py, shared with the tests
 from qdp_bringup.core.launch import NodeSpec, arm_container_spec
-from qdp_common.dds import ensure_localhost_dds
 from qdp_common.paths import config_dir
 from qdp_primitives.ros.goal_client import GoalClient
 
+from graph_util import graph_env
 from report import table
 
-ensure_localhost_dds()
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(161, 200)))
-os.environ["PYTHONUNBUFFERED"] = "1"
+os.environ.update(graph_env((161, 200)))  # localhost DDS, a domain of this bench's own, unbuffered node output
 
 SEED = 3
 WAIT_S = 120.0
@@ -216,13 +214,7 @@ class Graph:
         self.client.spin(timeout_s)
 
     def wait(self, cond: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.spin()
-            value = cond()
-            if value:
-                return value
-        raise RuntimeError(f"timed out after {timeout_s} s waiting for {what}")
+        return self.client.wait(cond, what, timeout_s)
 
     def ready(self, readers: int) -> None:
         self.wait(lambda: self.episode and self.pub.get_subscription_count() >= readers,

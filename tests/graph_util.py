@@ -19,11 +19,12 @@ from qdp_common.paths import config_dir
 WAIT_S = 60.0
 
 
-def graph_env() -> dict[str, str]:
-    """Environment of the node processes: localhost DDS on a domain of their own (no crosstalk with other runs)."""
+def graph_env(domains: tuple[int, int] = (20, 99)) -> dict[str, str]:
+    """Environment of the node processes: localhost DDS on a domain of their own (no crosstalk with other runs), drawn
+    from `domains` (inclusive; the benches draw from ranges of their own) once per process."""
     env = dict(os.environ)
     ensure_localhost_dds(env)
-    env["ROS_DOMAIN_ID"] = os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(20, 99)))
+    env["ROS_DOMAIN_ID"] = os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(*domains)))
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
