@@ -15,7 +15,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from graph_util import Proc, graph_env, spec, wait_for
+from qdp_primitives.ros.goal_client import GoalClient
+
+from graph_util import Proc, graph_env, raise_if_dead, spec, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -34,8 +36,6 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     from qdp_bringup.core.launch import arm_container_spec
     from qdp_common.paths import config_dir
     from qdp_common.ros import qos
-    from qdp_common.ros.client import private_node
-    from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 
     tmp = tmp_path_factory.mktemp("reference")
     env = graph_env()
@@ -45,34 +45,22 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
                                     controller="external"), tmp, env)
     primitives = Proc(spec("primitives_node", "qdp_primitives", ["primitives.yaml", "bringup.yaml"],
                            ["controller:=external", f"reference.max_gap_s:={MAX_GAP_S}"]), tmp, env)
-    client = private_node("reference_test_client")
-    node, executor = client.__enter__()
-    seen: dict[str, list] = {"statuses": [], "episode": [], "targets": [], "joints": []}
-    node.create_subscription(PrimitiveStatus, "primitive_status", seen["statuses"].append, qos.EVENTS)
-    node.create_subscription(EpisodeState, "episode", seen["episode"].append, qos.LATCHED)
-    node.create_subscription(PoseStamped, TOPIC, seen["targets"].append, qos.SENSOR)
-    node.create_subscription(JointState, "joint_states", seen["joints"].append, qos.SENSOR)
-    pub = node.create_publisher(PrimitiveGoal, "primitive_goal", qos.CONTROL)
-
-    def spin() -> None:
-        executor.spin_once(timeout_sec=0.05)
-        for proc in (robot, primitives):
-            if not proc.alive() and not proc.stopped:
-                raise AssertionError(f"{proc.spec.name} died:\n{proc.output()[-3000:]}")
-
     try:
-        wait_for(spin, lambda: seen["episode"] and pub.get_subscription_count() > 0 and seen["joints"],
-                 START_S, "the episode, primitives_node's goal subscription and the joint states")
-        yield {"spin": spin, "pub": pub, "primitives": primitives, "robot": robot, **seen}
+        with GoalClient("reference_test_client", lambda: raise_if_dead(robot, primitives)) as client:
+            seen: dict[str, list] = {"targets": [], "joints": []}
+            client.node.create_subscription(PoseStamped, TOPIC, seen["targets"].append, qos.SENSOR)
+            client.node.create_subscription(JointState, "joint_states", seen["joints"].append, qos.SENSOR)
+            client.wait(lambda: client.episodes and client.pub.get_subscription_count() > 0 and seen["joints"],
+                        "the episode, primitives_node's goal subscription and the joint states", START_S)
+            yield {"client": client, "spin": client.spin, "statuses": client.statuses, "primitives": primitives,
+                   "robot": robot, **seen}
     finally:
-        client.__exit__(None, None, None)
         primitives.stop()
         robot.stop()
 
 
 def _final(graph: dict, goal_id: str):
-    return wait_for(graph["spin"], lambda: next((s for s in graph["statuses"] if s.goal_id == goal_id
-                                                 and s.state in (1, 3, 4)), None), GOAL_TIMEOUT_S, f"{goal_id} to end")
+    return graph["client"].result(goal_id, GOAL_TIMEOUT_S)
 
 
 def _tcp(msg) -> np.ndarray:
@@ -99,11 +87,10 @@ def _position(pose) -> np.ndarray:
 
 def test_a_goal_streams_pose_targets_and_succeeds(graph: dict) -> None:
     from qdp_primitives.core.primitives import PrimitiveGoal
-    from qdp_primitives.ros.convert import goal_msg
 
     pick = np.array([0.50, 0.0, 0.0])
-    graph["pub"].publish(goal_msg(PrimitiveGoal("dynamic", pick, pick + np.array([0.15, 0.0, 0.0]),
-                                                mid_speed_mps=0.3), "streamed", 0))
+    graph["client"].send(PrimitiveGoal("dynamic", pick, pick + np.array([0.15, 0.0, 0.0]), mid_speed_mps=0.3),
+                         "streamed")
     done = _final(graph, "streamed")
     assert done.state == 3, done.reason  # SUCCEEDED
     assert done.progress == pytest.approx(1.0) and done.tracking_max_m < 0.05
@@ -120,12 +107,10 @@ def test_a_goal_streams_pose_targets_and_succeeds(graph: dict) -> None:
 
 def test_a_stream_that_stops_mid_goal_is_held_and_fails_the_goal(graph: dict) -> None:
     from qdp_primitives.core.primitives import PrimitiveGoal
-    from qdp_primitives.ros.convert import goal_msg
 
     spin, statuses = graph["spin"], graph["statuses"]
     pick = np.array([0.45, -0.05, 0.0])
-    graph["pub"].publish(goal_msg(PrimitiveGoal("drag", pick, pick + np.array([0.15, 0.05, 0.0]), duration_s=10.0),
-                                  "stalled", 0))
+    graph["client"].send(PrimitiveGoal("drag", pick, pick + np.array([0.15, 0.05, 0.0]), duration_s=10.0), "stalled")
     wait_for(spin, lambda: any(s.goal_id == "stalled" and s.state == 2 and s.progress > 0.3 for s in statuses),
              GOAL_TIMEOUT_S, "the drag to be under way")
     _tcp(graph["joints"][-1])  # loads the model now, not while primitives_node is stopped
