@@ -19,7 +19,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from qdp_common.ros import qos
 from qdp_common.ros.client import private_node
+from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
 from qdp_primitives.ros.convert import FINAL_STATES, goal_msg
 
 WAIT_S = 60.0
@@ -33,9 +35,6 @@ class GoalClient:
 
     def __init__(self, name: str, alive: Callable[[], None] | None = None, goal_qos: Any = None,
                  status_qos: Any = None) -> None:
-        from qdp_common.ros import qos
-        from qdp_interfaces.msg import EpisodeState, PrimitiveGoal, PrimitiveStatus
-
         self._context = private_node(name)
         self.node, self.executor = self._context.__enter__()
         self.alive = alive
