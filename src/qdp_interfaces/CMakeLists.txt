@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PrimitiveStatus.msg"
   "msg/EpisodeState.msg"
   "msg/PolicyEpisodeEnd.msg"
+  "msg/ClothCoverage.msg"
   "srv/ResetEpisode.srv"
   "action/ExecutePrimitive.action"
   DEPENDENCIES action_msgs builtin_interfaces geometry_msgs std_msgs

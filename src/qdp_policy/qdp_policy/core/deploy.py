@@ -62,6 +62,11 @@ class PolicyNodeConfig:
     camera_calibration: str = ""
     """The camera's calibration file, whose T_base_camera places the camera in the robot's frame ("" =
     config/camera_calibration.yaml); its intrinsics and distortion come from `rgb/camera_info`."""
+    coverage_period_s: float = bounded(0.0, 0.0, 60.0)
+    """Besides each state it measures for itself, measure the camera's coverage of the newest image pair at most
+    once per this much of the images' time [s], also while a goal runs, and publish every measurement on
+    `policy/coverage` (qdp_interfaces/ClothCoverage): what primitives_node's statuses take their coverage from on a
+    real cell (its `node.coverage_topic`). 0 = only the states this node measures for itself (after each goal)."""
     self_filter: bool = True
     """Show the arm's pixels as bare table, from its `joint_states` and the robot model (RobotSelfFilter): the
     policy was trained on images without the arm, and the depth-based cloth mask takes the arm for cloth."""

@@ -13,8 +13,10 @@ ends after `max_interactions` goals, at `target_coverage`, or, with `stop_on_val
 is below `stop_q_threshold` (no move is expected to help; the move is not sent): qdp_policy.core.stop.StopRule,
 the evaluator's rule, applied by qdp_policy.core.episode_tracker. The coverage is the camera's, measured on the first
 image after each goal (the policy's view with the arm shown as bare table, over `cloth_flat_area_m2`:
-qdp_policy.core.camera_coverage); the sim's ground truth (`episode`) is only logged beside it. The end is logged
-with its reason and published once on `policy/episode_end` (PolicyEpisodeEnd, transient local); with
+qdp_policy.core.camera_coverage); the sim's ground truth (`episode`) is only logged beside it. Every measurement is
+published on `policy/coverage` (ClothCoverage); with `coverage_period_s` > 0 the node also measures image pairs
+while goals run, so that primitives_node's statuses can carry the camera's coverage (`node.coverage_topic`).
+The end is logged with its reason and published once on `policy/episode_end` (PolicyEpisodeEnd, transient local); with
 `exit_when_done` the node exits 0. The episode ends once an image taken after the last goal has been measured (so a
 recording holds the final state).
 A restarted node resumes the episode from the status history (see qdp_policy.core.deploy).
@@ -43,7 +45,7 @@ from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
 from qdp_common.ros.joints import joint_positions
 from qdp_common.ros.params import declare_live_config, parameters_checked, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
-from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
+from qdp_interfaces.msg import ClothCoverage, EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
 from qdp_perception.ros.convert import ImageError, depth_array, float_image_msg, lens_from_info, rgb_array
 from qdp_policy.core.camera_coverage import cloth_flat_area_m2, observation_coverage
 from qdp_policy.core.deploy import PolicyNodeConfig, nearest_pair
@@ -91,6 +93,8 @@ class PolicyNode(Node):
         self.q_place_pub = self.create_publisher(Image, "policy/q_place", qos.EVENTS)
         self.decision_pub = self.create_publisher(PoseArray, "policy/decision", qos.EVENTS)
         self.end_pub = self.create_publisher(PolicyEpisodeEnd, "policy/episode_end", qos.LATCHED)
+        self.coverage_pub = self.create_publisher(ClothCoverage, "policy/coverage", qos.EVENTS)
+        self._coverage: tuple[int, float] = (-1, math.nan)  # (image stamp [ns], coverage) last measured
         self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image(self.colour, m), qos.SENSOR)
         self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image(self.depth, m), qos.SENSOR)
         self.create_subscription(CameraInfo, "rgb/camera_info", self._on_info, qos.SENSOR)
@@ -146,6 +150,7 @@ class PolicyNode(Node):
 
     def _on_image(self, kept: deque[Image], msg: Image) -> None:
         kept.append(msg)
+        self._maybe_publish_coverage()
         self._maybe_decide()
         self._maybe_stop()
 
@@ -193,14 +198,45 @@ class PolicyNode(Node):
         if images is None:
             return  # nothing is measured or decided on an image that cannot be read (the error is logged)
         if t.wants_image:
-            self._measure(images, arm_q, stamp)
+            self._measure(images, arm_q, stamp, rgb.header.frame_id)
             self._maybe_stop()
         if self._ready():
             self._decide(images, arm_q, stamp)
 
-    def _measure(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int) -> None:
+    def _camera_coverage(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
+                         frame_id: str) -> float:
+        """The camera's coverage of the image pair stamped `stamp` (measured once), published on policy/coverage."""
+        if self._coverage[0] != stamp:
+            area = self.tracker.flat_area_m2
+            coverage = observation_coverage(self.runner.observe(*images, arm_q), area)
+            self._coverage = (stamp, coverage)
+            msg = ClothCoverage(coverage=coverage, covered_area_m2=coverage * area, flat_area_m2=area)
+            msg.header.stamp, msg.header.frame_id = time_from_ns(stamp), frame_id
+            self.coverage_pub.publish(msg)
+        return self._coverage[1]
+
+    def _maybe_publish_coverage(self) -> None:
+        """With coverage_period_s > 0: the newest image pair's coverage, once per period of the images' stamps, also
+        while a goal runs (primitives_node's statuses read it on a real cell; the arm moving between its joint state
+        and the image can make a mid-motion value off, the arm at rest after a goal cannot)."""
+        period_ns = round(self.cfg.coverage_period_s * 1e9)
+        pair = self._image_pair() if period_ns > 0 and self.tracker is not None and self.info is not None else None
+        if pair is None:
+            return
+        rgb, depth = self.colour[pair[0]], self.depth[pair[1]]
+        stamp = ns_from_time(rgb.header.stamp)
+        if stamp < self._coverage[0] + period_ns:
+            return
+        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
+            return  # the arm's posture is on its way: without it the arm would be taken for cloth
+        images = self._pinhole_images(rgb, depth)
+        if images is not None:
+            self._camera_coverage(images, self.q_arm if self.cfg.self_filter else None, stamp, rgb.header.frame_id)
+
+    def _measure(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
+                 frame_id: str) -> None:
         t = self.tracker
-        t.observe(observation_coverage(self.runner.observe(*images, arm_q), t.flat_area_m2), stamp)
+        t.observe(self._camera_coverage(images, arm_q, stamp, frame_id), stamp)
         sim = (f" (the sim's {self.episode.coverage:.3f})"
                if self.episode is not None and self.episode.episode_id == t.episode_id else "")
         self.get_logger().info(f"episode {t.episode_id} after {t.progress.done} interactions: the camera's coverage "

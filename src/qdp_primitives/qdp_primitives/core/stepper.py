@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qdp_common.core.robot import HOME_Q
-from qdp_common.fields import bounded, check_bounds
+from qdp_common.fields import bounded, check_bounds, ruled
 from qdp_common.workspace import Workspace
 from qdp_primitives.core.impedance import CartesianImpedanceController, JointLimitError, TrackingError
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, _move_time, plan, retreat_after_miss
@@ -96,9 +96,16 @@ class ExecutionConfig:
     `episode_period_s` of sim time, 0.5 s by default: 1.7 s of wall time at a real-time factor of 0.3)."""
     status_period_s: float = bounded(0.5, 0.01, 10.0)
     """Sim time between RUNNING statuses (and action feedback) during a primitive [s]."""
+    coverage_topic: str = ruled("", "empty, or a topic name without spaces")
+    """Where the statuses' coverage before and after comes from: "" = the sim's ground truth (`episode`,
+    EpisodeState.coverage); a topic of qdp_interfaces/ClothCoverage = the camera's (policy_node's
+    `policy/coverage` with its `coverage_period_s` > 0), as on a real cell, which has no ground truth."""
 
     def __post_init__(self) -> None:
         check_bounds(self, "node.")
+        if any(c.isspace() for c in self.coverage_topic):
+            raise ValueError(f"node.coverage_topic = {self.coverage_topic!r}: a topic name has no spaces (\"\" = the "
+                             "sim's episode)")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ RUNNING: on every `control/joint_state` message the core `PrimitiveRun` gives th
 `control/torque_command` stamped with that joint state's stamp (see sim_node for the protocol), or a gripper
 command: a goal of franka_gripper's `franka_gripper/grasp` action to close (its result is the grasp's success), of
 `franka_gripper/move` to open (`gripper.*` parameters: GripperConfig); the run waits for the result. SUCCEEDED /
-FAILED end it, with coverage before/after from `episode`. No joint state for node.state_timeout_s (the sim died),
+FAILED end it, with coverage before/after from `episode` (the sim's), or with `node.coverage_topic` from the camera's
+(qdp_interfaces/ClothCoverage, policy_node's `policy/coverage`). No joint state for node.state_timeout_s (the sim died),
 or no gripper result for node.gripper_timeout_s, fails the goal; the node stays up for the next. A valid goal that
 comes before the robot's first joint state (a restarted node) starts on that state, or is REJECTED when none comes
 within node.state_timeout_s.
@@ -64,7 +65,7 @@ from qdp_common.ros.params import declare_config, declare_live_config, parameter
 from qdp_common.ros.runner import run_node
 from qdp_common.workspace import Workspace
 from qdp_interfaces.action import ExecutePrimitive
-from qdp_interfaces.msg import EpisodeState, PrimitiveStatus
+from qdp_interfaces.msg import ClothCoverage, EpisodeState, PrimitiveStatus
 from qdp_interfaces.msg import PrimitiveGoal as GoalMsg
 from qdp_primitives.core.goal_tracker import GoalTracker, WaitingGoal, admission_error
 from qdp_primitives.core.impedance import CartesianImpedanceController
@@ -141,6 +142,8 @@ class PrimitivesNode(Node):
             GoalMsg, "primitive_goal", self._on_goal_topic, qos.GOALS,
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_goals_lost))
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
+        if self.exec.coverage_topic:
+            self.create_subscription(ClothCoverage, self.exec.coverage_topic, self._on_camera_coverage, qos.EVENTS)
         self.hand = {close: (name, ActionClient(self, action, name))
                      for close, action, name in ((True, Grasp, GRASP_ACTION), (False, Move, MOVE_ACTION))}
         self.action = ActionServer(self, ExecutePrimitive, "execute_primitive", execute_callback=self._execute,
@@ -329,11 +332,19 @@ class PrimitivesNode(Node):
 
     # --- ending -----------------------------------------------------------------------------------------
     def _on_episode(self, msg: EpisodeState) -> None:
-        self.coverage = (ns_from_time(msg.header.stamp), msg.coverage)
         self.episode = msg
+        if not self.exec.coverage_topic:
+            self._measured(ns_from_time(msg.header.stamp), msg.coverage)
+
+    def _on_camera_coverage(self, msg: ClothCoverage) -> None:
+        self._measured(ns_from_time(msg.header.stamp), msg.coverage)
+
+    def _measured(self, stamp_ns: int, coverage: float) -> None:
+        """A coverage measurement (the sim's, or the camera's with node.coverage_topic) stamped `stamp_ns`."""
+        self.coverage = (stamp_ns, coverage)
         a = self.active
         if a is not None:
-            a.late_coverage(self.coverage[0], self.coverage[1])
+            a.late_coverage(stamp_ns, coverage)
             self._finish_when_measured()
 
     def _finish_when_measured(self) -> None:
