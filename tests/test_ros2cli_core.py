@@ -221,7 +221,7 @@ def test_filling_nested_fields_arrays_defaults_and_stamps() -> None:
     ("qdp_interfaces/msg/PrimitiveGoal", "{pick_world: {x: 1}", "is not valid YAML"),
     ("qdp_interfaces/msg/PrimitiveGoal", "[1, 2]", "needs to be a dictionary in YAML format"),
     ("qdp_interfaces/msg/Nope", "{}",
-     "'qdp_interfaces/msg' has no 'Nope' (known: EpisodeState, PolicyEpisodeEnd, PrimitiveGoal"),
+     "'qdp_interfaces/msg' has no 'Nope' (known: ClothCoverage, EpisodeState, PolicyEpisodeEnd"),
     ("nopkg/msg/X", "{}", "no Python package 'nopkg.msg' is installed"),
     ("PrimitiveGoal", "{}", "expected 'package/msg/Name'"),
 ])
@@ -290,7 +290,7 @@ def test_a_closed_pipe_ends_quietly_with_sigpipes_code() -> None:
 
 
 @pytest.mark.parametrize(("name", "message"), [
-    ("qdp_interfaces/msg/Nope", "package 'qdp_interfaces' has no msg 'Nope' (its msg types: EpisodeState"),
+    ("qdp_interfaces/msg/Nope", "package 'qdp_interfaces' has no msg 'Nope' (its msg types: ClothCoverage, EpisodeState"),
     ("nopkg/msg/X", "Unknown package 'nopkg'"),
     ("qdp_interfaces/Nope", "expected 'package/msg/srv/action/Name'"),
 ])
