@@ -102,7 +102,8 @@ def test_a_goal_streams_pose_targets_and_succeeds(graph: dict) -> None:
     log = wait_for(graph["spin"], lambda: re.search(r"goal streamed SUCCEEDED: .* (\d+) pose targets at ([\d.]+) Hz "
                                                     r"of robot time", graph["primitives"].output()), 30.0,
                    "primitives_node's summary line")
-    assert int(log[1]) == len(targets) and 20.0 < float(log[2]) <= 101.0
+    # this test's reader keeps the newest 2 (SENSOR QoS): on a loaded machine it can miss a few of the node's targets
+    assert 0.9 * int(log[1]) <= len(targets) <= int(log[1]) and 20.0 < float(log[2]) <= 101.0
 
 
 def test_a_stream_that_stops_mid_goal_is_held_and_fails_the_goal(graph: dict) -> None:

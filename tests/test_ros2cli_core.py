@@ -290,7 +290,8 @@ def test_a_closed_pipe_ends_quietly_with_sigpipes_code() -> None:
 
 
 @pytest.mark.parametrize(("name", "message"), [
-    ("qdp_interfaces/msg/Nope", "package 'qdp_interfaces' has no msg 'Nope' (its msg types: ClothCoverage, EpisodeState"),
+    ("qdp_interfaces/msg/Nope",
+     "package 'qdp_interfaces' has no msg 'Nope' (its msg types: ClothCoverage, EpisodeState"),
     ("nopkg/msg/X", "Unknown package 'nopkg'"),
     ("qdp_interfaces/Nope", "expected 'package/msg/srv/action/Name'"),
 ])

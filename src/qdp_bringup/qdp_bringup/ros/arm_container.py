@@ -145,6 +145,12 @@ def _paired_with_sim(make_partner, sim_args: list[str], link: list[LockstepLink]
     return [sim, partner]
 
 
+EXTERNAL_PUMP_BUDGET_S = 0.001
+"""External mode: the longest the in-memory lockstep runs between two executor turns [s], one control step of the
+sim at real time, so that a pose target arriving over DDS is applied within about a step (internal mode's 20 ms
+budget delayed it by up to 20 steps)."""
+
+
 def _run_robot(argv: list[str], sim_args: list[str], controller_args: list[str]) -> int:
     """External mode: sim_node and the stand-in of the robot's Cartesian controller, their lockstep in memory."""
     link: list[LockstepLink] = []
@@ -157,7 +163,9 @@ def _run_robot(argv: list[str], sim_args: list[str], controller_args: list[str])
                                 "in arm_container with sim_node: the robot's Cartesian impedance controller "
                                 "takes its targets on {partner.target_sub.topic_name}")
 
-    return run_node(robot, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG, own_arguments=True)
+    # The robot's targets come over DDS: an executor turn at least every control step applies each one on time.
+    return run_node(robot, argv, pump=lambda budget_s: link[0].pump(budget_s), prog=PROG, own_arguments=True,
+                    pump_budget_s=EXTERNAL_PUMP_BUDGET_S)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -88,7 +88,7 @@ def _node_parser(prog: str) -> cli.ArgumentParser:
 
 def run_node(make_node: Callable[[], object], argv: list[str] | None = None, threads: int = 1,
              pump: Callable[[float], bool] | None = None, prog: str | None = None,
-             own_arguments: bool = False) -> int:
+             own_arguments: bool = False, pump_budget_s: float = PUMP_BUDGET_S) -> int:
     """Create the node with `make_node()` after `rclpy.init`, spin it until Ctrl-C / SIGTERM / shutdown.
 
     `argv` is the command line as in sys.argv (its default), argv[0] the program; `prog` (default argv[0]'s
@@ -96,7 +96,8 @@ def run_node(make_node: Callable[[], object], argv: list[str] | None = None, thr
     `own_arguments`: the caller has parsed them (a container's per-node options).
 
     `make_node()` may return a list of nodes: they share one executor, in this process (a container).
-    `pump(budget_s)`, if given, runs after every executor turn and may work for up to `budget_s` of wall time;
+    `pump(budget_s)`, if given, runs after every executor turn and may work for up to `budget_s` (`pump_budget_s`)
+    of wall time;
     it returns True while it has more to do (the next turn then does not wait). A container uses it to pass
     in-process messages between its nodes (qdp_bringup's arm_container).
 
@@ -117,13 +118,13 @@ def run_node(make_node: Callable[[], object], argv: list[str] | None = None, thr
         others = node_arguments(argv)
         if not own_arguments:
             _node_parser(prog).parse_args(others)
-        return _spin(make_node, argv, threads, pump, prog)
+        return _spin(make_node, argv, threads, pump, prog, pump_budget_s)
 
     return main(argv)
 
 
 def _spin(make_node: Callable[[], object], argv: list[str], threads: int, pump: Callable[[float], bool] | None,
-          prog: str) -> int:
+          prog: str, pump_budget_s: float = PUMP_BUDGET_S) -> int:
     ensure_localhost_dds()  # before rclpy.init: the middleware reads it when the context starts
     import rclpy
     from rclpy.exceptions import ParameterException
@@ -158,7 +159,7 @@ def _spin(make_node: Callable[[], object], argv: list[str], threads: int, pump: 
         busy = False
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.0 if busy else SPIN_PERIOD_S)
-            busy = pump is not None and pump(PUMP_BUDGET_S)
+            busy = pump is not None and pump(pump_budget_s)
         drain_s = min(max((float(getattr(n, "drain_s", 0.0)) for n in nodes), default=0.0), MAX_DRAIN_S)
         deadline = time.monotonic() + drain_s
         while time.monotonic() < deadline and not hurry.is_set() and rclpy.ok():
