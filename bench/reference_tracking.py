@@ -18,10 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import random
 import re
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -30,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/graph_util.py, shared with the tests
 from qdp_common.workspace import Workspace
 from qdp_franka_sim.core.config import ClothParams, PhysicsConfig, SimConfig
 from qdp_franka_sim.core.world import ClothWorld
@@ -37,6 +35,7 @@ from qdp_primitives.core.executor import ARM_TIME_STEP_S, ArmExecutor
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal
 from qdp_primitives.core.reference import EQUILIBRIUM_POSE_TOPIC, ReferenceConfig
 
+from graph_util import Proc, graph_env
 from report import table
 
 CLOTH = ClothParams(0.4, 0.4, 0.2, 100.0, 0.15, 0.03, 0.8)
@@ -92,21 +91,17 @@ def over_dds(quick: bool, tmp: Path) -> dict[str, float]:
     from geometry_msgs.msg import PoseStamped
 
     from qdp_bringup.core.launch import NodeSpec, arm_container_spec
-    from qdp_common.dds import ensure_localhost_dds
     from qdp_common.paths import config_dir
     from qdp_common.ros import qos
     from qdp_primitives.ros.goal_client import GoalClient
 
-    env = dict(os.environ)
-    ensure_localhost_dds(env)
-    env["ROS_DOMAIN_ID"] = os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(20, 99)))
+    env = graph_env()
     cfg = config_dir()
     specs = [arm_container_spec((cfg / "sim.yaml", cfg / "bringup.yaml"), ("seed:=3",), controller="external"),
              NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml",
                                                                                 cfg / "bringup.yaml"),
                       ("controller:=external",))]
-    logs = [(tmp / f"{s.name}.log").open("w") for s in specs]
-    procs = [subprocess.Popen(s.command(), stdout=fh, stderr=subprocess.STDOUT, env=env) for s, fh in zip(specs, logs)]
+    procs = [Proc(s, tmp, env) for s in specs]
     sent = [PrimitiveGoal("dynamic", np.array([0.5, 0.0, 0.0]), np.array([0.65, 0.0, 0.0]), mid_speed_mps=0.3)]
     if not quick:
         sent.append(PrimitiveGoal("drag", np.array([0.45, 0.1, 0.0]), np.array([0.6, 0.1, 0.0]), duration_s=10.0))
@@ -122,14 +117,7 @@ def over_dds(quick: bool, tmp: Path) -> dict[str, float]:
                 finals.append(client.result(f"bench-{i}", 900.0))
     finally:
         for p in procs:
-            p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        for fh in logs:
-            fh.close()
+            p.stop()
     text = (tmp / "primitives_node.log").read_text()
     counts = [(int(m[1]), float(m[2]), int(m[3])) for m in
               re.finditer(r"(\d+) pose targets at ([\d.]+) Hz of robot time, (\d+) late", text)]

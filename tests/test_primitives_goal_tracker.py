@@ -89,14 +89,14 @@ def test_a_running_status_is_due_once_per_status_period() -> None:
 
 def test_states_reach_the_run_only_while_no_gripper_answer_is_awaited_and_a_stale_answer_is_dropped() -> None:
     t = _tracker()
-    assert t.take_state(0, 101.0) and t.last_state_wall == 101.0
+    assert t.take_state(101.0) and t.last_state_wall == 101.0
     old = t.gripper_sent("franka_gripper/grasp", 102.0)
-    assert not t.take_state(MS, 102.5) and t.last_state_wall == 102.5
+    assert not t.take_state(102.5) and t.last_state_wall == 102.5
     new = t.gripper_sent("franka_gripper/move", 103.0)
     assert not t.gripper_answered(old)
     assert t.gripper_answered(new) and t.gripper_since is None
     t.ended(2 * MS, 104.0)
-    assert not t.take_state(3 * MS, 105.0)
+    assert not t.take_state(105.0)
 
 
 def test_the_first_state_starts_the_motion_and_takes_the_coverage_measured_before_it() -> None:
@@ -114,7 +114,7 @@ def test_the_first_state_starts_the_motion_and_takes_the_coverage_measured_befor
 def test_a_goal_ends_on_a_coverage_measured_after_the_motion_or_when_the_wait_runs_out() -> None:
     t = _tracker()
     assert t.outcome((0, 0.5), 100.0, 5.0) is None  # still running
-    t.take_state(1000 * MS, 110.0)
+    t.take_state(110.0)
     t.ended(1000 * MS, 110.0)
     assert t.outcome((900 * MS, 0.5), 112.0, 5.0) is None  # measured before the end: wait
     assert t.outcome((1000 * MS, 0.6), 112.0, 5.0) == Outcome(False, "", 0.6)

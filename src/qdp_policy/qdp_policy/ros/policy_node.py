@@ -95,6 +95,7 @@ class PolicyNode(Node):
         self.end_pub = self.create_publisher(PolicyEpisodeEnd, "policy/episode_end", qos.LATCHED)
         self.coverage_pub = self.create_publisher(ClothCoverage, "policy/coverage", qos.EVENTS)
         self._coverage: tuple[int, float] = (-1, math.nan)  # (image stamp [ns], coverage) last measured
+        self._undistorted: tuple[int, tuple | None] = (-1, None)  # (image stamp [ns], _pinhole_images of that pair)
         self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image(self.colour, m), qos.SENSOR)
         self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image(self.depth, m), qos.SENSOR)
         self.create_subscription(CameraInfo, "rgb/camera_info", self._on_info, qos.SENSOR)
@@ -183,25 +184,42 @@ class PolicyNode(Node):
     def _maybe_decide(self) -> None:
         """On the newest image after the last goal, with the robot idle: measure the state's coverage (once per
         state), end the episode or decide the next goal."""
-        pair = self._image_pair()
+        pair = self._newest_pair()
         if pair is None or not self._idle():
             return
-        rgb, depth = self.colour[pair[0]], self.depth[pair[1]]
-        stamp = ns_from_time(rgb.header.stamp)
+        rgb, depth, stamp = pair
         t = self.tracker
         if stamp <= t.progress.last_final_ns or (not t.wants_image and not self._ready()):
             return  # an image of the state before the last goal, or nothing to measure nor decide
-        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
-            return  # the arm's posture is on its way: without it the arm would be taken for cloth
-        arm_q = self.q_arm if self.cfg.self_filter else None
-        images = self._pinhole_images(rgb, depth)
-        if images is None:
-            return  # nothing is measured or decided on an image that cannot be read (the error is logged)
+        seen = self._seen(rgb, depth, stamp)
+        if seen is None:
+            return  # nothing is measured or decided without the arm's posture or on an unreadable image
+        images, arm_q = seen
         if t.wants_image:
             self._measure(images, arm_q, stamp, rgb.header.frame_id)
             self._maybe_stop()
         if self._ready():
             self._decide(images, arm_q, stamp)
+
+    def _newest_pair(self) -> tuple[Image, Image, int] | None:
+        """The newest colour image, its depth and the colour's stamp [ns] (`_image_pair`), or None."""
+        pair = self._image_pair()
+        if pair is None:
+            return None
+        rgb = self.colour[pair[0]]
+        return rgb, self.depth[pair[1]], ns_from_time(rgb.header.stamp)
+
+    def _seen(self, rgb: Image, depth: Image, stamp: int
+              ) -> tuple[tuple[np.ndarray, np.ndarray, Camera], np.ndarray | None] | None:
+        """The pair's undistorted images (undistorted once per pair) and the arm's posture for the self-filter;
+        None while that posture is on its way (without it the arm would be taken for cloth) or when the images
+        cannot be read (the error is logged)."""
+        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
+            return None
+        if self._undistorted[0] != stamp:
+            self._undistorted = (stamp, self._pinhole_images(rgb, depth))
+        images = self._undistorted[1]
+        return None if images is None else (images, self.q_arm if self.cfg.self_filter else None)
 
     def _camera_coverage(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
                          frame_id: str) -> float:
@@ -220,18 +238,12 @@ class PolicyNode(Node):
         while a goal runs (primitives_node's statuses read it on a real cell; the arm moving between its joint state
         and the image can make a mid-motion value off, the arm at rest after a goal cannot)."""
         period_ns = round(self.cfg.coverage_period_s * 1e9)
-        pair = self._image_pair() if period_ns > 0 and self.tracker is not None and self.info is not None else None
-        if pair is None:
+        pair = self._newest_pair() if period_ns > 0 and self.tracker is not None and self.info is not None else None
+        if pair is None or pair[2] < self._coverage[0] + period_ns:
             return
-        rgb, depth = self.colour[pair[0]], self.depth[pair[1]]
-        stamp = ns_from_time(rgb.header.stamp)
-        if stamp < self._coverage[0] + period_ns:
-            return
-        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
-            return  # the arm's posture is on its way: without it the arm would be taken for cloth
-        images = self._pinhole_images(rgb, depth)
-        if images is not None:
-            self._camera_coverage(images, self.q_arm if self.cfg.self_filter else None, stamp, rgb.header.frame_id)
+        rgb, depth, stamp = pair
+        if (seen := self._seen(rgb, depth, stamp)) is not None:
+            self._camera_coverage(*seen, stamp, rgb.header.frame_id)
 
     def _measure(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
                  frame_id: str) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from qdp_primitives.core.primitives import PrimitiveGoal
 from qdp_primitives.core.reference import ReferenceConfig
 from qdp_primitives.core.stepper import ExecutionConfig, PrimitiveRun
 
@@ -44,8 +45,10 @@ class WaitingGoal:
 
     goal_id: str
     since_wall: float
+    goal: PrimitiveGoal | None = None
+    """The validated goal, planned once the state is in."""
     handle: object | None = None
-    """The node's own record of the goal (its message, future and action goal handle); opaque here."""
+    """The node's own record of the goal (its future and action goal handle); opaque here."""
 
     def expired(self, wall: float, execution: ExecutionConfig) -> str | None:
         """The REJECTED reason once the wait is over, else None."""
@@ -98,7 +101,7 @@ class GoalTracker:
     late_targets: int = 0
 
     # --- joint states in ----------------------------------------------------------------------------------------
-    def take_state(self, stamp_ns: int, wall: float) -> bool:
+    def take_state(self, wall: float) -> bool:
         """A joint state came: True when the run should see it (the goal runs and waits for no gripper)."""
         if self.end_ns is not None:
             return False

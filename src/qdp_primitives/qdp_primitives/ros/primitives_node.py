@@ -210,7 +210,7 @@ class PrimitivesNode(Node):
             self._reject(goal_id, str(exc), handles)
             return handles.done
         if self.state is None:
-            self.waiting = WaitingGoal(goal_id, time.monotonic(), (goal, handles))
+            self.waiting = WaitingGoal(goal_id, time.monotonic(), goal, handles)
             self.get_logger().info(f"goal {goal_id} waits for the robot's first joint state (up to "
                                    f"{self.exec.state_timeout_s} s)")
         else:
@@ -253,12 +253,12 @@ class PrimitivesNode(Node):
         self.state, self.state_error = (stamp, q, dq), None
         if self.waiting is not None:
             waiting, self.waiting = self.waiting, None
-            self._start(waiting.goal_id, *waiting.handle)
-        a = self.active
-        if a is None or not a.take_state(stamp, time.monotonic()):
+            self._start(waiting.goal_id, waiting.goal, waiting.handle)
+        a, now = self.active, time.monotonic()
+        if a is None or not a.take_state(now):
             return  # no goal, or waiting for the gripper (the sim is paused on our next command)
         if not a.started:
-            a.begin(stamp, time.monotonic(), self.coverage[1] if self.coverage else None)
+            a.begin(stamp, now, self.coverage[1] if self.coverage else None)
             self._publish(a.goal_id, S.RUNNING)
             self._handle(a.run.start(q, dq), stamp)
             return
@@ -292,7 +292,7 @@ class PrimitivesNode(Node):
         self.get_logger().error(f"joint state ignored: {error}", throttle_duration_sec=1.0)
         if self.waiting is not None:
             waiting, self.waiting = self.waiting, None
-            self._reject(waiting.goal_id, f"the robot's joint state is unusable: {error}", waiting.handle[1])
+            self._reject(waiting.goal_id, f"the robot's joint state is unusable: {error}", waiting.handle)
         a = self.active
         if a is not None and a.end_ns is None:
             self._end(S.FAILED, f"{a.run.stats.phase}: the robot's joint state is unusable: {error}")
@@ -368,7 +368,7 @@ class PrimitivesNode(Node):
     def _watchdog(self) -> None:
         if self.waiting is not None and (expired := self.waiting.expired(time.monotonic(), self.exec)) is not None:
             waiting, self.waiting = self.waiting, None
-            self._reject(waiting.goal_id, expired, waiting.handle[1])
+            self._reject(waiting.goal_id, expired, waiting.handle)
         a = self.active
         if a is None:
             return
