@@ -1,5 +1,5 @@
 """Coverage from the camera against the sim's ground truth, over the states of an evaluation. The camera's is what
-policy_node decides on (qdp_policy.core.camera_coverage.observation_coverage: the policy's view, its depth-based
+policy_node decides on (qdp_perception.core.camera_coverage.observation_coverage: the policy's view, its depth-based
 cloth mask, each pixel's footprint, over the flat area); the ground truth is the mesh's (ClothWorld.coverage).
 States: qdp_evaluate's seeded crumpled cloths and the state after each move the shipped policy makes on them
 (no stop rule: every move of the budget). Prints markdown tables; the last line is `RESULT key=value ...`.
@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from qdp_common.paths import repo_root
-from qdp_policy.core.camera_coverage import observation_coverage
+from qdp_perception.core.camera_coverage import observation_coverage
+from qdp_perception.core.cloth_view import mask_robot, policy_view
 from qdp_policy.core.env import ClothEnv, EpisodeFailed
 from qdp_policy.core.eval_methods import make_actor
 from qdp_policy.core.evaluation import EVAL_SETS, episode_start
 from qdp_policy.core.mvp import NoValidAction
-from qdp_policy.core.observation import mask_robot, policy_view
 from qdp_policy.core.train_config import load_train_config
 from qdp_primitives.core.executor import ARM_TIME_STEP_S
 

@@ -29,5 +29,5 @@ primitives_node:
       coverage_wait_s: 5.0      # wall time to wait for the coverage after a goal; sim_node measures it every 0.5 s of sim
                                 # time, 1.7 s of wall at RTF 0.3, and two graphs on 2 cores run slower still
       status_period_s: 0.5
-      coverage_topic: ""        # the statuses' coverage: "" = the sim's ground truth (episode); policy/coverage = the
-                                # camera's, as a real cell has it (with policy_node's coverage_period_s > 0)
+      coverage_topic: ""        # the statuses' coverage: "" = the sim's ground truth (episode); perception/coverage =
+                                # the camera's (coverage_node), as a real cell has it (qdp_bringup --coverage camera)

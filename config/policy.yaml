@@ -6,8 +6,6 @@ policy_node:
     max_interactions: 10
     target_coverage: 0.95              # stop early once the camera's coverage reaches this
     cloth_flat_area_m2: 0.0            # the flat cloth's area [m^2] (its width x length); 0 = the sim's, from `episode`
-    coverage_period_s: 0.0             # > 0: also measure the camera's coverage while goals run, every this many s of
-                                       # image time, on policy/coverage (primitives_node node.coverage_topic; a real cell)
     stop_on_value: true                # stop when no move is expected to help: the decided move's Q3 < threshold
     stop_q_threshold: -2.06            # chosen for models/qdp_policy.pt on training cloths (models/README.md)
     history_wait_s: 1.0                # wall time for the status history to arrive (resuming after a restart)

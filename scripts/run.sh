@@ -5,12 +5,14 @@
 # per step is printed as the policy logs it, and the report (coverage plot, before/after images with the pick
 # and place) is written from the bag at the end.
 #   bash scripts/run.sh [--seed N] [--interactions N] [--out DIR] [--checkpoint PATH] [--sim-param KEY:=VALUE ...]
-#                       [--policy-param KEY:=VALUE ...] [--controller internal|external]
+#                       [--policy-param KEY:=VALUE ...] [--controller internal|external] [--coverage sim|camera]
 # --sim-param overrides one of sim_node's parameters after config/bringup.yaml (repeatable), e.g. the shipped
 # policy's 8 x 8 training cloth: --sim-param physics.grid_per_edge:=8 --sim-param gripper.grasp_radius_m:=0.07
 # --policy-param overrides one of policy_node's (config/policy.yaml), e.g. every move made: stop_on_value:=false
 # --controller external: primitives_node streams pose targets to the robot's Cartesian controller (in the sim its
 # stand-in runs next to sim_node in arm_container) instead of running the 1 kHz law itself (internal, the default)
+# --coverage camera: the statuses' coverage is the camera's (coverage_node), as on a real cell; sim (the default):
+# the sim's ground truth
 # The episode ends at the target coverage, when no move is expected to help (the policy's own value), or after
 # the interactions; policy_node and the report say which.
 # Bad arguments (a --checkpoint that does not exist, --interactions 0, an --out that cannot be written, an unknown
@@ -28,9 +30,10 @@ checkpoint=""
 sim_params=()
 policy_params=()
 controller_args=()
+coverage_args=()
 while (($#)); do
   case "$1" in
-    --seed|--interactions|--out|--checkpoint|--sim-param|--policy-param|--controller)
+    --seed|--interactions|--out|--checkpoint|--sim-param|--policy-param|--controller|--coverage)
       (($# >= 2)) || fail "$1: a value is missing (see the usage at the top of scripts/run.sh)" ;;&
     --seed) seed="$2"; shift 2 ;;
     --interactions) interactions="$2"; shift 2 ;;
@@ -39,8 +42,9 @@ while (($#)); do
     --sim-param) sim_params+=(--sim-param "$2"); shift 2 ;;
     --policy-param) policy_params+=(--policy-param "$2"); shift 2 ;;
     --controller) controller_args=(--controller "$2"); shift 2 ;;
+    --coverage) coverage_args=(--coverage "$2"); shift 2 ;;
     *) fail "$1 is not allowed; expected one of --seed, --interactions, --out, --checkpoint, --sim-param," \
-         "--policy-param, --controller" ;;
+         "--policy-param, --controller, --coverage" ;;
   esac
 done
 # --out: a directory that can be made and written (tried with a file: root ignores permissions), made by nobody yet
@@ -68,7 +72,7 @@ if ((untrained)); then
   policy_params+=(--policy-param stop_on_value:=false)  # an untrained network's value means nothing
 fi
 bringup_args=(--seed "$seed" --interactions "$interactions" --bag "$bag" --timeout-s 3600 "${sim_params[@]}"
-              "${controller_args[@]}")
+              "${controller_args[@]}" "${coverage_args[@]}")
 # Every argument checked before anything starts or is written: qdp_bringup's own one-line error and exit code.
 QDP_CHECK_ONLY=1 .venv/bin/qdp_bringup "${bringup_args[@]}" --checkpoint "$checkpoint" "${policy_params[@]}" \
   >/dev/null || exit $?

@@ -40,6 +40,24 @@ def test_policy_params_reach_policy_node_after_the_interactions_and_checkpoint()
     assert specs["arm_container"].options == ("--sim-param=seed:=0",)
 
 
+def test_camera_coverage_adds_coverage_node_and_points_the_statuses_at_it_in_every_arrangement() -> None:
+    topic = "node.coverage_topic:=perception/coverage"
+    assert "coverage_node" not in _specs([]) and "coverage_node" not in _specs(["--coverage", "sim"])
+    inside = _specs(["--coverage", "camera"])
+    assert inside["coverage_node"].package == "qdp_perception" and inside["coverage_node"].params == ()
+    assert f"--primitives-param={topic}" in inside["arm_container"].options
+    assert _specs(["--coverage", "camera", "--separate-arm"])["primitives_node"].params == (topic,)
+    assert _specs(["--coverage", "camera", "--controller", "external"])["primitives_node"].params == (
+        "controller:=external", topic)
+
+
+def test_an_unknown_coverage_source_is_a_usage_error_naming_both(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        launch.parse_args(["--coverage", "mesh"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.startswith("qdp_bringup: error: --coverage: ") and "sim, camera" in err, err
+
+
 @pytest.mark.parametrize("bad", ["physics.grid_per_edge=12", ":=12", "a b:=1"])
 def test_a_malformed_sim_param_is_a_usage_error_naming_it(bad: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:

@@ -297,6 +297,13 @@ TABLE: dict[str, list[Case]] = {
         C("--ros-args -p camera_calibration:={m}", 2, "camera_calibration"),
         C("--ros-args --params-file {y}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
     ],
+    "coverage_node": [
+        C("--ros-args -p period_s:=-1.0", 2, "period_s"), C("--ros-args -p view_side_px:=8", 2, "view_side_px"),
+        C("--ros-args -p robot.joint_prefix:=ur5", 2, "joint_prefix"), C("--ros-args -p bogus:=1", 2, "bogus"),
+        C("--ros-args -p camera_calibration:={m}", 2, "camera_calibration"),
+        C("--ros-args -p camera_calibration:={y}", 2, "camera_calibration"),
+        C("--ros-args --params-file {y}", 2, "--params-file"), C("--bogus", 2, "--bogus"),
+    ],
     "recorder_node": [
         C("--ros-args -p image_stride:=0", 2, "image_stride"), C("--ros-args -p image_stride:=abc", 2, "image_stride"),
         C("--ros-args -p image_stride:=2.5", 2, "image_stride"),

@@ -1,7 +1,7 @@
-"""Coverage from the camera in the statuses, as on a real cell: policy_node measures the camera's coverage while
-goals run (`coverage_period_s`) and publishes it on `policy/coverage`; primitives_node, with
-`node.coverage_topic:=policy/coverage`, takes each goal's coverage before and after from it instead of the sim's
-ground truth (`episode`), which the test reads beside it."""
+"""Coverage from the camera in the statuses, as on a real cell and without a policy: coverage_node measures the
+camera's coverage of the newest image pair every `period_s` of image time, also while a goal runs, and publishes it on
+`perception/coverage`; primitives_node, with `node.coverage_topic:=perception/coverage`, takes a hand-sent goal's
+coverage before and after from it instead of the sim's ground truth (`episode`), which the test reads beside it."""
 
 from __future__ import annotations
 
@@ -21,33 +21,34 @@ TIMEOUT_S = 600.0
 
 
 def test_the_statuses_carry_the_cameras_coverage(tmp_path: Path) -> None:
+    import numpy as np
+
     from qdp_common.ros import qos
     from qdp_interfaces.msg import ClothCoverage
-    from qdp_policy.core.inference import write_untrained_checkpoint
+    from qdp_primitives.core.primitives import PrimitiveGoal
 
     env = graph_env()
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    checkpoint = write_untrained_checkpoint(tmp_path / "untrained.pt", "pick_and_place", seed=1)
     procs = [Proc(spec("sim_node", "qdp_franka_sim", ["sim.yaml", "bringup.yaml"],
                        ["physics.grid_per_edge:=8", "seed:=5"]), tmp_path, env),
              Proc(spec("primitives_node", "qdp_primitives", ["primitives.yaml", "bringup.yaml"],
-                       ["node.coverage_topic:=policy/coverage"]), tmp_path, env),
+                       ["node.coverage_topic:=perception/coverage"]), tmp_path, env),
              Proc(spec("camera_node", "qdp_perception", ["camera.yaml"], ["image_scale:=0.25", "rate_hz:=5.0"]),
-                  tmp_path, env)]
-    policy = Proc(spec("policy_node", "qdp_policy", ["policy.yaml"],
-                       [f"checkpoint:={checkpoint}", "max_interactions:=1", "history_wait_s:=1.0",
-                        "stop_on_value:=false", "coverage_period_s:=0.5"]), tmp_path, env)
+                  tmp_path, env),
+             Proc(spec("coverage_node", "qdp_perception", ["coverage.yaml"], ["period_s:=0.5"]), tmp_path, env)]
     try:
         with GoalClient("camera_coverage_test_client", lambda: raise_if_dead(*procs)) as client:
             measured: list = []
-            client.node.create_subscription(ClothCoverage, "policy/coverage", measured.append, qos.EVENTS)
-            client.wait(lambda: not policy.alive(), "the policy's one-goal episode", TIMEOUT_S)
-            client.wait(lambda: measured and client.episodes, "the last measurements", 10.0)
+            client.node.create_subscription(ClothCoverage, "perception/coverage", measured.append, qos.EVENTS)
+            client.wait(lambda: measured and client.episodes, "the first measurement and the episode", TIMEOUT_S)
+            pick = np.array([0.50, 0.0, 0.0])  # the seed-5 cloth lies around the workspace's centre (0.5, 0)
+            client.send(PrimitiveGoal("dynamic", pick, pick + np.array([0.15, 0.0, 0.0]), mid_speed_mps=0.5), "by-hand")
+            client.result("by-hand", TIMEOUT_S)
+            seen = len(client.episodes)
+            client.wait(lambda: len(client.episodes) > seen, "an episode state after the goal", 30.0)
     finally:
-        code = policy.stop()
         for proc in procs:
             proc.stop()
-    assert code == 0, policy.output()[-3000:]
     final = [s for s in client.statuses if s.state in (3, 4)]
     assert len(final) == 1, [(s.goal_id, s.state, s.reason) for s in client.statuses]
     status = final[0]

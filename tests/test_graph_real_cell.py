@@ -1,7 +1,8 @@
 """docs/architecture.md's "Running on a real cell" table, checked on the running graph in each controller mode: the
-robot's process (arm_container), camera_node and, in external mode, primitives_node in its own process. Every row's
-name, type and endpoint is looked up on the graph and its messages read: the Cartesian target, the arm's state, the
-gripper's actions, colour, depth and the camera model, and where coverage comes from (sim_node's episode)."""
+robot's process (arm_container), camera_node, coverage_node and, in external mode, primitives_node in its own
+process. Every row's name, type and endpoint is looked up on the graph and its messages read: the Cartesian target,
+the arm's state, the gripper's actions, colour, depth and the camera model, and where coverage comes from (the
+camera's, coverage_node's `perception/coverage`; sim_node's episode in the sim only)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ TOPICS = {"/joint_states": "sensor_msgs/msg/JointState", "/rgb/image_raw": "sens
           "/depth_to_rgb/camera_info": "sensor_msgs/msg/CameraInfo",
           "/primitive_goal": "qdp_interfaces/msg/PrimitiveGoal",
           "/primitive_status": "qdp_interfaces/msg/PrimitiveStatus",
-          "/episode": "qdp_interfaces/msg/EpisodeState"}
+          "/episode": "qdp_interfaces/msg/EpisodeState", "/perception/coverage": "qdp_interfaces/msg/ClothCoverage"}
 """The topics both modes carry (the table's rows, and qdp's own goal and status topics)."""
 
 
@@ -37,6 +38,7 @@ def cell(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     from qdp_bringup.core.launch import arm_container_spec
     from qdp_common.paths import config_dir
     from qdp_common.ros import qos
+    from qdp_interfaces.msg import ClothCoverage
 
     mode = request.param
     tmp = tmp_path_factory.mktemp(f"real_cell_{mode}")
@@ -49,6 +51,7 @@ def cell(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
                        ["controller:=external"]), tmp, env)] if mode == "external" else [arm_container(tmp, env, sim)]
     procs.append(Proc(spec("camera_node", "qdp_perception", ["camera.yaml"], ["image_scale:=0.25", "rate_hz:=5.0"]),
                       tmp, env))
+    procs.append(Proc(spec("coverage_node", "qdp_perception", ["coverage.yaml"]), tmp, env))
     try:
         with GoalClient(f"real_cell_{mode}_client", lambda: raise_if_dead(*procs)) as client:
             got: dict = {}
@@ -58,7 +61,8 @@ def cell(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
             node.create_subscription(Image, "rgb/image_raw", keep("rgb"), qos.SENSOR)
             node.create_subscription(Image, "depth_to_rgb/image_raw", keep("depth"), qos.SENSOR)
             node.create_subscription(CameraInfo, "rgb/camera_info", keep("info"), qos.SENSOR)
-            client.wait(lambda: {"joints", "rgb", "depth", "info"} <= got.keys() and client.episodes
+            node.create_subscription(ClothCoverage, "perception/coverage", keep("coverage"), qos.EVENTS)
+            client.wait(lambda: {"joints", "rgb", "depth", "info", "coverage"} <= got.keys() and client.episodes
                         and client.pub.get_subscription_count() > 0, "the cell's first messages", START_S)
             yield {"mode": mode, "client": client, "node": node, "got": got}
     finally:
@@ -95,6 +99,9 @@ def test_every_interface_of_the_table_has_its_name_type_and_endpoints(cell: dict
     for name in ("/rgb/image_raw", "/depth_to_rgb/image_raw", "/rgb/camera_info"):
         assert _endpoints(node, name, True) == {"camera_node": topics[name][0]}
     assert _endpoints(node, "/episode", True) == {"sim_node": "qdp_interfaces/msg/EpisodeState"}  # sim only
+    assert _endpoints(node, "/perception/coverage", True) == {"coverage_node": "qdp_interfaces/msg/ClothCoverage"}
+    for name in ("/rgb/image_raw", "/depth_to_rgb/image_raw", "/rgb/camera_info", "/joint_states"):
+        assert "coverage_node" in _endpoints(node, name, False)
 
 
 def test_the_tables_messages_are_the_real_drivers(cell: dict) -> None:
@@ -108,6 +115,10 @@ def test_the_tables_messages_are_the_real_drivers(cell: dict) -> None:
     assert (depth.width, depth.height) == (got["rgb"].width, got["rgb"].height)
     info = got["info"]
     assert info.distortion_model == "rational_polynomial" and len(info.d) == 8 and any(info.d)
+    coverage = got["coverage"]  # the camera's, stamped with its image's stamp, over the episode's flat cloth
+    assert 0.0 < coverage.coverage <= 1.05 and coverage.header.frame_id == got["rgb"].header.frame_id
+    assert coverage.flat_area_m2 == pytest.approx(cell["client"].episodes[-1].cloth_width_m
+                                                  * cell["client"].episodes[-1].cloth_length_m)
     # each frame carries its own device stamp: colour and depth are never stamped alike
     cell["client"].wait(lambda: got["rgb"].header.stamp != got["depth"].header.stamp or None, "a colour-depth pair",
                         30.0)

@@ -1,7 +1,7 @@
-"""The nodes a real cell keeps (policy_node, primitives_node) come up with the simulator made unimportable: in a
-fresh interpreter where `import pybullet` and `import qdp_franka_sim` fail, both nodes are built from their shipped
-parameter files, declare their parameters and create their topics, the self-filter draws the arm, and a goal is
-planned and given its first torque by the controller."""
+"""The nodes a real cell keeps (policy_node, primitives_node, coverage_node) come up with the simulator made
+unimportable: in a fresh interpreter where `import pybullet` and `import qdp_franka_sim` fail, the nodes are built from
+their shipped parameter files, declare their parameters and create their topics, the self-filter draws the arm, and a
+goal is planned and given its first torque by the controller."""
 
 from __future__ import annotations
 
@@ -50,15 +50,16 @@ from qdp_common.core.camera import CameraConfig
 from qdp_common.core.robot import HOME_Q
 from qdp_common.paths import config_dir
 from qdp_perception.core.self_filter import RobotSelfFilter
+from qdp_perception.ros.coverage_node import CoverageNode
 from qdp_policy.ros.policy_node import PolicyNode
 from qdp_primitives.core.primitives import PrimitiveGoal
 from qdp_primitives.core.stepper import PrimitiveRun, Torque
 from qdp_primitives.ros.primitives_node import PrimitivesNode
 
 cfg = config_dir()
-files = [cfg / "primitives.yaml", cfg / "bringup.yaml", cfg / "policy.yaml"]
+files = [cfg / "primitives.yaml", cfg / "bringup.yaml", cfg / "policy.yaml", cfg / "coverage.yaml"]
 rclpy.init(args=["no_sim", "--ros-args", *[a for f in files for a in ("--params-file", str(f))]])
-nodes = {"primitives_node": PrimitivesNode(), "policy_node": PolicyNode()}
+nodes = {"primitives_node": PrimitivesNode(), "policy_node": PolicyNode(), "coverage_node": CoverageNode()}
 for name, node in nodes.items():
     out[name] = {"parameters": sorted(node._parameters),
                  "publishers": sorted(p.topic_name for p in node.publishers),
@@ -116,6 +117,14 @@ def test_policy_node_declares_its_parameters_and_creates_its_interfaces(no_sim: 
     assert {"/rgb/image_raw", "/depth_to_rgb/image_raw", "/rgb/camera_info", "/joint_states",
             "/primitive_status"} <= set(node["subscriptions"])
     assert no_sim["arm_pixels"] > 100  # the self-filter draws the arm at the ready posture
+
+
+def test_coverage_node_declares_its_parameters_and_creates_its_interfaces(no_sim: dict) -> None:
+    node = no_sim["coverage_node"]
+    assert {"period_s", "cloth_flat_area_m2", "self_filter", "robot.joint_prefix"} <= set(node["parameters"])
+    assert "/perception/coverage" in node["publishers"]
+    assert {"/rgb/image_raw", "/depth_to_rgb/image_raw", "/rgb/camera_info", "/joint_states",
+            "/episode"} <= set(node["subscriptions"])
 
 
 def test_the_nodes_act_in_the_workspace_the_sim_runs(no_sim: dict) -> None:

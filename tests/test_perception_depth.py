@@ -9,6 +9,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from qdp_common.core.camera import CameraConfig, load_camera_calibration
 from qdp_common.workspace import Workspace
+from qdp_perception.core.cloth_view import policy_view
 from qdp_perception.core.stream import CameraStreamConfig
 from qdp_perception.ros.convert import (
     ImageError,
@@ -18,7 +19,6 @@ from qdp_perception.ros.convert import (
     float_image_msg,
     lens_from_info,
 )
-from qdp_policy.core.observation import policy_view
 
 
 def depth_with_holes() -> np.ndarray:

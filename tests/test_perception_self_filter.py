@@ -16,8 +16,8 @@ import pytest
 from qdp_common.core.robot import HOME_Q
 from qdp_franka_sim.core.config import PhysicsConfig, SimConfig
 from qdp_franka_sim.core.world import ClothWorld, render_tiny
+from qdp_perception.core.cloth_view import mask_robot, policy_view
 from qdp_perception.core.self_filter import RobotSelfFilter, fill_triangles
-from qdp_policy.core.observation import mask_robot, policy_view
 
 from arm_util import arm_sim_config
 from bench_util import load_bench

@@ -1,4 +1,4 @@
-"""Coverage from the camera (qdp_policy.core.camera_coverage), what policy_node decides on: hand-computed on a
+"""Coverage from the camera (qdp_perception.core.camera_coverage), what policy_node decides on: hand-computed on a
 synthetic view; the arm never counts as cloth (PolicyRunner.observe with the self-filter); it agrees with the sim's
 mesh coverage on a crumpled evaluation cloth; C_max comes from the parameter, else from the episode's cloth size."""
 
@@ -13,8 +13,8 @@ import pytest
 from qdp_common.core.camera import CameraConfig
 from qdp_common.core.robot import HOME_Q
 from qdp_common.workspace import Workspace
-from qdp_policy.core.camera_coverage import cloth_flat_area_m2, observation_coverage
-from qdp_policy.core.observation import policy_view
+from qdp_perception.core.camera_coverage import cloth_flat_area_m2, observation_coverage
+from qdp_perception.core.cloth_view import policy_view
 
 CAMERA = CameraConfig().policy_camera()  # 128 x 128, the shipped pose: 1 m above the table, looking down
 TABLE_M = float(CAMERA.T_world_cam[2, 3])

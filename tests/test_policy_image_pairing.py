@@ -1,12 +1,14 @@
-"""policy_node's image pair: colour and depth carry their own stamps (a device stamps each stream), so they are
-paired by nearest stamp within `image_pair_tolerance_s` (qdp_policy.core.deploy.nearest_pair), never by equality."""
+"""The camera's image pair (policy_node, coverage_node): colour and depth carry their own stamps (a device stamps
+each stream), so they are paired by nearest stamp within `image_pair_tolerance_s`
+(qdp_perception.core.intake.nearest_pair), never by equality."""
 
 from __future__ import annotations
 
 import pytest
 
+from qdp_perception.core.intake import nearest_pair
 from qdp_perception.core.stream import CameraStreamConfig
-from qdp_policy.core.deploy import PolicyNodeConfig, nearest_pair
+from qdp_policy.core.deploy import PolicyNodeConfig
 
 MS = 1_000_000
 

@@ -1,6 +1,8 @@
-"""policy_node with the real camera's interfaces, in process: colour and depth of different stamps become one image,
-the lens of camera_info is undone, the camera is placed by the calibration file, and an image it cannot read (a depth
-encoding other than 16UC1 / 32FC1) is one logged error and no decision; a bad calibration stops the node at start."""
+"""policy_node with the real camera's interfaces, in process, through its camera input
+(qdp_perception.ros.camera_intake, which coverage_node shares): colour and depth of different stamps become one
+image, the lens of camera_info is undone, the camera is placed by the calibration file, and an image it cannot read
+(a depth encoding other than 16UC1 / 32FC1) is one logged error and no decision; a bad calibration stops the node at
+start."""
 
 from __future__ import annotations
 
@@ -58,28 +60,32 @@ def images(stamp_ns: int, depth_offset_ns: int, encoding: str = "16UC1"):  # -> 
 
 
 def test_colour_and_depth_a_few_ms_apart_are_one_image(node) -> None:
-    node.colour.clear()
-    node.depth.clear()
-    for k in range(3):
-        colour, depth = images(k * 500_000_000, 4_000_000)
-        node.colour.append(colour)
-        node.depth.append(depth)
-    assert node._image_pair() == (2, 2)
-    node.depth.pop()  # the newest colour's depth is late: the previous pair is the newest image
-    assert node._image_pair() == (1, 1)
-    node.colour.clear()
-    node.depth.clear()
+    from qdp_perception.ros.convert import camera_info_msg
+
+    cam = node.camera
+    cam.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
+    cam.colour.clear()
+    cam.depth.clear()
+    pairs = [images(k * 500_000_000, 4_000_000) for k in range(3)]
+    for colour, depth in pairs:
+        cam.colour.append(colour)
+        cam.depth.append(depth)
+    assert cam.newest_pair() == (pairs[2][0], pairs[2][1], 1_000_000_000)
+    cam.depth.pop()  # the newest colour's depth is late: the previous pair is the newest image
+    assert cam.newest_pair() == (pairs[1][0], pairs[1][1], 500_000_000)
+    cam.colour.clear()
+    cam.depth.clear()
     colour, depth = images(0, 20_000_000)  # 20 ms: beyond the 10 ms tolerance
-    node.colour.append(colour)
-    node.depth.append(depth)
-    assert node._image_pair() is None
+    cam.colour.append(colour)
+    cam.depth.append(depth)
+    assert cam.newest_pair() is None
 
 
 def test_the_image_is_undistorted_and_placed_by_the_calibration(node) -> None:
     from qdp_perception.ros.convert import camera_info_msg
 
-    node.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
-    rgb, depth, camera = node._pinhole_images(*images(0, 4_000_000))
+    node.camera.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
+    rgb, depth, camera = node.camera._pinhole_images(*images(0, 4_000_000), 0)
     assert rgb.shape == (180, 320, 3) and depth.shape == (180, 320)
     assert np.array_equal(camera.T_world_cam, load_camera_calibration().camera().T_world_cam)
     assert camera.intrinsics == CAL.intrinsics()
@@ -91,10 +97,10 @@ def test_the_image_is_undistorted_and_placed_by_the_calibration(node) -> None:
 def test_a_depth_image_in_another_encoding_is_one_error_and_no_decision(node, capfd) -> None:
     from qdp_perception.ros.convert import camera_info_msg
 
-    node.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
+    node.camera.info = camera_info_msg(CAL.camera(), 0, "rgb_camera_link", CAL.distortion)
     capfd.readouterr()
     for k in range(3):
-        assert node._pinhole_images(*images(k, 4_000_000, encoding="mono16")) is None
+        assert node.camera._pinhole_images(*images(k, 4_000_000, encoding="mono16"), k) is None
     err = capfd.readouterr().err
     assert err.count("depth image encoding 'mono16' cannot be read: expected 16UC1 (millimetres") == 1, err
-    assert node._pinhole_images(*images(5, 4_000_000)) is not None  # a good image is read again at once
+    assert node.camera._pinhole_images(*images(5, 4_000_000), 5) is not None  # a good image is read again at once

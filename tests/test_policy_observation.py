@@ -12,20 +12,16 @@ import pytest
 
 from qdp_common.core.camera import Camera, CameraConfig, top_down_pose
 from qdp_common.workspace import Workspace
+from qdp_perception.core.cloth_view import Observation, cloth_mask_from_depth, policy_view, to_gray, workspace_mask
 from qdp_policy.core.observation import (
-    Observation,
     angles_deg,
-    cloth_mask_from_depth,
     correct_pick,
     pick_point_m,
     place_point_m,
-    policy_view,
     rotate,
     rotate_image,
     rotate_pixel,
-    to_gray,
     unrotate_pixel,
-    workspace_mask,
     wrap_deg,
 )
 

@@ -152,6 +152,7 @@ def test_field_docs_read_the_docstrings_under_fields() -> None:
     ("qdp_primitives.ros.primitives_node", "PrimitivesNode", ["primitives.yaml", "bringup.yaml"]),
     ("qdp_bringup.ros.recorder_node", "RecorderNode", ["recorder.yaml"]),
     ("qdp_perception.ros.camera_node", "CameraNode", ["camera.yaml"]),
+    ("qdp_perception.ros.coverage_node", "CoverageNode", ["coverage.yaml"]),
 ])
 def test_shipped_yaml_files_only_hold_declared_parameters(module: str, cls: str, yaml_files: list[str]) -> None:
     # Every key of every node's YAML is declared by that node (the strict check would refuse it otherwise).
@@ -162,7 +163,7 @@ def test_shipped_yaml_files_only_hold_declared_parameters(module: str, cls: str,
     from qdp_common.paths import config_dir
 
     node_name = {"SimNode": "sim_node", "PrimitivesNode": "primitives_node", "RecorderNode": "recorder_node",
-                 "CameraNode": "camera_node"}[cls]
+                 "CameraNode": "camera_node", "CoverageNode": "coverage_node"}[cls]
     importlib.import_module(module)
     declared = _declared_names(module, cls)
     for name in yaml_files:
@@ -189,6 +190,7 @@ _NODE_CONFIGS = {
     "RecorderNode": [("", "qdp_bringup.ros.recorder_node:RecorderConfig")],
     "CameraNode": [("", "qdp_perception.core.stream:CameraStreamConfig")],
     "PolicyNode": [("", "qdp_policy.core.deploy:PolicyNodeConfig")],
+    "CoverageNode": [("", "qdp_perception.core.camera_coverage:CoverageNodeConfig")],
 }
 """The config dataclasses each node declares, with their parameter prefixes."""
 
@@ -314,6 +316,7 @@ def test_docs_list_the_live_parameters_the_nodes_declare() -> None:
     import re
 
     from qdp_bringup.ros import recorder_node
+    from qdp_perception.ros import coverage_node
     from qdp_policy.ros import policy_node
     from qdp_primitives.ros import primitives_node
 
@@ -321,7 +324,7 @@ def test_docs_list_the_live_parameters_the_nodes_declare() -> None:
     table = text.split("## Parameters: live or read-only")[1]
     rows = {node: re.findall(r"`([^`]+)`", names) for node, names in re.findall(r"^\| (\w+) \| (.*?) \|", table, re.M)}
     assert rows == {"node": [], "policy_node": list(policy_node.LIVE), "recorder_node": list(recorder_node.LIVE),
-                    "primitives_node": list(primitives_node.LIVE_GAINS)}
+                    "primitives_node": list(primitives_node.LIVE_GAINS), "coverage_node": list(coverage_node.LIVE)}
 
 
 def test_a_node_may_refuse_its_live_parameters_in_a_configuration(ros_context: Any, tmp_path: Path) -> None:

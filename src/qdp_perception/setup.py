@@ -21,6 +21,7 @@ setup(
         # them into <install>/lib/qdp_perception/ and scripts/setup.sh links them into .venv/bin.
         "console_scripts": [
             "camera_node = qdp_perception.ros.camera_node:main",
+            "coverage_node = qdp_perception.ros.coverage_node:main",
         ],
     },
 )

@@ -8,6 +8,8 @@ printed line by line prefixed with the node's name, and
   `--separate-arm` runs them as two with the lockstep over DDS; with `--controller external` arm_container hosts
   sim_node and the stand-in of the robot's Cartesian controller instead, and primitives_node runs as a process of
   its own that streams pose targets to it (`controller: external`), as on a real cell;
+- `--coverage camera` adds coverage_node (qdp_perception) and points primitives_node's `node.coverage_topic` at
+  it, so the statuses carry the camera's coverage as on a real cell;
 - Ctrl-C or SIGTERM stops every node (SIGINT, then SIGTERM, then SIGKILL after a grace period each);
 - the node marked `ends_episode` (the policy) exiting with 0 ends the run: the others are stopped cleanly;
 - any node exiting otherwise stops the run with its exit code and its last output lines, not a hang;
@@ -172,6 +174,10 @@ class Supervisor:
                 run.reader.join(timeout=1.0)
 
 
+COVERAGE_TOPIC = "perception/coverage"
+"""coverage_node's topic, which primitives_node's statuses read with `--coverage camera`."""
+
+
 def arm_container_spec(params_files: tuple[Path, ...], sim_params: tuple[str, ...] = (),
                        primitives_params: tuple[str, ...] = (), controller: str = "internal") -> NodeSpec:
     """The process hosting sim_node and primitives_node with their lockstep in memory (qdp_bringup.ros.arm_container),
@@ -189,18 +195,22 @@ def graph_specs(args: argparse.Namespace) -> list[NodeSpec]:
     cfg = config_dir()
     profile = (Path(args.profile),) if args.profile else ()
     sim_params = (f"seed:={args.seed}", *args.sim_param)
+    prims_params = (f"node.coverage_topic:={COVERAGE_TOPIC}",) if args.coverage == "camera" else ()
     if _controller_mode(args) == "external":
         specs = [arm_container_spec((cfg / "sim.yaml", *profile), sim_params, controller="external"),
                  NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile),
-                          ("controller:=external",))]
+                          ("controller:=external", *prims_params))]
     elif args.separate_arm:
         specs = [
             NodeSpec("sim_node", "qdp_franka_sim", "sim_node", (cfg / "sim.yaml", *profile), sim_params),
-            NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile)),
+            NodeSpec("primitives_node", "qdp_primitives", "primitives_node", (cfg / "primitives.yaml", *profile),
+                     prims_params),
         ]
     else:
-        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", *profile), sim_params)]
+        specs = [arm_container_spec((cfg / "sim.yaml", cfg / "primitives.yaml", *profile), sim_params, prims_params)]
     specs.append(NodeSpec("camera_node", "qdp_perception", "camera_node", (cfg / "camera.yaml", *profile)))
+    if args.coverage == "camera":
+        specs.append(NodeSpec("coverage_node", "qdp_perception", "coverage_node", (cfg / "coverage.yaml", *profile)))
     if args.bag:
         specs.append(NodeSpec("recorder_node", "qdp_bringup", "recorder_node", (cfg / "recorder.yaml", *profile),
                               (f"bag_path:={args.bag}",)))
@@ -257,6 +267,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "with the sim) or external (the robot's Cartesian controller, streamed pose targets; in "
                              "the sim its stand-in next to sim_node); default: the profile's primitives_node "
                              "controller, else internal")
+    parser.add_argument("--coverage", type=cli.choice(("sim", "camera")), default="sim", metavar="sim|camera",
+                        help="where primitives_node's statuses take the cloth's coverage from: sim (the sim's ground "
+                             "truth, default) or camera (coverage_node's measurement on perception/coverage, as a "
+                             "real cell has it)")
     parser.add_argument("--interactions", type=cli.positive_int, default=None,
                         help="override policy_node's max_interactions")
     parser.add_argument("--checkpoint", default=None,

@@ -55,7 +55,7 @@ TOPICS: dict[str, tuple[str, QoSProfile, str | None]] = {
     "policy/q_pick": ("sensor_msgs/msg/Image", qos.EVENTS, None),
     "policy/q_place": ("sensor_msgs/msg/Image", qos.EVENTS, None),
     "policy/episode_end": ("qdp_interfaces/msg/PolicyEpisodeEnd", qos.LATCHED, None),
-    "policy/coverage": ("qdp_interfaces/msg/ClothCoverage", qos.EVENTS, None),
+    "perception/coverage": ("qdp_interfaces/msg/ClothCoverage", qos.EVENTS, None),
 }
 """What the recorder can record: every topic of the graph but the 1 kHz control loop (control/joint_state,
 control/torque_command; the joint states it records carry the applied torques in their effort field)."""

@@ -9,7 +9,7 @@ camera calibration (as ROS's robot_self_filter does for point clouds); this does
 physics engine or renderer: Pinocchio's forward kinematics places the visual meshes of the robot model
 (example-robot-data's Panda URDF, the meshes the simulator draws), the camera model projects their triangles,
 and every pixel whose centre a triangle covers sees the robot. The mask is grown by `margin_px` for the edges
-that resizing blends. `qdp_policy.core.observation.mask_robot` then shows those pixels as bare table.
+that resizing blends. `qdp_perception.core.cloth_view.mask_robot` then shows those pixels as bare table.
 
 Measured against the simulator's own renderer (PyBullet's, the arm alone) at the policy's 128 x 128 view by
 bench/self_filter.py. The robot's base is the world origin, as in the simulator; the fingers are drawn at

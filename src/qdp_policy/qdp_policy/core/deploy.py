@@ -1,5 +1,4 @@
-"""What policy_node does between decisions, ROS-free: its parameters, the pairing of colour and depth by stamp and
-the episode's bookkeeping.
+"""What policy_node does between decisions, ROS-free: its parameters and the episode's bookkeeping.
 
 An episode's goals are named `<episode_id>/<k>` (k = 000, 001, ...). The primitives node keeps the recent
 statuses on a transient-local topic, so a restarted policy node rebuilds its progress from them
@@ -9,7 +8,6 @@ waited for; then it carries on with the next number.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +32,7 @@ class PolicyNodeConfig:
     max_interactions: int = bounded(10, 1, 1000)
     """The episode ends after this many primitives (rejected ones count: the robot had its turn)."""
     target_coverage: float = bounded(0.95, 0.0, 1.01)
-    """The episode ends early once the camera's coverage (qdp_policy.core.camera_coverage) reaches this."""
+    """The episode ends early once the camera's coverage (qdp_perception.core.camera_coverage) reaches this."""
     cloth_flat_area_m2: float = bounded(0.0, 0.0, 4.0)
     """The flat cloth's area C_max that the camera's coverage is a fraction of [m^2]: the cloth's width x length, or
     qdp_common.core.coverage.covered_area_m2 of an image of it spread flat; 0 = the `episode` topic's cloth size
@@ -62,11 +60,6 @@ class PolicyNodeConfig:
     camera_calibration: str = ""
     """The camera's calibration file, whose T_base_camera places the camera in the robot's frame ("" =
     config/camera_calibration.yaml); its intrinsics and distortion come from `rgb/camera_info`."""
-    coverage_period_s: float = bounded(0.0, 0.0, 60.0)
-    """Besides each state it measures for itself, measure the camera's coverage of the newest image pair at most
-    once per this much of the images' time [s], also while a goal runs, and publish every measurement on
-    `policy/coverage` (qdp_interfaces/ClothCoverage): what primitives_node's statuses take their coverage from on a
-    real cell (its `node.coverage_topic`). 0 = only the states this node measures for itself (after each goal)."""
     self_filter: bool = True
     """Show the arm's pixels as bare table, from its `joint_states` and the robot model (RobotSelfFilter): the
     policy was trained on images without the arm, and the depth-based cloth mask takes the arm for cloth."""
@@ -88,16 +81,6 @@ class PolicyNodeConfig:
         if not path.is_absolute() and root is not None and (root / path).exists():
             return root / path
         return path.resolve()
-
-
-def nearest_pair(colour_ns: Sequence[int], depth_ns: Sequence[int], tolerance_ns: int) -> tuple[int, int] | None:
-    """Indices (colour, depth) of the newest colour stamp that has a depth stamp within `tolerance_ns`, with its
-    nearest depth; None when no colour has one."""
-    for i in sorted(range(len(colour_ns)), key=lambda n: colour_ns[n], reverse=True):
-        gaps = [abs(d - colour_ns[i]) for d in depth_ns]
-        if gaps and min(gaps) <= tolerance_ns:
-            return i, gaps.index(min(gaps))
-    return None
 
 
 @dataclass

@@ -1,22 +1,12 @@
-"""What policy_node loads at its start, ROS-free: the camera's pose from its calibration file and the policy from its
-checkpoint, checked against the primitives' rules and the stop rule. Each problem is one cli.UsageError naming the
-parameter, its value and what is allowed (qdp_common.cli's bad-input contract)."""
+"""What policy_node loads at its start, ROS-free: the policy from its checkpoint, checked against the primitives' rules
+and the stop rule. Each problem is one cli.UsageError naming the parameter, its value and what is allowed
+(qdp_common.cli's bad-input contract)."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from qdp_common import cli
-from qdp_common.core.camera import load_camera_calibration
 from qdp_policy.core.deploy import PolicyNodeConfig
 from qdp_policy.core.stop import StopRule, checkpoint_value_stop_problem
-
-
-def base_camera_pose(cfg: PolicyNodeConfig) -> np.ndarray:
-    """(4, 4) T_base_camera of the calibration file `cfg.camera_calibration` names ("" = the shipped one)."""
-    with cli.refused_as("camera_calibration", cfg.camera_calibration or "config/camera_calibration.yaml",
-                        "a camera calibration file (config/camera_calibration.yaml's form)"):
-        return load_camera_calibration(cfg.camera_calibration or None).T_base_camera.matrix()
 
 
 def load_runner(cfg: PolicyNodeConfig):  # -> PolicyRunner

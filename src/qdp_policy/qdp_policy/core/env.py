@@ -17,8 +17,8 @@ import numpy as np
 from qdp_franka_sim.core.config import SIZE_PRESETS, SimConfig
 from qdp_franka_sim.core.tasks import CrumpleFailed, Task, crumple_fresh, restore
 from qdp_franka_sim.core.world import ClothExplodedError, ClothWorld
+from qdp_perception.core.cloth_view import Observation, mask_robot, policy_view
 from qdp_perception.core.self_filter import RobotSelfFilter
-from qdp_policy.core.observation import Observation, mask_robot, policy_view
 from qdp_policy.core.parameter_runs import FOLD_KINDS, fold_fresh
 from qdp_primitives.core.executor import ArmExecutor, ExecutionResult, FastExecutor
 from qdp_primitives.core.primitives import GoalError, PrimitiveConfig, PrimitiveGoal, goal_problem

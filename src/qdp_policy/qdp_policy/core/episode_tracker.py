@@ -41,7 +41,7 @@ class EpisodeTracker:
 
     episode_id: str
     flat_area_m2: float
-    """The flat cloth's area C_max the coverage is a fraction of [m^2] (qdp_policy.core.camera_coverage)."""
+    """The flat cloth's area C_max the coverage is a fraction of [m^2] (qdp_perception.core.camera_coverage)."""
     progress: EpisodeProgress = field(init=False)
     coverage_start: float = math.nan
     """The camera's coverage of the state before the first goal (NaN until measured, or when resumed)."""

@@ -17,10 +17,10 @@ import torch
 
 from qdp_common.core.camera import Camera
 from qdp_common.workspace import Workspace
+from qdp_perception.core.cloth_view import ClothViewer, Observation, centre_square_slices
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.checkpoint import CheckpointError, load_checkpoint, load_net_state, save_checkpoint
 from qdp_policy.core.nets import NetConfig, QdpNet
-from qdp_policy.core.observation import Observation, centre_square_slices, mask_robot, policy_view
 from qdp_policy.core.policy import GoalCheck, QdpPolicy
 from qdp_policy.core.sdqn import choose_device
 from qdp_primitives.core.primitives import PrimitiveConfig, PrimitiveGoal, goal_problem
@@ -71,8 +71,8 @@ class PolicyRunner:
         self.check: GoalCheck | None = None
         """Why a goal would be rejected, or None: with it a greedy place the primitives would refuse gives
         way to the next-best valid one (see qdp_policy.core.policy)."""
-        self.self_filter = None
-        """The RobotSelfFilter, made at the first decision given the arm's joint positions."""
+        self.viewer = ClothViewer(policy.net.cfg.image_side_px, workspace)
+        """The policy's view of a camera image, the arm shown as bare table (qdp_perception.core.cloth_view)."""
 
     def check_with(self, primitives: PrimitiveConfig) -> PolicyRunner:
         """Check goals against `primitives` and this runner's workspace before deciding (approach from above
@@ -103,18 +103,10 @@ class PolicyRunner:
 
     def observe(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
                 ) -> Observation:
-        """The policy's view of one camera image. `arm_q_rad`: the arm's (7,) joint positions when the image was
-        taken [rad]; its pixels are then shown as bare table (RobotSelfFilter, mask_robot), as the policy saw its
-        training images. None: the image is used as is."""
-        obs = policy_view(rgb, depth_m, camera, self.policy.net.cfg.image_side_px, self.workspace)
-        if arm_q_rad is not None:
-            if self.self_filter is None:
-                # deferred: the robot's meshes (Pinocchio), needed only for images with the arm in them
-                from qdp_perception.core.self_filter import RobotSelfFilter
-
-                self.self_filter = RobotSelfFilter()
-            obs = mask_robot(obs, self.self_filter.mask(arm_q_rad, obs.camera))
-        return obs
+        """The policy's view of one camera image (ClothViewer.observe). `arm_q_rad`: the arm's (7,) joint positions
+        when the image was taken [rad]; its pixels are then shown as bare table, as the policy saw its training
+        images. None: the image is used as is."""
+        return self.viewer.observe(rgb, depth_m, camera, arm_q_rad)
 
     def decide(self, rgb: np.ndarray, depth_m: np.ndarray, camera: Camera, arm_q_rad: np.ndarray | None = None
                ) -> Decision:

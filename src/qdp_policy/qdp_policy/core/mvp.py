@@ -24,9 +24,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from qdp_perception.core.cloth_view import Observation
 from qdp_policy.core.actions import ActionSpec
 from qdp_policy.core.nets import NetConfig, _Decoder, _Encoder, training_layout
-from qdp_policy.core.observation import Observation, background_gray, pick_point_m, place_point_m
+from qdp_policy.core.observation import background_gray, pick_point_m, place_point_m
 from qdp_policy.core.replay import Batch
 from qdp_policy.core.sdqn import learner_autocast
 

@@ -23,10 +23,10 @@ import numpy as np
 import torch
 
 from qdp_common.core.camera import Camera
+from qdp_perception.core.cloth_view import Observation
 from qdp_policy.core.actions import MAX_MIN_MOVE_M, MAX_PLACE_MARGIN_M, ActionSpec
 from qdp_policy.core.nets import QdpNet
 from qdp_policy.core.observation import (
-    Observation,
     RotatedView,
     angles_deg,
     correct_pick,

@@ -1,10 +1,10 @@
 """policy_node: decides the next primitive with the SDQN and sends it to primitives_node.
 
-Loop: wait for an idle robot (no goal of this episode in flight) and a fresh image (colour and depth whose own
-stamps are the nearest within `image_pair_tolerance_s`, taken after the last goal ended), undistort both with
-`rgb/camera_info`'s K and D (the policy was trained on pinhole images), place the camera by the calibration file's
-T_base_camera (config/camera_calibration.yaml), decide (`PolicyRunner.decide`, 0.2-1 s of CPU: the node's
-only thread waits for it, there is nothing else to do meanwhile), publish the goal on `primitive_goal`, the
+Loop: wait for an idle robot (no goal of this episode in flight) and a fresh image (qdp_perception.ros.camera_intake:
+colour and depth whose own stamps are the nearest within `image_pair_tolerance_s`, taken after the last goal ended,
+undistorted with `rgb/camera_info`'s K and D, since the policy was trained on pinhole images, and placed by the
+calibration file's T_base_camera, config/camera_calibration.yaml), decide (`PolicyRunner.decide`, 0.2-1 s of CPU:
+the node's only thread waits for it, there is nothing else to do meanwhile), publish the goal on `primitive_goal`, the
 Q-maps on `policy/q_pick` / `policy/q_place` (32FC1 in the policy's view, masked pixels NaN) and the pick
 and place on `policy/decision` (PoseArray in the world); then wait for the goal's final status. The arm's
 pixels are shown as bare table before deciding (`self_filter`, from the newest `joint_states`: the policy
@@ -13,9 +13,8 @@ ends after `max_interactions` goals, at `target_coverage`, or, with `stop_on_val
 is below `stop_q_threshold` (no move is expected to help; the move is not sent): qdp_policy.core.stop.StopRule,
 the evaluator's rule, applied by qdp_policy.core.episode_tracker. The coverage is the camera's, measured on the first
 image after each goal (the policy's view with the arm shown as bare table, over `cloth_flat_area_m2`:
-qdp_policy.core.camera_coverage); the sim's ground truth (`episode`) is only logged beside it. Every measurement is
-published on `policy/coverage` (ClothCoverage); with `coverage_period_s` > 0 the node also measures image pairs
-while goals run, so that primitives_node's statuses can carry the camera's coverage (`node.coverage_topic`).
+qdp_perception.core.camera_coverage, as coverage_node measures it for the statuses); the sim's ground truth
+(`episode`) is only logged beside it.
 The end is logged with its reason and published once on `policy/episode_end` (PolicyEpisodeEnd, transient local); with
 `exit_when_done` the node exits 0. The episode ends once an image taken after the last goal has been measured (so a
 recording holds the final state).
@@ -29,35 +28,31 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import Image
 
-from qdp_common.core.camera import Camera
 from qdp_common.ros import qos
-from qdp_common.ros.convert import MessageError, ns_from_time, time_from_ns
-from qdp_common.ros.joints import joint_positions
+from qdp_common.ros.convert import ns_from_time, time_from_ns
 from qdp_common.ros.params import declare_live_config, parameters_checked, reject_unknown_parameters
 from qdp_common.ros.runner import run_node
-from qdp_interfaces.msg import ClothCoverage, EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
-from qdp_perception.ros.convert import ImageError, depth_array, float_image_msg, lens_from_info, rgb_array
-from qdp_policy.core.camera_coverage import cloth_flat_area_m2, observation_coverage
-from qdp_policy.core.deploy import PolicyNodeConfig, nearest_pair
-from qdp_policy.core.deployment import base_camera_pose, load_runner, rule_summary
+from qdp_interfaces.msg import EpisodeState, PolicyEpisodeEnd, PrimitiveGoal, PrimitiveStatus
+from qdp_perception.core.camera_coverage import cloth_flat_area_m2, observation_coverage
+from qdp_perception.core.intake import base_camera_pose
+from qdp_perception.ros.camera_intake import CameraIntake, Images
+from qdp_perception.ros.convert import float_image_msg
+from qdp_policy.core.deploy import PolicyNodeConfig
+from qdp_policy.core.deployment import load_runner, rule_summary
 from qdp_policy.core.episode_tracker import EpisodeTracker
 from qdp_policy.core.stop import NO_GAIN_EXPECTED
 from qdp_primitives.ros.convert import STATE_NAMES, goal_msg, point_msg
 
 END_LINGER_S = 0.5
 """Wall time between publishing the episode's end and exiting [s]."""
-IMAGES_KEPT = 4
-"""Colour and depth images kept for pairing, each (the newest)."""
 LIVE = ("max_interactions", "target_coverage", "stop_q_threshold")
 """The stop rule's parameters that `ros2 param set` changes while the node runs (between goals)."""
 
@@ -70,7 +65,7 @@ class PolicyNode(Node):
         self.live = declare_live_config(self, PolicyNodeConfig, LIVE, "between goals, before the next decision")
         self.cfg = self.live.value
         reject_unknown_parameters(self)
-        self.T_base_camera = base_camera_pose(self.cfg)
+        T_base_camera = base_camera_pose(self.cfg.camera_calibration)
         self.rule = self.cfg.stop_rule()
         self.runner = load_runner(self.cfg)
         self.get_logger().info(f"loaded {self.cfg.checkpoint_path()} ({self.runner.spec.primitive}); "
@@ -79,11 +74,6 @@ class PolicyNode(Node):
         self.exit_code = 0
         self.tracker: EpisodeTracker | None = None
         self.episode: EpisodeState | None = None
-        self.colour: deque[Image] = deque(maxlen=IMAGES_KEPT)
-        self.depth: deque[Image] = deque(maxlen=IMAGES_KEPT)
-        self.info: CameraInfo | None = None
-        self.lens = None  # LensDistortion of `info`, made again when it changes
-        self._image_problem = ""
         self._area_problem = ""
         self.history_since: float | None = None
         self.decisions: list[float] = []
@@ -93,23 +83,13 @@ class PolicyNode(Node):
         self.q_place_pub = self.create_publisher(Image, "policy/q_place", qos.EVENTS)
         self.decision_pub = self.create_publisher(PoseArray, "policy/decision", qos.EVENTS)
         self.end_pub = self.create_publisher(PolicyEpisodeEnd, "policy/episode_end", qos.LATCHED)
-        self.coverage_pub = self.create_publisher(ClothCoverage, "policy/coverage", qos.EVENTS)
-        self._coverage: tuple[int, float] = (-1, math.nan)  # (image stamp [ns], coverage) last measured
-        self._undistorted: tuple[int, tuple | None] = (-1, None)  # (image stamp [ns], _pinhole_images of that pair)
-        self.create_subscription(Image, "rgb/image_raw", lambda m: self._on_image(self.colour, m), qos.SENSOR)
-        self.create_subscription(Image, "depth_to_rgb/image_raw", lambda m: self._on_image(self.depth, m), qos.SENSOR)
-        self.create_subscription(CameraInfo, "rgb/camera_info", self._on_info, qos.SENSOR)
+        self.camera = CameraIntake(self, T_base_camera, self.cfg.image_pair_tolerance_s, self.cfg.robot.joint_prefix,
+                                   self.cfg.self_filter, self._on_image, "no decision")
         self.create_subscription(EpisodeState, "episode", self._on_episode, qos.LATCHED)
         self.status_sub = self.create_subscription(PrimitiveStatus, "primitive_status", self._on_status, qos.EVENTS)
-        self.q_arm: np.ndarray | None = None
-        self.joints_sub = self.create_subscription(JointState, "joint_states", self._on_joints,
-                                                   QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._pending_statuses: list[PrimitiveStatus] = []
 
     # --- inputs ---------------------------------------------------------------------------------------
-    def _on_info(self, msg: CameraInfo) -> None:
-        self.info = msg
-
     def _on_episode(self, msg: EpisodeState) -> None:
         self.episode = msg
         if self.tracker is None or self.tracker.episode_id != msg.episode_id:
@@ -143,15 +123,7 @@ class PolicyNode(Node):
                 f"{msg.coverage_before:.3f} -> {msg.coverage_after:.3f}{' (' + msg.reason + ')' if msg.reason else ''}")
             self._maybe_stop()
 
-    def _on_joints(self, msg: JointState) -> None:
-        try:
-            self.q_arm = joint_positions(msg, self.cfg.robot.joint_prefix)
-        except MessageError as exc:
-            self.get_logger().error(f"joint state ignored: {exc}", throttle_duration_sec=1.0)
-
-    def _on_image(self, kept: deque[Image], msg: Image) -> None:
-        kept.append(msg)
-        self._maybe_publish_coverage()
+    def _on_image(self) -> None:
         self._maybe_decide()
         self._maybe_stop()
 
@@ -162,7 +134,7 @@ class PolicyNode(Node):
     def _idle(self) -> bool:
         """An episode is on, no goal of it in flight, the lens known, the status history waited for."""
         t = self.tracker
-        if t is None or self.info is None or t.progress.in_flight:
+        if t is None or self.camera.info is None or t.progress.in_flight:
             return False
         if self.history_since is None:
             if not self._primitives_up():
@@ -184,77 +156,33 @@ class PolicyNode(Node):
     def _maybe_decide(self) -> None:
         """On the newest image after the last goal, with the robot idle: measure the state's coverage (once per
         state), end the episode or decide the next goal."""
-        pair = self._newest_pair()
+        pair = self.camera.newest_pair()
         if pair is None or not self._idle():
             return
         rgb, depth, stamp = pair
         t = self.tracker
         if stamp <= t.progress.last_final_ns or (not t.wants_image and not self._ready()):
             return  # an image of the state before the last goal, or nothing to measure nor decide
-        seen = self._seen(rgb, depth, stamp)
+        seen = self.camera.seen(rgb, depth, stamp)
         if seen is None:
             return  # nothing is measured or decided without the arm's posture or on an unreadable image
         images, arm_q = seen
         if t.wants_image:
-            self._measure(images, arm_q, stamp, rgb.header.frame_id)
+            self._measure(images, arm_q, stamp)
             self._maybe_stop()
         if self._ready():
             self._decide(images, arm_q, stamp)
 
-    def _newest_pair(self) -> tuple[Image, Image, int] | None:
-        """The newest colour image, its depth and the colour's stamp [ns] (`_image_pair`), or None."""
-        pair = self._image_pair()
-        if pair is None:
-            return None
-        rgb = self.colour[pair[0]]
-        return rgb, self.depth[pair[1]], ns_from_time(rgb.header.stamp)
-
-    def _seen(self, rgb: Image, depth: Image, stamp: int
-              ) -> tuple[tuple[np.ndarray, np.ndarray, Camera], np.ndarray | None] | None:
-        """The pair's undistorted images (undistorted once per pair) and the arm's posture for the self-filter;
-        None while that posture is on its way (without it the arm would be taken for cloth) or when the images
-        cannot be read (the error is logged)."""
-        if self.cfg.self_filter and self.q_arm is None and self.joints_sub.get_publisher_count() > 0:
-            return None
-        if self._undistorted[0] != stamp:
-            self._undistorted = (stamp, self._pinhole_images(rgb, depth))
-        images = self._undistorted[1]
-        return None if images is None else (images, self.q_arm if self.cfg.self_filter else None)
-
-    def _camera_coverage(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
-                         frame_id: str) -> float:
-        """The camera's coverage of the image pair stamped `stamp` (measured once), published on policy/coverage."""
-        if self._coverage[0] != stamp:
-            area = self.tracker.flat_area_m2
-            coverage = observation_coverage(self.runner.observe(*images, arm_q), area)
-            self._coverage = (stamp, coverage)
-            msg = ClothCoverage(coverage=coverage, covered_area_m2=coverage * area, flat_area_m2=area)
-            msg.header.stamp, msg.header.frame_id = time_from_ns(stamp), frame_id
-            self.coverage_pub.publish(msg)
-        return self._coverage[1]
-
-    def _maybe_publish_coverage(self) -> None:
-        """With coverage_period_s > 0: the newest image pair's coverage, once per period of the images' stamps, also
-        while a goal runs (primitives_node's statuses read it on a real cell; the arm moving between its joint state
-        and the image can make a mid-motion value off, the arm at rest after a goal cannot)."""
-        period_ns = round(self.cfg.coverage_period_s * 1e9)
-        pair = self._newest_pair() if period_ns > 0 and self.tracker is not None and self.info is not None else None
-        if pair is None or pair[2] < self._coverage[0] + period_ns:
-            return
-        rgb, depth, stamp = pair
-        if (seen := self._seen(rgb, depth, stamp)) is not None:
-            self._camera_coverage(*seen, stamp, rgb.header.frame_id)
-
-    def _measure(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int,
-                 frame_id: str) -> None:
+    def _measure(self, images: Images, arm_q: np.ndarray | None, stamp: int) -> None:
+        """The camera's coverage of the state after the last goal (the policy's view, the arm as bare table)."""
         t = self.tracker
-        t.observe(self._camera_coverage(images, arm_q, stamp, frame_id), stamp)
+        t.observe(observation_coverage(self.runner.observe(*images, arm_q), t.flat_area_m2), stamp)
         sim = (f" (the sim's {self.episode.coverage:.3f})"
                if self.episode is not None and self.episode.episode_id == t.episode_id else "")
         self.get_logger().info(f"episode {t.episode_id} after {t.progress.done} interactions: the camera's coverage "
                                f"{t.coverage:.3f}{sim} on the image of t = {stamp / 1e9:.2f} s")
 
-    def _decide(self, images: tuple[np.ndarray, np.ndarray, Camera], arm_q: np.ndarray | None, stamp: int) -> None:
+    def _decide(self, images: Images, arm_q: np.ndarray | None, stamp: int) -> None:
         t0 = time.perf_counter()
         decision = self.runner.decide(*images, arm_q)
         self.decisions.append(time.perf_counter() - t0)
@@ -275,38 +203,6 @@ class PolicyNode(Node):
             f"{np.round(decision.place_m, 3).tolist()} (h {decision.lift_height_m}, t {decision.duration_s}, "
             f"v {decision.mid_speed_mps}; Q3 {q_greedy:.3f}); decided in {self.decisions[-1]:.2f} s on the image of "
             f"t = {stamp / 1e9:.2f} s{unfiltered}")
-
-    def _image_pair(self) -> tuple[int, int] | None:
-        """Indices of the newest colour image and its depth (nearest stamps within the tolerance), or None."""
-        colour_ns = [ns_from_time(m.header.stamp) for m in self.colour]
-        depth_ns = [ns_from_time(m.header.stamp) for m in self.depth]
-        tolerance_ns = round(self.cfg.image_pair_tolerance_s * 1e9)
-        pair = nearest_pair(colour_ns, depth_ns, tolerance_ns)
-        if pair is None and len(colour_ns) == len(depth_ns) == IMAGES_KEPT:
-            gap_ms = min(abs(c - d) for c in colour_ns for d in depth_ns) / 1e6
-            self.get_logger().warning(
-                f"no colour image has a depth within image_pair_tolerance_s = {self.cfg.image_pair_tolerance_s} s "
-                f"(the nearest are {gap_ms:.1f} ms apart): raise it if the camera stamps its streams further apart",
-                throttle_duration_sec=5.0)
-        return pair
-
-    def _pinhole_images(self, rgb: Image, depth: Image) -> tuple[np.ndarray, np.ndarray, Camera] | None:
-        """RGB, depth [m] (NaN = no reading) and camera of the undistorted image pair; None after logging why it
-        cannot be read (once per distinct problem)."""
-        try:
-            lens = lens_from_info(self.info)
-            if lens != self.lens:
-                self.lens = lens  # its maps are made at its first use, once
-            rgb_img, depth_img = rgb_array(rgb), depth_array(depth)
-            images = (self.lens.undistort(rgb_img), self.lens.undistort(depth_img, nearest=True))
-        except (ImageError, ValueError) as exc:
-            if str(exc) != self._image_problem:
-                self._image_problem = str(exc)
-                self.get_logger().error(f"no decision on the image of t = {ns_from_time(rgb.header.stamp) / 1e9:.2f}"
-                                        f" s: {exc}")
-            return None
-        self._image_problem = ""
-        return (*images, Camera(self.lens.intrinsics, self.T_base_camera))
 
     def _publish_views(self, decision, stamp: int) -> None:
         for pub, q in ((self.q_pick_pub, decision.q_pick), (self.q_place_pub, decision.q_place)):

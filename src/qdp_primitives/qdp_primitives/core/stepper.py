@@ -98,8 +98,8 @@ class ExecutionConfig:
     """Sim time between RUNNING statuses (and action feedback) during a primitive [s]."""
     coverage_topic: str = ruled("", "empty, or a topic name without spaces")
     """Where the statuses' coverage before and after comes from: "" = the sim's ground truth (`episode`,
-    EpisodeState.coverage); a topic of qdp_interfaces/ClothCoverage = the camera's (policy_node's
-    `policy/coverage` with its `coverage_period_s` > 0), as on a real cell, which has no ground truth."""
+    EpisodeState.coverage); a topic of qdp_interfaces/ClothCoverage = the camera's (coverage_node's
+    `perception/coverage`), as on a real cell, which has no ground truth."""
 
     def __post_init__(self) -> None:
         check_bounds(self, "node.")

@@ -7,11 +7,11 @@ RUNNING: on every `control/joint_state` message the core `PrimitiveRun` gives th
 `control/torque_command` stamped with that joint state's stamp (see sim_node for the protocol), or a gripper
 command: a goal of franka_gripper's `franka_gripper/grasp` action to close (its result is the grasp's success), of
 `franka_gripper/move` to open (`gripper.*` parameters: GripperConfig); the run waits for the result. SUCCEEDED /
-FAILED end it, with coverage before/after from `episode` (the sim's), or with `node.coverage_topic` from the camera's
-(qdp_interfaces/ClothCoverage, policy_node's `policy/coverage`). No joint state for node.state_timeout_s (the sim died),
-or no gripper result for node.gripper_timeout_s, fails the goal; the node stays up for the next. A valid goal that
-comes before the robot's first joint state (a restarted node) starts on that state, or is REJECTED when none comes
-within node.state_timeout_s.
+FAILED end it, with coverage before/after from `episode` (the sim's), or with `node.coverage_topic` from the
+camera's (qdp_interfaces/ClothCoverage, coverage_node's `perception/coverage`). No joint state for
+node.state_timeout_s (the sim died), or no gripper result for node.gripper_timeout_s, fails the goal; the node stays
+up for the next. A valid goal that comes before the robot's first joint state (a restarted node) starts on that
+state, or is REJECTED when none comes within node.state_timeout_s.
 Joint states are read by name with `robot.joint_prefix` (panda or fr3): one that lacks an arm joint REJECTS the
 next goal, or FAILS the running one, with the reason naming the joint, and no torque answers it.
 Statuses go on `primitive_status` (transient local: a late joiner gets the recent history).
