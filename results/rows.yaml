@@ -184,6 +184,47 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods qdp=models/qdp_theta.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --out results/deploy_theta
+  stop_tuning_theta:
+    title: "qdp_theta's stop threshold: 8 training cloths, deployed as the graph runs it"
+    about: |
+      The `train` cloths of stop_tuning (seeds 1 000 000 + i), on the graph's physics (12 x 12 at dt 1 ms, a 3 cm
+      grasp radius), each move executed by the arm, every move made, with qdp_theta. `qdp_compare
+      results/stop_tuning_theta --choose-stop-q --target-coverage 0.95` chooses the threshold that keeps the
+      highest mean final coverage on these episodes: Q3 < 1.2074 (final 0.485 against 0.452 with every move made;
+      the max falls from 0.612 to 0.489, since the rule stops early on most cloths). Each cloth ran as its own
+      `qdp_evaluate`, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta.pt --sets train --count 8 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --out results/stop_tuning_theta
+  deploy_theta_stop:
+    title: "qdp_theta deployed with its own stop rule (target 0.95, Q3 < 1.2074)"
+    derived_from: deploy_theta
+    stop: {max_interactions: 10, target_coverage: 0.95, q_threshold: 1.2074}
+    about: |
+      The deployed episodes of qdp_theta above cut where policy_node's rule would end them with the threshold
+      chosen for qdp_theta on its training-cloth episodes (stop_tuning_theta), as `-p checkpoint:=models/qdp_theta.pt
+      -p stop_q_threshold:=1.2074` runs it.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta.pt --sets normal --count 10 --with-arm --set sim.time_step_s=0.001 --set sim.grasp_radius_m=0.03 --stop-q 1.2074 --target-coverage 0.95 --out results/deploy_theta_stop
+  theta_mvp_mixed:
+    title: "Mixed sizes, the same 40 cloths: MVP trained at the searched height (0.2 m) with qdp_theta's environment steps"
+    about: |
+      The paper's comparison: MVP learns the pick and place with the lift height fixed, here at the best fixed
+      height searched on train_mixed above (0.2 m), trained as qdp_theta was in all else (config/train_mvp_theta.yaml:
+      its starts, physics and 3 000 environment steps; models/README.md), on the 40 mixed cloths of theta_mixed.
+      Cloths 0-19 and 20-39 ran as two `qdp_evaluate`, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods mvp=models/mvp_theta.pt --sets mixed --count 40 --out results/theta_mvp_mixed
+  theta_mvp_normal:
+    title: "MVP at 0.2 m (mvp_theta) on the 10 normal cloths of the pick-and-place evaluation"
+    about: |
+      The MVP baseline above on the normal cloths and physics qdp_theta and the shipped policy are evaluated on.
+      Cloths 0-4 and 5-9 ran as two `qdp_evaluate`, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods mvp=models/mvp_theta.pt --sets normal --count 10 --out results/theta_mvp_normal
 claims:
   - claim: "QDP beats the best fixed θ: choosing h per state against the best fixed h searched on train_mixed cloths (0.2 m), mixed sizes"
     budget: "equal (one checkpoint)"
@@ -191,6 +232,20 @@ claims:
     a: qdp(qdp_theta)
     b: fixed(0.2)
     target_pp: 3
+  - claim: "QDP choosing h per state beats MVP trained at the searched h (0.2 m) with the same steps, mixed sizes"
+    budget: "equal (3 000 steps each)"
+    evaluation: theta_mixed
+    a: qdp(qdp_theta)
+    evaluation_b: theta_mvp_mixed
+    b: mvp(mvp_theta)
+    target_pp: 3
+  - claim: "QDP choosing h per state against MVP at 0.2 m, normal cloths"
+    budget: "equal (3 000 steps each)"
+    evaluation: theta_normal
+    a: qdp(qdp_theta)
+    evaluation_b: theta_mvp_normal
+    b: mvp(mvp_theta)
+    target_pp: 0
   - claim: "The policy trained on mixed sizes is not worse than the shipped policy on normal cloths"
     budget: "3 000 vs 4 000 steps"
     evaluation: theta_normal
@@ -251,6 +306,14 @@ claims:
     b: qdp(qdp_policy)
     metric: max
     target_pp: 0
+  - claim: "qdp_theta's own stop rule: the final coverage kept, against every move made"
+    budget: "one checkpoint"
+    evaluation: deploy_theta_stop
+    a: qdp(qdp_theta, stop Q3 < 1.2074, target 0.95)
+    evaluation_b: deploy_theta
+    b: qdp(qdp_theta)
+    metric: final
+    target_pp: 0
   - claim: "Continued on the deployment physics: the max coverage deployed, against the shipped policy"
     budget: "4 150 vs 4 000 steps"
     evaluation: deploy_retrained
@@ -305,11 +368,13 @@ deployment:
     the maximum and the moves that lost coverage, with and without policy_node's stop rule. A person running the
     robot keeps the cloth as the episode ends it, so the final coverage is what counts here; the paper's tables
     report the maximum.
-  evaluations: [deploy_shipped, deploy_shipped_stop, deploy_retrained, deploy_retrained_stop, deploy_theta]
+  evaluations: [deploy_shipped, deploy_shipped_stop, deploy_retrained, deploy_retrained_stop, deploy_theta,
+                deploy_theta_stop]
   final_gap_target_pp: 5
 not_here: |
-  Not on this page, because no committed evaluation backs them: QDP against MVP for pick-and-place and for the
-  dynamic primitive at equal budgets (no MVP pick-and-place or dynamic checkpoint is kept), the architecture
+  Not on this page, because no committed evaluation backs them: QDP against MVP for the shipped pick-and-place
+  policy's recipe (one size preset, 4 000 steps) and for the dynamic primitive at equal budgets (no such MVP
+  checkpoint is kept; the mixed-size recipe's MVP is above), the architecture
   comparison (U-Net against the F2F- and MVP-style networks), and the large set. Each needs its checkpoints
   trained (models/README.md gives the recipes' form) and its evaluation committed under results/, with a row in
   results/rows.yaml.
