@@ -15,6 +15,7 @@ qdp_train:
     epsilon_end: 0.01
     epsilon_decay_env_steps: 1000
     theta_epsilon: 0.0           # chance a greedy move's theta alone is drawn at random (0: the paper's joint exploration)
+    theta_branches: 0.0          # chance an episode's first move also runs every other theta from its rebuilt start (0: none)
     checkpoint_every_env_steps: 100
     weight_sync_every_updates: 20
     device: ""                   # "" = CUDA when available, else CPU

@@ -79,6 +79,8 @@ class Counters:
     """Episodes abandoned when their worker died or raised."""
     worker_restarts: int = 0
     """Deaths of a worker's process (Ray restarted it)."""
+    branch_steps: int = 0
+    """Of `env_steps`, the branches of episodes' first moves (`theta_branches`)."""
     worker_errors: int = 0
     """Exceptions raised by a worker's step."""
     resumes: int = 0
@@ -233,9 +235,9 @@ class Trainer:
         """`worker_id` starts a new episode (after one that ended, failed or was dropped)."""
         self._episode_rewards[worker_id] = []
 
-    def add(self, worker_id: int, data: dict) -> dict[str, float] | None:
-        """Store one transition of `worker_id`'s episode (its reward `sdqn.reward` of the coverage before and after)
-        and log it; returns the episode's history record when the transition ended it, else None."""
+    def _store(self, data: dict) -> int:
+        """Put one transition in replay (its reward `sdqn.reward` of the coverage before and after) and count it;
+        returns the env step it is."""
         from qdp_policy.core.replay import Transition
         from qdp_policy.core.sdqn import step_reward
 
@@ -245,7 +247,22 @@ class Trainer:
                                    reward, data["next_gray"], data["next_pick_mask"],
                                    data["next_workspace_mask"], data["done"]))
         self.counters.env_steps += 1
-        step = self.counters.env_steps
+        return self.counters.env_steps
+
+    def add_branch(self, data: dict) -> None:
+        """Store a branch of an episode's first move (`theta_branches`): a transition of its own, outside the
+        episode's rewards and the greedy theta statistics."""
+        self._store(data)
+        self.counters.branch_steps += 1
+        self._writer.add_scalar("env/branch_coverage_delta",
+                                data["info"]["coverage_after"] - data["info"]["coverage_before"],
+                                self.counters.env_steps)
+
+    def add(self, worker_id: int, data: dict) -> dict[str, float] | None:
+        """Store one transition of `worker_id`'s episode and log it; returns the episode's history record when
+        the transition ended it, else None."""
+        info = data["info"]
+        step = self._store(data)
         self._writer.add_scalar("env/coverage_after", data["reward"], step)
         self._writer.add_scalar("env/coverage_delta", info["coverage_after"] - info["coverage_before"], step)
         self._writer.add_scalar("env/grasp_success", float(info["grasp_success"]), step)

@@ -121,6 +121,12 @@ class TrainConfig:
     """The chance that a greedy action's theta alone is drawn uniformly, its pick and place kept (per-sub-action
     exploration, at a rate that does not fall with epsilon: a value is tried where the pick and place are good,
     for as long as the run lasts). 0 = the paper's joint exploration only. QDP only (MVP's theta is fixed)."""
+    theta_branches: float = 0.0
+    """The chance that an episode's first move is branched: the start is rebuilt from its seed (bit for bit, in the
+    worker's world) and the move's pick and place run with every other theta value too, each stored as a transition
+    of its own, so Q3 sees every value's outcome from the same state and place. Each branch is a primitive run
+    and counts as an environment step; it is not part of the episode (which goes on from the chosen value's
+    outcome). 0 = none. QDP only; the simulator's counterfactuals, which a real robot has not."""
     checkpoint_every_env_steps: int = 100
     weight_sync_every_updates: int = 20
     """Send the learner's weights to the workers this often."""
@@ -153,6 +159,11 @@ class TrainConfig:
         if self.theta_epsilon > 0.0 and self.method != "qdp":
             raise ValueError(f"theta_epsilon = {self.theta_epsilon} needs method qdp: {self.method}'s parameter is "
                              f"fixed (set theta_epsilon: 0)")
+        if not 0.0 <= self.theta_branches <= 1.0:
+            raise ValueError(f"theta_branches = {self.theta_branches} must be in [0, 1]")
+        if self.theta_branches > 0.0 and self.method != "qdp":
+            raise ValueError(f"theta_branches = {self.theta_branches} needs method qdp: {self.method}'s parameter is "
+                             f"fixed (set theta_branches: 0)")
         if self.workers > MAX_WORKERS:
             raise ValueError(f"workers = {self.workers} must be <= {MAX_WORKERS}")
 

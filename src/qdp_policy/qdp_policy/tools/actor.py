@@ -98,13 +98,19 @@ class EnvWorker:
         t0 = time.perf_counter()
         meta = {"node": _node_id(), "pid": os.getpid(), "worker": self.worker_id, "idle_s": t0 - self.last_return}
         self.load_weights(weights, version)
-        started = None
+        started, branches = None, []
         try:
+            rebuild = None
             if self.obs is None or self.env.done:
-                self.obs = self.env.reset(self.rng, start=self.cfg.starts.draw(self.rng))
+                start = self.cfg.starts.draw(self.rng)
+                before = self.rng.bit_generator.state
+                self.obs = self.env.reset(self.rng, start=start)
                 started = self.env.start_coverage
+                rebuild = (before, start)
             explore = {"theta_epsilon": self.cfg.theta_epsilon} if self.cfg.theta_epsilon > 0.0 else {}
             action = self.policy.act(self.obs, self.rng, epsilon=epsilon, **explore)
+            if rebuild is not None and self.cfg.theta_branches > 0.0 and self.rng.random() < self.cfg.theta_branches:
+                branches = self._branches(action, *rebuild)
             next_obs, reward, info = self.env.step(action.goal)
         except (EpisodeFailed, NoValidAction) as exc:
             self.obs = None
@@ -119,7 +125,39 @@ class EnvWorker:
                 "start_coverage": self.env.start_coverage}
         self.obs = next_obs
         return self._reply({**meta, "kind": "transition", "data": data, "episode_start": started,
-                            "sim_s": info.sim_s}, t0)
+                            "sim_s": info.sim_s + sum(b["info"]["sim_s"] for b in branches),
+                            "branches": branches}, t0)
+
+    def _branches(self, action, rng_before: dict, start) -> list[dict]:
+        """`theta_branches`: the first move's pick and place with every other theta value, each from the start
+        rebuilt from the random state it was first built with (checked bit for bit); returns their transitions
+        and leaves the world rebuilt at the start again, the random stream where it was, for the move itself."""
+        from qdp_policy.core.parameter_runs import same_start
+
+        first = same_start(self.env.world, None, "branch start")
+        after = self.rng.bit_generator.state
+        spec = self.policy.spec
+        out = []
+        for k, theta in enumerate(t for t in range(spec.num_values) if t != action.theta):
+            if k > 0:
+                self._rebuild(rng_before, start, first)
+            goal = spec.goal(action.pick_m, action.place_m, theta)
+            next_obs, reward, info = self.env.step(goal)
+            branch = dataclasses.replace(action, theta=theta, goal=goal)
+            out.append({**transition_images(self.cfg, branch, next_obs), "reward": reward, "done": False,
+                        "episode_end": False, "random": True, "theta_random": True, "branch": True,
+                        "info": dataclasses.asdict(info), "start_coverage": self.env.start_coverage})
+        if out:
+            self._rebuild(rng_before, start, first)
+        self.rng.bit_generator.state = after
+        return out
+
+    def _rebuild(self, rng_before: dict, start, first) -> None:
+        from qdp_policy.core.parameter_runs import same_start
+
+        self.rng.bit_generator.state = rng_before
+        self.env.reset(self.rng, start=start)
+        same_start(self.env.world, first, "branch start")
 
     def _reply(self, message: dict[str, Any], t0: float) -> dict[str, Any]:
         self.last_return = time.perf_counter()

@@ -117,8 +117,10 @@ def _store(cfg, trainer, bar, w: int, message: dict) -> None:
         return
     if message["episode_start"] is not None:
         trainer.start_episode(w)
+    for branch in message.get("branches", ()):
+        trainer.add_branch(branch)
     episode = trainer.add(w, message["data"])
-    bar.update(1)
+    bar.update(1 + len(message.get("branches", ())))
     if episode is not None:
         bar.set_postfix(eps=f"{episode['epsilon']:.2f}", cov=f"{episode['start']:.2f}->{episode['final']:.2f}",
                         loss=f"{trainer.last_metrics.get('loss', float('nan')):.3f}",

@@ -136,7 +136,8 @@ class WorkerPool:
             self._raised(w, exc)
             return []
         if message["kind"] == "transition":
-            self.env_steps_by_node[message["node"]] = self.env_steps_by_node.get(message["node"], 0) + 1
+            steps = 1 + len(message.get("branches", ()))
+            self.env_steps_by_node[message["node"]] = self.env_steps_by_node.get(message["node"], 0) + steps
         return [(w, message)]
 
     def _died(self, w: int, exc: Exception) -> None:
