@@ -146,7 +146,8 @@ def _report(cfg, trainer) -> None:
 
     c = trainer.counters
     rate = trainer.update_rate()
-    print(f"[train] {c.env_steps} env steps, {c.updates} updates, {c.episodes} episodes "
+    branches = f" ({c.branch_steps} of them branches)" if c.branch_steps else ""
+    print(f"[train] {c.env_steps} env steps{branches}, {c.updates} updates, {c.episodes} episodes "
           f"({c.failed_episodes} failed, {c.dropped_episodes} dropped, {c.worker_restarts} worker restarts); "
           f"checkpoint {trainer.checkpoint_path}; {c.wall_s / 60:.1f} min in all; {rate:.2f} updates per env step "
           f"after the warm-up ({cfg.updates_per_env_step:g} asked)",
