@@ -225,7 +225,56 @@ evaluations:
     parameter: lift height h [m]
     command: |
       qdp_evaluate --methods mvp=models/mvp_theta.pt --sets normal --count 10 --out results/theta_mvp_normal
+  theta_branches_search:
+    title: "The best fixed lift height for qdp_theta_branches, searched on the same 4 train_mixed cloths"
+    about: |
+      `qdp_theta_branches` is qdp_theta continued for 1 000 environment steps with the simulator's
+      counterfactuals: every episode's first move also ran with the four other heights from its rebuilt start
+      (config/train_theta_branches.yaml, `theta_branches`; models/README.md). Every value of the height set with
+      its pick and place, and the policy itself, on the train_mixed cloths the first search used. The best,
+      0.1 m (+30.0 pp), is level with 0.2 m (+29.4 pp).
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods fixed=models/qdp_theta_branches.pt:0.1 fixed=models/qdp_theta_branches.pt:0.2 fixed=models/qdp_theta_branches.pt:0.3 fixed=models/qdp_theta_branches.pt:0.4 fixed=models/qdp_theta_branches.pt:0.5 qdp=models/qdp_theta_branches.pt --sets train_mixed --count 4 --out results/theta_branches_search
+  theta_branches_mixed:
+    title: "Mixed sizes, the same 40 cloths: qdp_theta_branches choosing h per state against its own pick and place at its best fixed h (0.1 m) and at the runner-up (0.2 m)"
+    about: |
+      The target's comparison for the policy trained with every height's outcome from its first states, on the
+      40 mixed cloths of theta_mixed. `fixed(0.1)` is its pick and place with h forced to the value searched
+      for it on train_mixed above; `fixed(0.2)`, level with it there (0.6 pp apart on 4 cloths), is the value
+      searched for qdp_theta, run too so that the verdict does not rest on a 4-cloth choice. qdp and fixed(0.1)
+      ran as one `qdp_evaluate`, fixed(0.2) as another, joined here.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta_branches.pt fixed=models/qdp_theta_branches.pt:0.1 fixed=models/qdp_theta_branches.pt:0.2 --sets mixed --count 40 --out results/theta_branches_mixed
+  theta_branches_normal:
+    title: "qdp_theta_branches on the 10 normal cloths of the pick-and-place evaluation"
+    about: |
+      The policy trained with branches on mixed sizes, on the normal cloths and physics the shipped policy is
+      evaluated on, paired with the shipped policy's episodes there.
+    parameter: lift height h [m]
+    command: |
+      qdp_evaluate --methods qdp=models/qdp_theta_branches.pt --sets normal --count 10 --out results/theta_branches_normal
 claims:
+  - claim: "QDP beats the best fixed θ, trained with every height's outcome from its first states: qdp_theta_branches against its best fixed h searched on train_mixed (0.1 m), mixed sizes"
+    budget: "equal (one checkpoint)"
+    evaluation: theta_branches_mixed
+    a: qdp(qdp_theta_branches)
+    b: fixed(0.1)
+    target_pp: 3
+  - claim: "The same against the search's runner-up h (0.2 m, the best fixed h searched for qdp_theta)"
+    budget: "equal (one checkpoint)"
+    evaluation: theta_branches_mixed
+    a: qdp(qdp_theta_branches)
+    b: fixed(0.2)
+    target_pp: 3
+  - claim: "qdp_theta_branches is not worse than the shipped policy on normal cloths"
+    budget: "equal (4 000 steps each)"
+    evaluation: theta_branches_normal
+    a: qdp(qdp_theta_branches)
+    evaluation_b: pnp_normal
+    b: qdp(qdp_policy)
+    target_pp: 0
   - claim: "QDP beats the best fixed θ: choosing h per state against the best fixed h searched on train_mixed cloths (0.2 m), mixed sizes"
     budget: "equal (one checkpoint)"
     evaluation: theta_mixed
