@@ -5,7 +5,6 @@ burst sent while a goal runs is answered busy, every goal of it."""
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -103,11 +102,11 @@ def test_goals_dropped_by_dds_are_counted_and_logged(primitives_node: Proc) -> N
         client.pub.publish(last)
         wait_for(client.spin, lambda: any(s.goal_id == "last" for s in client.statuses), 120.0,
                  "the last goal's answer")
-        deadline = time.monotonic() + 5.0  # the next diagnostics, after the last answer
-        while time.monotonic() < deadline and client.count("goals answered") < client.count("goals received"):
-            client.spin()
-        wait_for(client.spin, lambda: client.count("goals received") + client.count("goals lost by DDS") == sent, 10.0,
-                 "the diagnostics to account for every goal sent")
+        # one diagnostics message that accounts for every goal sent and has answered every goal received (a
+        # message published between a goal's receipt and its answer counts it received but not yet answered)
+        wait_for(client.spin, lambda: (client.count("goals received") + client.count("goals lost by DDS") == sent
+                                       and client.count("goals answered") == client.count("goals received")), 15.0,
+                 "the diagnostics to account for every goal sent and answer every goal received")
     finally:
         client.close()
     lost = client.count("goals lost by DDS")
