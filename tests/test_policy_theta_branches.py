@@ -97,14 +97,3 @@ def test_the_learner_stores_a_branch_as_an_env_step_outside_the_episode(tmp_path
     finally:
         trainer.close()
 
-
-@pytest.mark.parametrize(("changes", "message"), [
-    ({"theta_branches": -0.1}, "theta_branches = -0.1 must be in"),
-    ({"theta_branches": 1.5}, "theta_branches = 1.5 must be in"),
-    ({"theta_branches": 0.5, "method": "mvp"}, "theta_branches = 0.5 needs method qdp"),
-])
-def test_theta_branches_is_checked(changes: dict, message: str) -> None:
-    from qdp_policy.core.train_config import TrainConfig
-
-    with pytest.raises(ValueError, match=message):
-        TrainConfig(**changes)

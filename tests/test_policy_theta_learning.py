@@ -154,8 +154,11 @@ def test_theta_entropy_of_the_training_log() -> None:
     ({"theta_epsilon": -0.1}, "theta_epsilon = -0.1 must be in"),
     ({"theta_epsilon": 1.5}, "theta_epsilon = 1.5 must be in"),
     ({"theta_epsilon": 0.2, "method": "mvp"}, "needs method qdp"),
+    ({"theta_branches": -0.1}, "theta_branches = -0.1 must be in"),
+    ({"theta_branches": 1.5}, "theta_branches = 1.5 must be in"),
+    ({"theta_branches": 0.5, "method": "mvp"}, "theta_branches = 0.5 needs method qdp"),
 ])
-def test_theta_epsilon_is_checked(changes: dict, message: str) -> None:
+def test_theta_exploration_options_are_checked(changes: dict, message: str) -> None:
     from qdp_policy.core.train_config import TrainConfig
 
     with pytest.raises(ValueError, match=message):

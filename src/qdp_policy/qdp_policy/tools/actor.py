@@ -118,11 +118,8 @@ class EnvWorker:
         except BaseException:
             self.obs = None  # the caller sees the exception; the next call starts a new episode
             raise
-        data = {**transition_images(self.cfg, action, next_obs), "reward": reward,
-                "done": False,  # a 10-step limit is a truncation: the next state still has a value
-                "episode_end": self.env.done, "random": action.random,
-                "theta_random": getattr(action, "theta_random", False), "info": dataclasses.asdict(info),
-                "start_coverage": self.env.start_coverage}
+        data = {**self._transition(action, next_obs, reward, info), "episode_end": self.env.done,
+                "random": action.random, "theta_random": getattr(action, "theta_random", False)}
         self.obs = next_obs
         return self._reply({**meta, "kind": "transition", "data": data, "episode_start": started,
                             "sim_s": info.sim_s + sum(b["info"]["sim_s"] for b in branches),
@@ -144,13 +141,17 @@ class EnvWorker:
             goal = spec.goal(action.pick_m, action.place_m, theta)
             next_obs, reward, info = self.env.step(goal)
             branch = dataclasses.replace(action, theta=theta, goal=goal)
-            out.append({**transition_images(self.cfg, branch, next_obs), "reward": reward, "done": False,
-                        "episode_end": False, "random": True, "theta_random": True, "branch": True,
-                        "info": dataclasses.asdict(info), "start_coverage": self.env.start_coverage})
+            out.append({**self._transition(branch, next_obs, reward, info), "episode_end": False, "branch": True})
         if out:
             self._rebuild(rng_before, start, first)
         self.rng.bit_generator.state = after
         return out
+
+    def _transition(self, action, next_obs, reward: float, info) -> dict[str, Any]:
+        """What replay and the learner's log take of one executed action, an episode's move or a branch."""
+        return {**transition_images(self.cfg, action, next_obs), "reward": reward,
+                "done": False,  # a 10-step limit is a truncation: the next state still has a value
+                "info": dataclasses.asdict(info), "start_coverage": self.env.start_coverage}
 
     def _rebuild(self, rng_before: dict, start, first) -> None:
         from qdp_policy.core.parameter_runs import same_start
