@@ -33,9 +33,7 @@ def test_the_embedded_ray_refuses_more_workers_than_cores_and_says_what_to_do() 
 
 @pytest.fixture
 def embedded_ray():
-    """An embedded instance for one test; the loop uses it as it finds it. Not shared across the module: the
-    namespace-cluster test's `ray stop --force` stops every Ray process of the machine, a live embedded one (and
-    so its driver, this process) included."""
+    """An embedded instance for one test; the loop uses it as it finds it."""
     from qdp_policy.tools.ray_runtime import ray_session
 
     with ray_session(None, workers=2, num_cpus=2) as mode:
@@ -213,16 +211,21 @@ def test_a_worker_whose_cloth_explodes_reports_it_and_carries_on_with_a_new_clot
 
 
 @pytest.mark.slow
-def test_a_two_node_namespace_cluster_trains_through_the_death_of_one_nodes_worker(tmp_path) -> None:
+def test_a_two_node_namespace_cluster_trains_through_the_death_of_one_nodes_worker(embedded_ray, tmp_path) -> None:
     """`ray start --head` and a second `ray start --address` in a private network namespace, one CPU each: the
     two real environment workers run one per node; node 1's is SIGKILLed mid-episode; the run finishes its steps
-    with transitions from both nodes in its replay, one restart and one dropped episode counted."""
+    with transitions from both nodes in its replay, one restart and one dropped episode counted. The Ray outside
+    (this process's embedded one) still runs tasks after the cluster's `ray stop --force`, and the cluster's temp
+    dir is gone."""
+    import ray
+
     from qdp_policy.tools.local_cluster import namespace_available, run_in_namespace_cluster
 
     why = namespace_available()
     if why:
         pytest.skip(why)
     total = 8
+    before = set(Path("/tmp").glob("qdp-ns-ray.*"))
     out = run_in_namespace_cluster([sys.executable, str(REPO / "tests" / "ray_cluster_driver.py"),
                                     str(tmp_path / "run"), str(total)], timeout_s=1200, cwd=REPO)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
@@ -233,6 +236,9 @@ def test_a_two_node_namespace_cluster_trains_through_the_death_of_one_nodes_work
     assert c["env_steps"] == total == report["replay"] == sum(report["by_node"].values())
     assert set(report["by_node"]) == {"node_0", "node_1"} and min(report["by_node"].values()) >= 1
     assert c["worker_restarts"] == 1 and c["dropped_episodes"] == 1
+    outside = ray.remote(lambda: os.getpid()).remote()
+    assert ray.get(outside, timeout=60) != os.getpid(), "the namespace's `ray stop --force` reached this Ray"
+    assert set(Path("/tmp").glob("qdp-ns-ray.*")) <= before, "the cluster's RAY_TMPDIR was left behind"
 
 
 @pytest.mark.slow
