@@ -237,16 +237,20 @@ evaluations:
     command: |
       qdp_evaluate --methods fixed=models/qdp_theta_branches.pt:0.1 fixed=models/qdp_theta_branches.pt:0.2 fixed=models/qdp_theta_branches.pt:0.3 fixed=models/qdp_theta_branches.pt:0.4 fixed=models/qdp_theta_branches.pt:0.5 qdp=models/qdp_theta_branches.pt --sets train_mixed --count 4 --out results/theta_branches_search
   theta_branches_mixed:
-    title: "Mixed sizes, the same 40 cloths: qdp_theta_branches choosing h per state against its own pick and place at its best fixed h (0.1 m) and at the runner-up (0.2 m)"
+    title: "Mixed sizes, 120 cloths: qdp_theta_branches choosing h per state against its own pick and place at its best fixed h (0.1 m) and at the runner-up (0.2 m)"
     about: |
       The target's comparison for the policy trained with every height's outcome from its first states, on the
-      40 mixed cloths of theta_mixed. `fixed(0.1)` is its pick and place with h forced to the value searched
-      for it on train_mixed above; `fixed(0.2)`, level with it there (0.6 pp apart on 4 cloths), is the value
-      searched for qdp_theta, run too so that the verdict does not rest on a 4-cloth choice. qdp and fixed(0.1)
-      ran as one `qdp_evaluate`, fixed(0.2) as another, joined here.
+      40 mixed cloths of theta_mixed and the next 80. `fixed(0.1)` is its pick and place with h forced to the
+      value searched for it on train_mixed above; `fixed(0.2)`, level with it there (0.6 pp apart on 4 cloths), is
+      the value searched for qdp_theta, run too so that the verdict does not rest on a 4-cloth choice. On cloths
+      0-39 qdp and fixed(0.1) ran as one `qdp_evaluate` and fixed(0.2) as another; cloths 40-119 ran as four
+      20-cloth `qdp_evaluate`s of all three (`--first-index 40`, 60, 80, 100); this folder joins the six. The
+      paired difference against fixed(0.1) spreads by 17 pp per cloth (sd), so resolving 3 pp at two
+      standard errors with 80 % power needs about 255 cloths ((2.8 x 17 / 3)^2); 120 is what this machine
+      ran.
     parameter: lift height h [m]
     command: |
-      qdp_evaluate --methods qdp=models/qdp_theta_branches.pt fixed=models/qdp_theta_branches.pt:0.1 fixed=models/qdp_theta_branches.pt:0.2 --sets mixed --count 40 --out results/theta_branches_mixed
+      qdp_evaluate --methods qdp=models/qdp_theta_branches.pt fixed=models/qdp_theta_branches.pt:0.1 fixed=models/qdp_theta_branches.pt:0.2 --sets mixed --count 120 --out results/theta_branches_mixed
   theta_branches_normal:
     title: "qdp_theta_branches on the 10 normal cloths of the pick-and-place evaluation"
     about: |
