@@ -2,13 +2,13 @@
 
     result = run_in_namespace_cluster([sys.executable, "driver.py"], nodes=2, timeout_s=600)
 
-`unshare -n` gives the command a network namespace of its own with only a loopback interface (root needed), so
-the nodes (`ray start --head` plus `ray start --address` per further node, one CPU each and a custom resource
-`node_<k>`) and the driver can reach nothing but 127.0.0.1. The driver runs with RAY_ADDRESS set to the head;
-the cluster is stopped when it exits. A PID namespace of its own (with its own /proc) and a Ray temp dir of its
-own (RAY_TMPDIR) keep it apart from any other Ray on the machine: the closing `ray stop --force` sees and stops
-only this cluster's processes, never an embedded instance or a cluster a user runs beside it, and the namespace's
-last processes die with it. A real cluster is started the same way, one `ray start` per machine
+`UNSHARE` gives the command network, PID and mount namespaces of its own (root needed). The network one has
+only a loopback interface, so the nodes (`ray start --head` plus `ray start --address` per further node, one CPU
+each and a custom resource `node_<k>`) and the driver can reach nothing but 127.0.0.1. The driver runs with
+RAY_ADDRESS set to the head; the cluster is stopped when it exits. The PID namespace (with its own /proc) and a
+Ray temp dir of its own (RAY_TMPDIR) keep it apart from any other Ray on the machine: the closing `ray stop
+--force` sees and stops only this cluster's processes, never an embedded instance or a cluster a user runs beside
+it, and the namespace's last processes die with it. A real cluster is started the same way, one `ray start` per machine
 (docs/training_cluster.md).
 """
 
